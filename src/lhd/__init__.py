@@ -1,0 +1,1 @@
+"""lhd: Language-conditioned Heat-inspired Diffusion."""

@@ -1,0 +1,156 @@
+"""Field providers: (scene, tasks) -> score fields at every level.
+
+The oracle solves the heat equation exactly on the inflated obstacle mask with
+heat sources at all instances of each instruction's object (or at the given
+goal). Fields are cached per (scene geometry, source set); all uncached source
+sets of one call are solved together.
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Protocol, Sequence
+
+import numpy as np
+
+from lhd.config import HeatConfig, RobotConfig
+from lhd.heat.schedule import HeatSchedule
+from lhd.heat.score import score_field
+from lhd.heat.solver import SplitHeatSolver, reachable_from
+from lhd.planning.interface import ProblemError, Task
+from lhd.scenes.geometry import cell_size, inflate_mask, world_to_grid
+from lhd.scenes.instructions import InstructionError, parse_instruction
+from lhd.scenes.scene import Scene
+
+
+@dataclass(frozen=True, eq=False)
+class ScoreFields:
+    """sigma (L,) ascending units; score (L, K, H, W, 2) units^-1 (x, y) for K distinct targets;
+    target_of_robot (N,) index into K; reachable (K, H, W) or None when unknown (learned)."""
+    sigma: np.ndarray
+    score: np.ndarray
+    target_of_robot: np.ndarray
+    sources: tuple[np.ndarray, ...]          # per target (n_k, 2) units: goal candidates
+    reachable: np.ndarray | None
+    insulated: np.ndarray | None
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.score.shape[2:4]
+
+
+class FieldProvider(Protocol):
+    name: str
+
+    def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
+        ...
+
+
+def task_sources(scene: Scene, task: Task) -> np.ndarray:
+    """(n, 2) goal candidates of a task: every instance of the named object, or the goal."""
+    if task.goal is not None:
+        return np.array([task.goal], dtype=float)
+    try:
+        kind = parse_instruction(task.instruction)
+    except InstructionError as e:
+        raise ProblemError(str(e)) from None
+    inst = scene.instances(kind)
+    if not inst:
+        present = ", ".join(scene.kinds) or "none"
+        raise ProblemError(f"instruction {task.instruction!r} names {kind!r}, which is not in the scene "
+                           f"(objects present: {present})")
+    return np.array([o.position for o in inst], dtype=float)
+
+
+def splat_sources(points: np.ndarray, insulated: np.ndarray) -> np.ndarray:
+    """(H, W) unit heat spread bilinearly onto the free cells around each point (equal share
+    per point); a point whose four cells are all insulated goes to its nearest free cell."""
+    shape = insulated.shape
+    u = np.zeros(shape)
+    free = ~insulated
+    for p in np.asarray(points, dtype=float):
+        rc = world_to_grid(p, shape)
+        r0, c0 = int(np.floor(rc[0])), int(np.floor(rc[1]))
+        fr, fc = rc[0] - r0, rc[1] - c0
+        part = np.zeros(shape)
+        for dr, dc, w in ((0, 0, (1 - fr) * (1 - fc)), (0, 1, (1 - fr) * fc), (1, 0, fr * (1 - fc)), (1, 1, fr * fc)):
+            r, c = r0 + dr, c0 + dc
+            if 0 <= r < shape[0] and 0 <= c < shape[1] and free[r, c]:
+                part[r, c] += w
+        if part.sum() <= 1e-12:
+            rr, cc = np.nonzero(free)
+            if len(rr) == 0:
+                raise ProblemError("the map has no free cell for the robot (all insulated)")
+            k = np.argmin((rr - rc[0]) ** 2 + (cc - rc[1]) ** 2)
+            part[rr[k], cc[k]] = 1.0
+        u += part / part.sum()
+    return u / len(points)
+
+
+class OracleFieldProvider:
+    """Exact heat score fields from the obstacle mask and goal positions."""
+    name = "oracle"
+
+    def __init__(self, heat: HeatConfig | None = None, robot: RobotConfig | None = None, cache_size: int = 256):
+        self.heat = (heat or HeatConfig()).validate()
+        self.robot = (robot or RobotConfig()).validate()
+        self.schedule = HeatSchedule.from_config(self.heat)
+        self._solvers: OrderedDict = OrderedDict()
+        self._cache: OrderedDict = OrderedDict()
+        self.cache_size = cache_size
+
+    def insulated(self, scene: Scene) -> np.ndarray:
+        return self._solver(scene).insulated
+
+    def _solver(self, scene: Scene) -> SplitHeatSolver:
+        key = (scene.fingerprint, self.robot.inflation)
+        if key not in self._solvers:
+            ins = inflate_mask(scene.mask, scene.bounds, self.robot.inflation)
+            if ins.all():
+                raise ProblemError(f"robot radius {self.robot.radius} leaves no free space on this map")
+            dx, dy = cell_size(scene.shape)
+            self._solvers[key] = SplitHeatSolver(ins, dx, dy)
+            while len(self._solvers) > 16:
+                self._solvers.popitem(last=False)
+        return self._solvers[key]
+
+    def solve_sources(self, scene: Scene, source_sets: Sequence[np.ndarray]):
+        """(score (L, K, H, W, 2), reachable (K, H, W)) for K source sets, using the cache."""
+        solver = self._solver(scene)
+        keys = [(scene.fingerprint, self.robot.inflation, tuple(np.round(np.sort(s, axis=0), 9).ravel()))
+                for s in source_sets]
+        todo = [i for i, k in enumerate(keys) if k not in self._cache]
+        todo = list(dict.fromkeys(todo))
+        uniq: dict = {}
+        for i in todo:
+            uniq.setdefault(keys[i], i)
+        if uniq:
+            idx = list(uniq.values())
+            u0 = np.stack([splat_sources(source_sets[i], solver.insulated) for i in idx])
+            u = solver.solve(u0, self.schedule.times, self.heat.substeps, self.heat.first_substeps)
+            reach = reachable_from(u0, solver.insulated)
+            s = score_field(u, solver.insulated, reach, self.schedule.sigma, solver.dx, solver.dy)
+            for j, i in enumerate(idx):
+                self._cache[keys[i]] = (s[:, j], reach[j])
+            while len(self._cache) > self.cache_size:
+                self._cache.popitem(last=False)
+        for k in keys:
+            self._cache.move_to_end(k)
+        score = np.stack([self._cache[k][0] for k in keys], axis=1)
+        reach = np.stack([self._cache[k][1] for k in keys])
+        return score, reach
+
+    def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
+        labels: dict[str, int] = {}
+        sources: list[np.ndarray] = []
+        target = []
+        for t in tasks:
+            src = task_sources(scene, t)
+            key = repr(np.round(np.sort(src, axis=0), 9).tolist())
+            if key not in labels:
+                labels[key] = len(sources)
+                sources.append(src)
+            target.append(labels[key])
+        score, reach = self.solve_sources(scene, sources)
+        return ScoreFields(self.schedule.sigma, score, np.array(target), tuple(sources), reach,
+                           self._solver(scene).insulated)

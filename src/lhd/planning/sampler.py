@@ -1,0 +1,153 @@
+"""Annealed Langevin sampling over the score fields (the paper's Algorithm 1, inference).
+
+    x <- x + 0.5 alpha_t^2 [s(x, t) - beta grad c_int(x)] + alpha_t eps,   alpha_t = c sigma_t    (Eq. 4)
+
+for t = L-1 .. 0 with K steps per level, vectorised over robots; every state is
+a waypoint. What this implementation adds, each for a measured failure of the
+plain version (see docs in README "Planner"):
+
+* trust region: the score displacement is capped at `max_step`, so one step
+  never jumps a wall and waypoints are dense;
+* barrier scaled per step: the repulsion of c_int = sum max(0, -log(d / d_margin))
+  is applied as a displacement gain * (x_i - x_j) / d^2, level-independent
+  (beta = gain / (0.5 alpha_t^2)); a right-hand tangential share breaks head-on
+  symmetry, and the robot of lower priority (arrived robots lowest, then index)
+  takes the larger share, so one of two robots in a door yields;
+* safety shield: a step whose segment would bring a robot within r of an
+  obstacle, or a pair within d_safe, is not taken by the lower-priority robot
+  (it waits), so every waypoint and segment is collision-free by construction;
+* settling: after the last level, steps at sigma_min continue while any robot is
+  not yet at its field's minimum (|s| sigma^2 < arrive_tol), up to settle_steps.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from lhd.config import RobotConfig, SamplerConfig
+from lhd.scenes.geometry import world_to_grid
+
+
+def bilinear(field: np.ndarray, target: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """Read-out of fields (K, H, W, C) at positions (N, 2) (x, y) for robot targets (N,) -> (N, C)."""
+    _, h, w, _ = field.shape
+    rc = world_to_grid(pos, (h, w))
+    r = np.clip(rc[:, 0], 0, h - 1)
+    c = np.clip(rc[:, 1], 0, w - 1)
+    r0 = np.minimum(np.floor(r).astype(int), h - 2) if h > 1 else np.zeros(len(r), int)
+    c0 = np.minimum(np.floor(c).astype(int), w - 2) if w > 1 else np.zeros(len(c), int)
+    fr, fc = (r - r0)[:, None], (c - c0)[:, None]
+    f = field[target]
+    n = np.arange(len(pos))
+    return ((1 - fr) * (1 - fc) * f[n, r0, c0] + (1 - fr) * fc * f[n, r0, c0 + 1]
+            + fr * (1 - fc) * f[n, r0 + 1, c0] + fr * fc * f[n, r0 + 1, c0 + 1])
+
+
+def cap_norm(v: np.ndarray, cap: float) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v * np.minimum(1.0, cap / np.maximum(n, 1e-300))
+
+
+def priority_rank(arrived: np.ndarray) -> np.ndarray:
+    """(N,) rank, 0 = highest priority: robots still travelling before arrived ones, then index."""
+    order = np.lexsort((np.arange(len(arrived)), arrived))
+    rank = np.empty(len(arrived), dtype=int)
+    rank[order] = np.arange(len(arrived))
+    return rank
+
+
+def barrier_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain: float,
+                         yield_weight: float, swirl: float) -> np.ndarray:
+    """(N, 2) displacement from -grad c_int, c_int = sum_{i<j} max(0, -log(|x_i - x_j| / d_margin))."""
+    diff = x[:, None, :] - x[None, :, :]                         # (N, N, 2) from j to i
+    d = np.linalg.norm(diff, axis=-1)
+    near = (d < d_margin) & ~np.eye(len(x), dtype=bool)
+    if not near.any():
+        return np.zeros_like(x)
+    d = np.where(near, d, 1.0)
+    grad = diff / (d ** 2)[..., None]                             # -grad_{x_i} of -log(d/d_margin)
+    tangent = np.stack([grad[..., 1], -grad[..., 0]], axis=-1)    # right-hand turn
+    share = np.where(rank[:, None] < rank[None, :], yield_weight, 1.0 - yield_weight) * 2.0
+    w = (near * share)[..., None]
+    return gain * (w * (grad + swirl * tangent)).sum(axis=1)
+
+
+def segment_pair_min_distance(a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
+    """(N, N) minimum distance between robots moving linearly a0 -> a1 (N, 2) over one step."""
+    d0 = a0[:, None] - a0[None]
+    dd = (a1[:, None] - a1[None]) - d0
+    den = (dd ** 2).sum(-1)
+    tau = np.clip(-(d0 * dd).sum(-1) / np.maximum(den, 1e-30), 0.0, 1.0)
+    return np.linalg.norm(d0 + tau[..., None] * dd, axis=-1)
+
+
+@dataclass(frozen=True)
+class SampleResult:
+    states: np.ndarray           # (T, N, 2) every intermediate state, starts first
+    level_of_step: np.ndarray    # (T-1,) level index of each step
+    arrived: np.ndarray          # (N,) at the field's minimum when sampling ended
+    held: int                    # robot-steps the safety shield held back
+
+
+def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, target: np.ndarray,
+                      cfg: SamplerConfig, robot: RobotConfig,
+                      segment_clearance: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                      rng: np.random.Generator) -> SampleResult:
+    """Sample trajectories from the score fields.
+
+    starts (N, 2); score (L, K, H, W, 2); sigma (L,) ascending; target (N,) field per robot;
+    segment_clearance(p0, p1) -> (N,) minimum obstacle/border distance along each segment.
+    """
+    x = np.array(starts, dtype=float)
+    n = len(x)
+    d_safe = robot.safe_distance
+    d_margin = cfg.d_margin_factor * d_safe
+    arrive_tol = cfg.goal_eps / 2 if cfg.arrive_tol is None else cfg.arrive_tol
+    states, levels = [x.copy()], []
+    held = 0
+    finest = score[0]
+
+    def arrived_now(p):
+        return np.linalg.norm(bilinear(finest, target, p), axis=-1) * sigma[0] ** 2 < arrive_tol
+
+    schedule = [lvl for lvl in range(len(sigma) - 1, -1, -1) for _ in range(cfg.steps_per_level)]
+    schedule += [0] * cfg.settle_steps
+    main_steps = len(sigma) * cfg.steps_per_level
+    for k, level in enumerate(schedule):
+        arrived = arrived_now(x)
+        if k >= main_steps and arrived.all():
+            break
+        alpha = cfg.step_scale * sigma[level]
+        s = bilinear(score[level], target, x)
+        drift = cap_norm(0.5 * alpha ** 2 * s, cfg.max_step)
+        rank = priority_rank(arrived)
+        bar = barrier_displacement(x, rank, d_margin, cfg.barrier_gain, cfg.yield_weight, cfg.swirl)
+        noise = min(cfg.noise_scale * alpha, cfg.noise_cap) * rng.standard_normal(x.shape)
+        step = cap_norm(drift + bar + noise, 2.0 * cfg.max_step)
+        new = x + step
+        # safety shield: obstacles (try the pure score step, else wait) ...
+        bad = segment_clearance(x, new) < robot.radius * 1.02
+        if bad.any():
+            new[bad] = x[bad] + drift[bad]
+            still = bad & (segment_clearance(x, new) < robot.radius * 1.02)
+            new[still] = x[still]
+            held += int(still.sum())
+        # ... and robot pairs: the lower-priority robot of a violating pair waits
+        for _ in range(n):
+            dmin = segment_pair_min_distance(x, new)
+            np.fill_diagonal(dmin, np.inf)
+            viol = dmin < d_safe * 1.02
+            if not viol.any():
+                break
+            i, j = np.nonzero(np.triu(viol))
+            moving = ~np.all(new == x, axis=1)
+            wait = np.where(rank[i] > rank[j], i, j)
+            wait = np.where(moving[wait], wait, np.where(wait == i, j, i))
+            new[wait] = x[wait]
+            held += len(np.unique(wait))
+        x = new
+        states.append(x.copy())
+        levels.append(level)
+    return SampleResult(np.stack(states), np.array(levels, dtype=int), arrived_now(x), held)

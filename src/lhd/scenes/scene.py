@@ -1,0 +1,157 @@
+"""A scene: obstacle primitives, occupancy mask, goal objects and the rendered image."""
+from __future__ import annotations
+
+import base64
+import hashlib
+import io
+import json
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from lhd.scenes.families import random_boxes, variant_boxes
+from lhd.scenes.geometry import Box, boxes_array, distance_to_boxes, border_distance, rasterise_boxes
+from lhd.scenes.objects import CATALOGUE, ObjectInstance
+from lhd.scenes.render import render
+
+SCENE_FORMAT = "lhd-scene/1"
+
+
+class SceneError(ValueError):
+    """A scene that cannot be built or read."""
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """shape (H, W) of the grid and image; boxes in units; image (H, W, 3) uint8."""
+    name: str
+    shape: tuple[int, int]
+    boxes: tuple[Box, ...]
+    objects: tuple[ObjectInstance, ...]
+    image: np.ndarray = field(repr=False)
+
+    @cached_property
+    def mask(self) -> np.ndarray:
+        """(H, W) bool: real obstacles (cell centre inside a box)."""
+        return rasterise_boxes(self.boxes, self.shape)
+
+    @cached_property
+    def bounds(self) -> np.ndarray:
+        """(B, 4) obstacle bounds (xmin, ymin, xmax, ymax)."""
+        return boxes_array(self.boxes)
+
+    @cached_property
+    def fingerprint(self) -> str:
+        """Hash of the geometry (resolution and obstacles), the key of cached fields."""
+        h = hashlib.sha1(np.asarray(self.shape, dtype=np.int64).tobytes())
+        h.update(np.round(self.bounds, 9).tobytes())
+        return h.hexdigest()[:16]
+
+    def clearance(self, p: np.ndarray) -> np.ndarray:
+        """Distance (units) from points (..., 2) to the nearest obstacle or the workspace border."""
+        return np.minimum(distance_to_boxes(p, self.bounds), border_distance(p))
+
+    def instances(self, kind: str) -> list[ObjectInstance]:
+        return [o for o in self.objects if o.kind == kind]
+
+    @property
+    def kinds(self) -> list[str]:
+        return sorted({o.kind for o in self.objects})
+
+    # -- JSON ------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        buf = io.BytesIO()
+        Image.fromarray(self.image).save(buf, format="PNG")
+        return {"format": SCENE_FORMAT, "name": self.name, "height": self.shape[0], "width": self.shape[1],
+                "boxes": [[b.cx, b.cy, b.w, b.h] for b in self.boxes],
+                "objects": [{"kind": o.kind, "x": o.x, "y": o.y} for o in self.objects],
+                "image_png": base64.b64encode(buf.getvalue()).decode("ascii")}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Scene":
+        if d.get("format") != SCENE_FORMAT:
+            raise SceneError(f"not an lhd scene (format {d.get('format')!r}, expected {SCENE_FORMAT!r})")
+        try:
+            shape = (int(d["height"]), int(d["width"]))
+            boxes = tuple(Box(*map(float, b)) for b in d["boxes"])
+            objects = tuple(ObjectInstance(str(o["kind"]), float(o["x"]), float(o["y"])) for o in d["objects"])
+            image = np.array(Image.open(io.BytesIO(base64.b64decode(d["image_png"]))).convert("RGB"))
+        except (KeyError, TypeError, ValueError, OSError) as e:
+            raise SceneError(f"malformed scene: {e}") from e
+        if image.shape[:2] != shape:
+            raise SceneError(f"scene image is {image.shape[1]}x{image.shape[0]}, grid is {shape[1]}x{shape[0]}")
+        return cls(str(d.get("name", "scene")), shape, boxes, objects, image)
+
+    def save(self, path: str | Path) -> None:
+        from lhd.io import atomic_write_text
+        atomic_write_text(path, json.dumps(self.to_dict()))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Scene":
+        try:
+            d = json.loads(Path(path).read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise SceneError(f"cannot read scene file {path}: {e}") from e
+        return cls.from_dict(d)
+
+
+def sample_free_points(boxes, n: int, rng: np.random.Generator, clearance: float = 0.16,
+                       separation: float = 0.15, extent: float = 0.95, avoid: np.ndarray | None = None,
+                       region=None, max_tries: int = 20000) -> np.ndarray:
+    """n points uniform in [-extent, extent]^2 with obstacle clearance > `clearance` and
+    pairwise distance > `separation` (also from `avoid` points); region(p) -> bool filters."""
+    bounds = boxes_array(boxes)
+    pts: list[np.ndarray] = []
+    others = np.zeros((0, 2)) if avoid is None else np.asarray(avoid, dtype=float).reshape(-1, 2)
+    for _ in range(max_tries):
+        if len(pts) == n:
+            break
+        p = rng.uniform(-extent, extent, size=2)
+        if distance_to_boxes(p, bounds) <= clearance:
+            continue
+        if region is not None and not region(p):
+            continue
+        allp = np.vstack([others] + [np.array(pts).reshape(-1, 2)])
+        if len(allp) and np.min(np.linalg.norm(allp - p, axis=1)) <= separation:
+            continue
+        pts.append(p)
+    if len(pts) < n:
+        raise SceneError(f"could not place {n} points with clearance {clearance} and separation {separation}")
+    return np.array(pts).reshape(n, 2)
+
+
+def place_objects(boxes, kinds: list[str], rng: np.random.Generator, positions: np.ndarray | None = None,
+                  clearance: float = 0.16) -> tuple[ObjectInstance, ...]:
+    if positions is None:
+        positions = sample_free_points(boxes, len(kinds), rng, clearance=clearance, separation=0.2)
+    return tuple(ObjectInstance(k, float(p[0]), float(p[1])) for k, p in zip(kinds, positions))
+
+
+def make_scene(boxes, shape=(64, 64), objects=(), name="scene", seed=0, style="default") -> Scene:
+    boxes = tuple(boxes)
+    objects = tuple(objects)
+    return Scene(name, tuple(shape), boxes, objects, render(boxes, objects, tuple(shape), seed=seed, style=style))
+
+
+def benchmark_scene(family: str, variant: int = 0, resolution: int = 64, seed: int = 0,
+                    num_objects: int = 9, style: str = "default") -> Scene:
+    """Variant `variant` of `family` with `num_objects` distinct objects placed from `seed`."""
+    boxes = variant_boxes(family, variant)
+    rng = np.random.default_rng([seed, variant, 17])
+    kinds = [k.name for k in CATALOGUE[:num_objects]]
+    objs = place_objects(boxes, kinds, rng)
+    return make_scene(boxes, (resolution, resolution), objs, f"{family}-{variant}", seed=seed + 1000 * variant,
+                      style=style)
+
+
+def random_scene(family: str, rng: np.random.Generator, resolution: int = 64, num_objects: int = 4,
+                 style: str = "default") -> Scene:
+    """A random layout of `family` with random object kinds (for training data)."""
+    boxes = random_boxes(family, rng)
+    idx = rng.choice(len(CATALOGUE), size=num_objects, replace=False)
+    objs = place_objects(boxes, [CATALOGUE[i].name for i in idx], rng)
+    return make_scene(boxes, (resolution, resolution), objs, f"{family}-random", seed=int(rng.integers(1 << 31)),
+                      style=style)
