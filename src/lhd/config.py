@@ -47,8 +47,8 @@ class HeatConfig:
     num_levels: int = 20          # L noise levels (paper: 20)
     sigma_min: float = 0.02       # smallest sigma (units)
     sigma_max: float = 1.0        # largest sigma (units)
-    substeps: int = 3             # backward-Euler sub-steps between consecutive levels
-    first_substeps: int = 8       # sub-steps from t = 0 to the first level (more turns reachable)
+    substeps: int = 2             # exact split steps between consecutive levels
+    first_substeps: int = 8       # split steps from t = 0 to the first level (more turns reachable)
 
     def validate(self) -> "HeatConfig":
         if self.num_levels < 1:
@@ -67,7 +67,8 @@ class SamplerConfig:
     step_scale: float = 0.3       # alpha_t = step_scale * sigma_t  (alpha_t proportional to sigma_t)
     noise_scale: float = 0.05     # noise std = noise_scale * alpha_t, capped at noise_cap
     noise_cap: float = 0.002      # units per step
-    max_step: float = 0.015       # trust region: largest score displacement per step (units)
+    max_step: float = 0.02        # trust region: largest score displacement per step (units)
+    pursuit: float = 0.5          # robots not yet arrived move at least pursuit * max_step along the score
     d_margin_factor: float = 1.35 # d_margin = factor * d_safe (paper: slightly larger than d_safe)
     barrier_gain: float = 0.0025  # barrier displacement at distance d is gain * d_safe/d... (units)
     yield_weight: float = 0.35    # share of a pair's repulsion taken by the higher-priority robot
@@ -84,7 +85,7 @@ class SamplerConfig:
             if f.name in ("steps_per_level",) and v < 1:
                 raise ConfigError(f"{f.name} must be >= 1, got {v}")
             if f.name not in ("steps_per_level", "settle_steps", "noise_scale", "noise_cap",
-                              "yield_weight", "swirl") and not v > 0:
+                              "yield_weight", "swirl", "pursuit") and not v > 0:
                 raise ConfigError(f"{f.name} must be positive, got {v}")
             if v < 0:
                 raise ConfigError(f"{f.name} must be >= 0, got {v}")

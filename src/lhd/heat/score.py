@@ -22,15 +22,19 @@ def log_heat(u: np.ndarray) -> np.ndarray:
         return np.log(np.asarray(u, dtype=float))
 
 
-def face_gradient_score(logu: np.ndarray, insulated: np.ndarray, dx: float, dy: float) -> np.ndarray:
-    """(..., H, W, 2) grad log u from face differences; logu (..., H, W)."""
+def face_gradient_score(u: np.ndarray, insulated: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    """(..., H, W, 2) float32 grad log u from face differences of u (..., H, W).
+
+    A face counts when it conducts and both of its cells hold heat; log u is taken in
+    float64 (u may be ~1e-100) and differenced in float32 (|log u| < 750).
+    """
     gx, gy = conducting_faces(insulated)
-    with np.errstate(invalid="ignore"):
-        fx = np.diff(logu, axis=-1) / dx            # (..., H, W-1), +x
-        fy = -np.diff(logu, axis=-2) / dy           # (..., H-1, W), +y is up (row index down)
-    fx = np.where(gx & np.isfinite(fx), fx, 0.0)
-    fy = np.where(gy & np.isfinite(fy), fy, 0.0)
-    s = np.zeros(logu.shape + (2,))
+    hot = u > 0
+    with np.errstate(divide="ignore"):
+        logu = np.where(hot, np.log(u), 0.0).astype(np.float32)
+    fx = np.diff(logu, axis=-1) * np.float32(1.0 / dx) * (gx & hot[..., :, 1:] & hot[..., :, :-1])
+    fy = np.diff(logu, axis=-2) * np.float32(-1.0 / dy) * (gy & hot[..., 1:, :] & hot[..., :-1, :])
+    s = np.zeros(u.shape + (2,), dtype=np.float32)
     s[..., :, 1:, 0] += 0.5 * fx
     s[..., :, :-1, 0] += 0.5 * fx
     s[..., 1:, :, 1] += 0.5 * fy
@@ -57,9 +61,13 @@ def score_field(u: np.ndarray, insulated: np.ndarray, reachable: np.ndarray, sig
     u: (L, S, H, W) heat; reachable: (S, H, W); sigmas: (L,) units.
     Returns (L, S, H, W, 2) float32 in units^-1.
     """
-    s = face_gradient_score(log_heat(u), insulated, dx, dy)
-    s[:, ~reachable] = 0.0
+    s = face_gradient_score(u, insulated, dx, dy)
+    s *= reachable[None, ..., None]
+    escape = np.zeros(reachable.shape + (2,), dtype=np.float32)      # (S, H, W, 2)
+    done: dict[bytes, int] = {}
     for k in range(reachable.shape[0]):
-        esc = escape_field(reachable[k], insulated)
-        s[:, k] += esc[None] / (np.asarray(sigmas)[:, None, None, None] ** 2)
-    return s.astype(np.float32)
+        key = np.packbits(reachable[k]).tobytes()
+        escape[k] = escape[done[key]] if key in done else escape_field(reachable[k], insulated)
+        done.setdefault(key, k)
+    s += escape[None] * (1.0 / np.asarray(sigmas, dtype=np.float32) ** 2)[:, None, None, None, None]
+    return s

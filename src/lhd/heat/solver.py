@@ -45,20 +45,31 @@ def lattice_kernel(d: np.ndarray, tau: float, kind: StepKind) -> np.ndarray:
         return np.power(rho, d) / np.sqrt(1.0 + 4.0 * tau)
 
 
+@lru_cache(maxsize=512)
+def _lattice_table(tau: float, kind: StepKind) -> np.ndarray:
+    """G(d) for d = 0 .. D, D where G falls below float64 range (exact) or rho^D < 1e-300."""
+    if kind == "exact":
+        reach = int(12.0 * np.sqrt(tau) + 40.0)                  # Gaussian-like decay past ~8 sqrt(2 tau)
+    else:
+        g = lattice_kernel(np.array([0, 1]), tau, kind)
+        reach = int(700.0 / max(-np.log(g[1] / g[0]), 1e-3)) + 1
+    return lattice_kernel(np.arange(reach + 1), tau, kind)
+
+
 @lru_cache(maxsize=4096)
 def segment_kernel(n: int, tau: float, kind: StepKind) -> np.ndarray:
-    """(n, n) kernel K[i, j] of one 1-D step on a segment of n cells with zero-flux ends."""
+    """(n, n) kernel K[i, j] of one 1-D step on a segment of n cells with zero-flux ends:
+    K[i, j] = sum_k G(i - j + 2nk) + G(i + j + 1 + 2nk)  (images of reflecting ends)."""
+    table = _lattice_table(tau, kind)
+    dmax = len(table) - 1
+    kmax = dmax // (2 * n) + 1
     i = np.arange(n)[:, None]
     j = np.arange(n)[None, :]
-    if kind == "exact":
-        reach = 12.0 * np.sqrt(tau) + 40.0                   # Gaussian-like decay beyond ~8 sqrt(2 tau)
-    else:
-        rho = lattice_kernel(np.array(1), tau, kind) / lattice_kernel(np.array(0), tau, kind)
-        reach = 700.0 / max(-np.log(rho), 1e-3)              # rho^reach below float64 range
-    kmax = int(np.ceil(reach / (2 * n))) + 1
     k = np.arange(-kmax, kmax + 1)[:, None, None]
-    with np.errstate(under="ignore"):
-        out = (lattice_kernel(i - j + 2 * n * k, tau, kind) + lattice_kernel(i + j + 1 + 2 * n * k, tau, kind)).sum(0)
+    out = np.zeros((n, n))
+    for d in (i - j + 2 * n * k, i + j + 1 + 2 * n * k):
+        d = np.abs(d)
+        out += np.where(d <= dmax, table[np.minimum(d, dmax)], 0.0).sum(0)
     out.setflags(write=False)
     return out
 
@@ -113,31 +124,33 @@ class SplitHeatSolver:
             out[idx] = (kern @ g).reshape(n, -1, s).transpose(1, 0, 2)
         return out
 
-    def step(self, v: np.ndarray, h: float, kind: StepKind, order: int) -> np.ndarray:
-        axes = (0, 1) if order == 0 else (1, 0)
-        for a in axes:
-            v = self._sweep(v, a, h, kind)
-        return v
+    def switch_level(self, times: np.ndarray) -> int:
+        """First level whose sigma is at least exact_from_cells cells (len(times) if none)."""
+        sigma_cells = np.sqrt(2.0 * np.asarray(times)) / min(self.dx, self.dy)
+        above = np.flatnonzero(sigma_cells >= self.exact_from_cells)
+        return int(above[0]) if len(above) else len(times)
 
-    def plan_steps(self, times: np.ndarray, substeps: int, first_substeps: int,
-                   implicit_substeps: int = 1) -> list[tuple[int, float, StepKind]]:
-        """(level, h, kind) for every sub-step that ends at or before each level time."""
-        cell = min(self.dx, self.dy)
-        steps, t_prev = [], 0.0
-        for level, t in enumerate(times):
-            sigma_cells = np.sqrt(2.0 * t) / cell
-            kind: StepKind = "exact" if sigma_cells >= self.exact_from_cells else "implicit"
-            m = first_substeps if level == 0 else (substeps if kind == "exact" else implicit_substeps)
-            steps += [(level, (t - t_prev) / m, kind)] * m
-            t_prev = t
-        return steps
+    def level_sweeps(self, dt: float, kind: StepKind, m: int, level: int) -> list[tuple[int, float]]:
+        """(axis, h) sweeps that advance one level interval dt in m split steps.
 
-    def solve(self, u0: np.ndarray, times: np.ndarray, substeps: int = 1, first_substeps: int = 8) -> np.ndarray:
-        """Heat at every level time.
+        implicit: Lie steps a(h) b(h) with alternating order; exact: Strang steps
+        a(h/2) b(h) a(h/2) with the inner half steps merged, a/b alternating per level."""
+        h = dt / m
+        a, b = (0, 1) if level % 2 == 0 else (1, 0)
+        if kind == "implicit":
+            return [ax for k in range(m) for ax in (((a, h), (b, h)) if k % 2 == 0 else ((b, h), (a, h)))]
+        out = [(a, h / 2)]
+        for k in range(m):
+            out += [(b, h), (a, h if k < m - 1 else h / 2)]
+        return out
 
-        u0: (S, H, W) initial heat per source set (zero on insulators).
-        times: (L,) strictly increasing heat times (units^2).
-        Returns u: (L, S, H, W) float64, u[l, s].sum() == u0[s].sum().
+    def solve(self, u0: np.ndarray, times: np.ndarray, substeps: int = 2, first_substeps: int = 8) -> np.ndarray:
+        """Heat at every level time, chained from t = 0.
+
+        Levels below `exact_from_cells` use implicit steps (first_substeps to the first level,
+        one between levels), the others exact steps (`substeps` per level interval).
+        u0: (S, H, W) initial heat per source set (zero on insulators); times: (L,) increasing (units^2).
+        Returns u: (L, S, H, W) float64 with u[l, s].sum() == u0[s].sum().
         """
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times[0] <= 0 or np.any(np.diff(times) <= 0):
@@ -146,11 +159,15 @@ class SplitHeatSolver:
         n_src, hh, ww = u0.shape
         v = np.ascontiguousarray(u0.reshape(n_src, hh * ww).T)   # (H*W, S)
         out = np.empty((len(times), n_src, hh, ww))
-        steps = self.plan_steps(times, substeps, first_substeps)
-        for k, (level, h, kind) in enumerate(steps):
-            v = self.step(v, h, kind, k % 2)
-            if k + 1 == len(steps) or steps[k + 1][0] != level:
-                out[level] = v.T.reshape(n_src, hh, ww)
+        switch = self.switch_level(times)
+        t_prev = 0.0
+        for level, t in enumerate(times):
+            kind: StepKind = "exact" if level >= switch else "implicit"
+            m = first_substeps if level == 0 else (substeps if kind == "exact" else 1)
+            for axis, h in self.level_sweeps(t - t_prev, kind, m, level):
+                v = self._sweep(v, axis, h, kind)
+            out[level] = v.T.reshape(n_src, hh, ww)
+            t_prev = t
         return out
 
 

@@ -44,7 +44,7 @@ class HeatDiffusionPlanner:
         t1 = time.perf_counter()
         rng = np.random.default_rng(seed)
         result = annealed_langevin(problem.starts, fields.score, fields.sigma, fields.target_of_robot, cfg, robot,
-                                   lambda a, b: segment_clearance(problem.scene, a, b), rng)
+                                   problem.scene.clearance, lambda a, b: segment_clearance(problem.scene, a, b), rng)
         t2 = time.perf_counter()
         times, states = time_stamps(result.states, cfg.max_speed)
         obst = obstacle_violations(problem.scene, states, times, robot.radius)

@@ -16,6 +16,9 @@ plain version (see docs in README "Planner"):
 * safety shield: a step whose segment would bring a robot within r of an
   obstacle, or a pair within d_safe, is not taken by the lower-priority robot
   (it waits), so every waypoint and segment is collision-free by construction;
+* pursuit floor: a robot not yet at its goal moves at least pursuit * max_step
+  along the score direction (the score's magnitude is not informative in the
+  far tail at small sigma, its direction is);
 * settling: after the last level, steps at sigma_min continue while any robot is
   not yet at its field's minimum (|s| sigma^2 < arrive_tol), up to settle_steps.
 """
@@ -39,15 +42,27 @@ def bilinear(field: np.ndarray, target: np.ndarray, pos: np.ndarray) -> np.ndarr
     r0 = np.minimum(np.floor(r).astype(int), h - 2) if h > 1 else np.zeros(len(r), int)
     c0 = np.minimum(np.floor(c).astype(int), w - 2) if w > 1 else np.zeros(len(c), int)
     fr, fc = (r - r0)[:, None], (c - c0)[:, None]
-    f = field[target]
-    n = np.arange(len(pos))
-    return ((1 - fr) * (1 - fc) * f[n, r0, c0] + (1 - fr) * fc * f[n, r0, c0 + 1]
-            + fr * (1 - fc) * f[n, r0 + 1, c0] + fr * fc * f[n, r0 + 1, c0 + 1])
+    k = np.asarray(target)
+    return ((1 - fr) * (1 - fc) * field[k, r0, c0] + (1 - fr) * fc * field[k, r0, c0 + 1]
+            + fr * (1 - fc) * field[k, r0 + 1, c0] + fr * fc * field[k, r0 + 1, c0 + 1])
 
 
 def cap_norm(v: np.ndarray, cap: float) -> np.ndarray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return v * np.minimum(1.0, cap / np.maximum(n, 1e-300))
+
+
+def langevin_drift(s: np.ndarray, alpha: float, max_step: float, min_step: np.ndarray) -> np.ndarray:
+    """0.5 alpha^2 s, its length clipped to [min_step, max_step] (N,) units.
+
+    The floor keeps robots that have not arrived moving along the field's direction
+    where |s| underestimates the distance (the fat implicit tail at small sigma,
+    where 0.5 alpha^2 |s| would be far below the Gaussian value 0.5 c^2 d).
+    """
+    drift = 0.5 * alpha ** 2 * s
+    n = np.linalg.norm(drift, axis=-1, keepdims=True)
+    length = np.clip(n, min_step[:, None], max_step)
+    return drift * (length / np.maximum(n, 1e-300))
 
 
 def priority_rank(arrived: np.ndarray) -> np.ndarray:
@@ -75,9 +90,9 @@ def barrier_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain:
 
 
 def segment_pair_min_distance(a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
-    """(N, N) minimum distance between robots moving linearly a0 -> a1 (N, 2) over one step."""
-    d0 = a0[:, None] - a0[None]
-    dd = (a1[:, None] - a1[None]) - d0
+    """(..., N, N) minimum distance between robots moving linearly a0 -> a1 (..., N, 2) over one step."""
+    d0 = a0[..., :, None, :] - a0[..., None, :, :]
+    dd = (a1[..., :, None, :] - a1[..., None, :, :]) - d0
     den = (dd ** 2).sum(-1)
     tau = np.clip(-(d0 * dd).sum(-1) / np.maximum(den, 1e-30), 0.0, 1.0)
     return np.linalg.norm(d0 + tau[..., None] * dd, axis=-1)
@@ -93,12 +108,14 @@ class SampleResult:
 
 def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, target: np.ndarray,
                       cfg: SamplerConfig, robot: RobotConfig,
+                      point_clearance: Callable[[np.ndarray], np.ndarray],
                       segment_clearance: Callable[[np.ndarray, np.ndarray], np.ndarray],
                       rng: np.random.Generator) -> SampleResult:
     """Sample trajectories from the score fields.
 
     starts (N, 2); score (L, K, H, W, 2); sigma (L,) ascending; target (N,) field per robot;
-    segment_clearance(p0, p1) -> (N,) minimum obstacle/border distance along each segment.
+    point_clearance(p) -> (N,) obstacle/border distance of points; segment_clearance(p0, p1) -> (N,)
+    its minimum along each segment (exact; only called for robots near an obstacle).
     """
     x = np.array(starts, dtype=float)
     n = len(x)
@@ -121,19 +138,24 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
             break
         alpha = cfg.step_scale * sigma[level]
         s = bilinear(score[level], target, x)
-        drift = cap_norm(0.5 * alpha ** 2 * s, cfg.max_step)
+        drift = langevin_drift(s, alpha, cfg.max_step, np.where(arrived, 0.0, cfg.pursuit * cfg.max_step))
         rank = priority_rank(arrived)
         bar = barrier_displacement(x, rank, d_margin, cfg.barrier_gain, cfg.yield_weight, cfg.swirl)
         noise = min(cfg.noise_scale * alpha, cfg.noise_cap) * rng.standard_normal(x.shape)
         step = cap_norm(drift + bar + noise, 2.0 * cfg.max_step)
         new = x + step
         # safety shield: obstacles (try the pure score step, else wait) ...
-        bad = segment_clearance(x, new) < robot.radius * 1.02
-        if bad.any():
-            new[bad] = x[bad] + drift[bad]
-            still = bad & (segment_clearance(x, new) < robot.radius * 1.02)
-            new[still] = x[still]
-            held += int(still.sum())
+        r_shield = robot.radius * 1.02
+        near = point_clearance(x) < r_shield + np.linalg.norm(new - x, axis=-1)   # others cannot touch
+        if near.any():
+            bad = np.zeros(n, dtype=bool)
+            bad[near] = segment_clearance(x[near], new[near]) < r_shield
+            if bad.any():
+                new[bad] = x[bad] + drift[bad]
+                still = np.zeros(n, dtype=bool)
+                still[bad] = segment_clearance(x[bad], new[bad]) < r_shield
+                new[still] = x[still]
+                held += int(still.sum())
         # ... and robot pairs: the lower-priority robot of a violating pair waits
         for _ in range(n):
             dmin = segment_pair_min_distance(x, new)

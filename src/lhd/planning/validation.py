@@ -69,7 +69,7 @@ def pair_violations(pos: np.ndarray, times: np.ndarray, d_safe: float) -> list[l
     if len(pos) < 2:
         dmin = np.linalg.norm(pos[0][:, None] - pos[0][None], axis=-1)[None]
     else:
-        dmin = np.stack([segment_pair_min_distance(pos[k], pos[k + 1]) for k in range(len(pos) - 1)])
+        dmin = segment_pair_min_distance(pos[:-1], pos[1:])                 # (T-1, N, N)
     for i in range(n):
         for j in range(i + 1, n):
             bad = np.flatnonzero(dmin[:, i, j] < d_safe - 1e-9)

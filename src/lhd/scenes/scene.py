@@ -126,7 +126,7 @@ def sample_free_points(boxes, n: int, rng: np.random.Generator, clearance: float
 def place_objects(boxes, kinds: list[str], rng: np.random.Generator, positions: np.ndarray | None = None,
                   clearance: float = 0.16) -> tuple[ObjectInstance, ...]:
     if positions is None:
-        positions = sample_free_points(boxes, len(kinds), rng, clearance=clearance, separation=0.2)
+        positions = sample_free_points(boxes, len(kinds), rng, clearance=clearance, separation=0.2, extent=0.9)
     return tuple(ObjectInstance(k, float(p[0]), float(p[1])) for k, p in zip(kinds, positions))
 
 

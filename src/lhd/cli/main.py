@@ -1,0 +1,283 @@
+"""Command line: `lhd plan`, `lhd fields`, `lhd demo`.
+
+Bad input exits with status 2 and one line naming the problem; `--strict` makes a
+plan whose team failed exit with status 3.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from lhd.config import ConfigError, PlannerConfig
+from lhd.planning.interface import Problem, ProblemError, Task
+
+EXIT_BAD_INPUT, EXIT_TEAM_FAILED = 2, 3
+DEMO_FILE = Path(__file__).resolve().parent.parent / "data" / "demo.json"
+
+
+class UsageError(Exception):
+    """Bad command-line input; printed as one line, exit status 2."""
+
+
+# -- parsing helpers ------------------------------------------------------------------------
+def _xy(text: str, what: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(f"{what} {text!r} is not of the form X,Y (e.g. -0.5,0.25)") from None
+    return x, y
+
+
+def _add_scene_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("scene (one of)")
+    g.add_argument("--family", help="map family: drop_region, conveyor, room, shelf, empty")
+    g.add_argument("--variant", type=int, default=0, help="benchmark variant 0..11 (default 0)")
+    g.add_argument("--scene", help="scene JSON written by lhd (Scene.save)")
+    g.add_argument("--image", help="top-down RGB image (PNG) of the user's scene")
+    g.add_argument("--mask", help="obstacle mask PNG, same size as --image (dark = obstacle)")
+    g.add_argument("--goals", help="goals JSON: [{\"kind\": \"apple\", \"x\": 0.5, \"y\": -0.2}, ...]")
+    g.add_argument("--movingai", help="MovingAI .map grid (obstacles only)")
+    g.add_argument("--resolution", type=int, default=None,
+                   help="grid resolution HxH (families: default 64; MovingAI: default 4 cells per map cell, max 128)")
+    p.add_argument("--robot-radius", type=float, default=None, help="robot radius r in units (d_safe = 2r); default 0.05")
+
+
+def _config(args) -> PlannerConfig:
+    cfg = PlannerConfig()
+    if args.robot_radius is not None:
+        cfg = cfg.with_robot_radius(args.robot_radius)
+    try:
+        return cfg.validate()
+    except ConfigError as e:
+        raise UsageError(str(e)) from None
+
+
+def _load_scene(args, robots_for_case: int | None = None):
+    """(scene, case problem or None)."""
+    from lhd.scenes.families import UnknownMapError, check_family
+    from lhd.scenes.scene import Scene, SceneError, benchmark_scene
+    from lhd.scenes.user import movingai_scene, scene_from_files
+    sources = [bool(args.family), bool(args.scene), bool(args.mask or args.image), bool(args.movingai)]
+    if sum(sources) > 1:
+        raise UsageError("give one scene: --family, --scene, --image/--mask/--goals or --movingai")
+    try:
+        if args.scene:
+            return Scene.load(args.scene), None
+        if args.mask or args.image:
+            if not args.mask:
+                raise UsageError("--image needs --mask (the oracle field needs the obstacles)")
+            return scene_from_files(args.image, args.mask, args.goals), None
+        if args.movingai:
+            from lhd.scenes.user import read_movingai_map
+            side = max(read_movingai_map(args.movingai).shape)
+            res = args.resolution or min(4 * side, 128)
+            return movingai_scene(args.movingai, res), None
+        family = args.family or "room"
+        check_family(family)
+        res = args.resolution or 64
+        if res < 16:
+            raise UsageError(f"--resolution must be at least 16, got {res}")
+        if robots_for_case is not None:
+            from lhd.planning.problems import sample_case
+            prob = sample_case(family, args.variant, robots_for_case, args.seed, res)
+            return prob.scene, prob
+        return benchmark_scene(family, args.variant, res), None
+    except (UnknownMapError, SceneError) as e:
+        raise UsageError(str(e)) from None
+
+
+def _problem(args, cfg: PlannerConfig) -> Problem:
+    from lhd.scenes.instructions import instruction
+    from lhd.scenes.scene import SceneError, sample_free_points
+    starts = [_xy(s, "--starts") for s in args.starts] if args.starts else None
+    if args.robots is not None and args.robots <= 0:
+        raise UsageError(f"the number of robots must be positive, got {args.robots}")
+    explicit = starts is not None or args.instructions or args.goals_xy or args.scen
+    n_case = None if explicit or args.scene or args.mask or args.image or args.movingai else (args.robots or 9)
+    scene, case = _load_scene(args, n_case)
+    if case is not None:
+        return case
+    rng = np.random.default_rng(args.seed)
+    if args.scen:
+        if not args.movingai:
+            raise UsageError("--scen needs --movingai")
+        from lhd.scenes.user import read_movingai_map, read_movingai_scen
+        n = args.robots or 9
+        try:
+            s, g = read_movingai_scen(args.scen, read_movingai_map(args.movingai).shape, n)
+        except SceneError as e:
+            raise UsageError(str(e)) from None
+        return Problem.from_goals(scene, s, g)
+    if args.goals_xy:
+        tasks = tuple(Task(goal=_xy(g, "--goals-xy")) for g in args.goals_xy)
+    elif args.instructions:
+        tasks = tuple(Task(instruction=i) for i in args.instructions)
+    else:
+        if not scene.objects:
+            raise UsageError("this scene has no goal objects: give --goals-xy X,Y ... (one per robot)")
+        n = args.robots or (len(starts) if starts else min(9, len(scene.objects)))
+        kinds = [o.kind for o in scene.objects]
+        tasks = tuple(Task(instruction=instruction(kinds[i % len(kinds)], rng)) for i in range(n))
+    n = len(tasks)
+    if args.robots is not None and args.robots != n and (args.instructions or args.goals_xy):
+        raise UsageError(f"--robots {args.robots} but {n} instructions/goals were given")
+    if starts is None:
+        try:
+            starts = sample_free_points(scene.boxes, n, rng, clearance=max(0.16, 2 * cfg.robot.radius),
+                                        separation=max(0.15, 1.5 * cfg.robot.safe_distance), extent=0.9)
+        except SceneError as e:
+            raise UsageError(f"cannot place {n} random starts: {e}") from None
+    if len(starts) != n:
+        raise UsageError(f"{len(starts)} starts for {n} robots: give one --starts X,Y per instruction/goal")
+    return Problem(scene, np.asarray(starts, dtype=float), tasks)
+
+
+def _summary(plan) -> str:
+    rows = [f"{'robot':>5}  {'task':<34} {'ok':<3} {'length m':>8}  reason"]
+    from lhd.config import METRES_PER_UNIT
+    for r in plan.robots:
+        length = np.linalg.norm(np.diff(r.waypoints[:, 1:], axis=0), axis=1).sum() * METRES_PER_UNIT
+        rows.append(f"{r.robot:>5}  {r.task[:34]:<34} {'yes' if r.success else 'NO':<3} {length:8.2f}  "
+                    f"{'; '.join(r.reasons)}")
+    t = plan.timings
+    rows.append(f"team success: {plan.success}   planning time {t['total']:.3f} s "
+                f"(fields {t['fields']:.3f}, sampling {t['sampling']:.3f}, validation {t['validation']:.3f})")
+    return "\n".join(rows)
+
+
+def write_plan_outputs(problem: Problem, plan, out: Path, radius: float, gif: bool = True) -> None:
+    from lhd.io import atomic_write_text
+    from lhd.visualisation.plots import animate_plan, plot_plan
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "plan.json", json.dumps(plan.to_dict(), indent=1))
+    plot_plan(problem.scene, plan, out / "plan.png", radius)
+    if gif:
+        animate_plan(problem.scene, plan, out / "plan.gif", radius)
+
+
+def _make_planner(args, cfg):
+    from lhd.planning.heat_planner import HeatDiffusionPlanner
+    if args.field != "oracle":
+        raise UsageError(f"unknown field {args.field!r}; available: oracle")
+    return HeatDiffusionPlanner(config=cfg)
+
+
+def cmd_plan(args) -> int:
+    cfg = _config(args)
+    problem = _problem(args, cfg)
+    planner = _make_planner(args, cfg)
+    try:
+        plan = planner.plan(problem, seed=args.seed)
+    except ProblemError as e:
+        raise UsageError(str(e)) from None
+    out = Path(args.out)
+    write_plan_outputs(problem, plan, out, cfg.robot.radius, gif=not args.no_gif)
+    print(_summary(plan))
+    print(f"wrote {out / 'plan.json'}, {out / 'plan.png'}" + ("" if args.no_gif else f", {out / 'plan.gif'}"))
+    return EXIT_TEAM_FAILED if (args.strict and not plan.success) else 0
+
+
+def cmd_fields(args) -> int:
+    from lhd.io import atomic_write_bytes
+    from lhd.planning.fields import OracleFieldProvider
+    from lhd.visualisation.plots import plot_fields
+    import io
+    cfg = _config(args)
+    scene, _ = _load_scene(args)
+    if args.goal_xy:
+        task = Task(goal=_xy(args.goal_xy, "--goal-xy"))
+    else:
+        task = Task(instruction=args.instruction or "go to the apple")
+    provider = OracleFieldProvider(cfg.heat, cfg.robot)
+    try:
+        f = provider.fields(scene, [task])
+    except ProblemError as e:
+        raise UsageError(str(e)) from None
+    score = f.score[:, 0]
+    L = len(f.sigma)
+    levels = args.levels or sorted({0, L // 4, L // 2, L - 1})
+    if any(not 0 <= lv < L for lv in levels):
+        raise UsageError(f"levels must be in 0..{L - 1}")
+    plot_fields(scene, f.sigma, score, levels, args.out, f.insulated, title=task.label)
+    if args.npz:
+        buf = io.BytesIO()
+        np.savez_compressed(buf, sigma=f.sigma, score=score, mask=scene.mask, inflated=f.insulated,
+                            sources=f.sources[0], extent=np.array([-1.0, 1.0, -1.0, 1.0]),
+                            reachable=f.reachable[0])
+        atomic_write_bytes(args.npz, buf.getvalue())
+    print(f"wrote {args.out}" + (f" and {args.npz}" if args.npz else ""))
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from lhd.planning.heat_planner import HeatDiffusionPlanner
+    from lhd.scenes.scene import Scene
+    d = json.loads(DEMO_FILE.read_text())
+    scene = Scene.from_dict(d["scene"])
+    problem = Problem.from_instructions(scene, d["starts"], d["instructions"])
+    planner = HeatDiffusionPlanner()
+    plan = planner.plan(problem, seed=0)
+    out = Path(args.out)
+    write_plan_outputs(problem, plan, out, planner.config.robot.radius)
+    print(f"lhd demo: {problem.num_robots} robots on '{scene.name}' with instructions, oracle heat field")
+    print(_summary(plan))
+    print(f"files: {(out / 'plan.png').resolve()}, {(out / 'plan.gif').resolve()}, {(out / 'plan.json').resolve()}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="lhd", description="Language-conditioned heat-diffusion multi-robot planner")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    pp = sub.add_parser("plan", help="plan trajectories for a team of robots")
+    _add_scene_args(pp)
+    pp.add_argument("--robots", type=int, default=None, help="number of robots (default 9)")
+    pp.add_argument("--starts", nargs="+", metavar="X,Y", help="start positions in units")
+    pp.add_argument("--instructions", nargs="+", metavar="TEXT", help="one instruction per robot")
+    pp.add_argument("--goals-xy", nargs="+", metavar="X,Y", help="goal positions instead of instructions")
+    pp.add_argument("--scen", help="MovingAI .scen: starts and goals of the first --robots agents")
+    pp.add_argument("--field", default="oracle", help="score field: oracle (exact heat)")
+    pp.add_argument("--seed", type=int, default=0)
+    pp.add_argument("--out", default="lhd-plan", help="output directory")
+    pp.add_argument("--strict", action="store_true", help="exit with status 3 if the team fails")
+    pp.add_argument("--no-gif", action="store_true", help="skip the animation")
+    pp.set_defaults(func=cmd_plan)
+
+    pf = sub.add_parser("fields", help="draw the score field of one instruction")
+    _add_scene_args(pf)
+    pf.add_argument("--instruction", help="instruction (default 'go to the apple')")
+    pf.add_argument("--goal-xy", metavar="X,Y", help="a goal position instead of an instruction")
+    pf.add_argument("--levels", type=int, nargs="+", help="levels to draw (default four spread levels)")
+    pf.add_argument("--out", default="fields.png")
+    pf.add_argument("--npz", help="also save sigma, score, mask, inflated, sources, extent")
+    pf.set_defaults(func=cmd_fields, seed=0)
+
+    pd = sub.add_parser("demo", help="plan for 9 robots on the shipped scene")
+    pd.add_argument("--out", default="lhd-demo")
+    pd.set_defaults(func=cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except UsageError as e:
+        print(f"lhd: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (ProblemError, ConfigError) as e:
+        print(f"lhd: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as e:
+        print(f"lhd: error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""Plan metrics, one function each. Lengths are reported in metres (1 unit = 9 m).
+
+Inputs are synchronised waypoints: times (T,) seconds and positions (T, N, 2) units.
+Per-robot values are averaged over robots.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from lhd.config import METRES_PER_UNIT
+from lhd.planning.interface import Plan
+from lhd.planning.sampler import segment_pair_min_distance
+from lhd.planning.validation import segment_clearance
+from lhd.scenes.scene import Scene
+
+
+def team_success(plans: list[Plan]) -> float:
+    """Fraction of plans in which every robot succeeded."""
+    return float(np.mean([p.success for p in plans])) if plans else float("nan")
+
+
+def path_length(pos: np.ndarray) -> float:
+    """Mean over robots of sum_t |q(t+1) - q(t)|, in metres."""
+    return float(np.linalg.norm(np.diff(pos, axis=0), axis=-1).sum(axis=0).mean() * METRES_PER_UNIT)
+
+
+def velocities(times: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """(T-1, N, 2) velocities in m/s of each segment."""
+    dt = np.diff(times)[:, None, None]
+    return np.diff(pos, axis=0) * METRES_PER_UNIT / np.where(dt > 0, dt, np.inf)
+
+
+def smoothness(times: np.ndarray, pos: np.ndarray) -> float:
+    """Mean over robots and t of |v(t+1) - v(t)| in m/s (MMD's definition); 0 for a straight
+    line at constant speed."""
+    v = velocities(times, pos)
+    if len(v) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(v, axis=0), axis=-1).mean())
+
+
+def energy(times: np.ndarray, pos: np.ndarray) -> float:
+    """Mean over robots of the kinetic-energy integral sum_t |v(t)|^2 dt for unit mass, in m^2/s
+    (J per kg, times 2): lower means slower, shorter motion."""
+    v = velocities(times, pos)
+    dt = np.diff(times)[:, None]
+    return float(((v ** 2).sum(-1) * dt).sum(axis=0).mean())
+
+
+def min_obstacle_distance(scene: Scene, pos: np.ndarray) -> float:
+    """Smallest distance between a robot centre and an obstacle or the border along the whole
+    trajectory (segments checked exactly), in metres. Subtract r to get the body gap."""
+    if len(pos) < 2:
+        return float(scene.clearance(pos[0]).min() * METRES_PER_UNIT)
+    return float(segment_clearance(scene, pos[:-1], pos[1:]).min() * METRES_PER_UNIT)
+
+
+def min_robot_distance(pos: np.ndarray) -> float:
+    """Smallest centre distance between two robots at any time (continuous), in metres; inf for one robot."""
+    if pos.shape[1] < 2:
+        return float("inf")
+    p1 = pos[1:] if len(pos) > 1 else pos
+    d = segment_pair_min_distance(pos[:-1] if len(pos) > 1 else pos, p1)
+    n = pos.shape[1]
+    d[..., np.arange(n), np.arange(n)] = np.inf
+    return float(d.min() * METRES_PER_UNIT)
+
+
+def plan_metrics(scene: Scene, plan: Plan) -> dict[str, float]:
+    t, p = plan.times(), plan.positions()
+    return {"success": float(plan.success), "planning_time_s": plan.timings.get("total", float("nan")),
+            "path_length_m": path_length(p), "smoothness": smoothness(t, p), "energy": energy(t, p),
+            "min_obstacle_distance_m": min_obstacle_distance(scene, p), "min_robot_distance_m": min_robot_distance(p)}
