@@ -47,8 +47,8 @@ class HeatConfig:
     num_levels: int = 20          # L noise levels (paper: 20)
     sigma_min: float = 0.02       # smallest sigma (units)
     sigma_max: float = 1.0        # largest sigma (units)
-    substeps: int = 2             # exact split steps between consecutive levels
-    first_substeps: int = 8       # split steps from t = 0 to the first level (more turns reachable)
+    substeps: int = 3             # time steps between consecutive levels
+    first_substeps: int = 2       # steps from t = 0 to the first level
 
     def validate(self) -> "HeatConfig":
         if self.num_levels < 1:

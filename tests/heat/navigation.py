@@ -86,6 +86,7 @@ def navigation_fraction(score: np.ndarray, insulated: np.ndarray, reachable: np.
     max_steps = int(ratio * g.max() / half) + 8
     tol = max(2 * half, sigma)
     reached, entered, length = follow(score, clearance, radius, starts, sources, max_steps, tol)
-    ok = reached & ~entered & (length <= ratio * g)
+    slack = 2 * half                      # half-cell step quantisation and the reach radius
+    ok = reached & ~entered & (length <= ratio * g + slack)
     return float(ok.mean()), {"reached": float(reached.mean()), "entered": float(entered.mean()),
-                              "too_long": float((reached & (length > ratio * g)).mean()), "cells": len(ok)}
+                              "too_long": float((reached & (length > ratio * g + slack)).mean()), "cells": len(ok)}

@@ -4,8 +4,10 @@ Face differences of log u respect zero flux: a face that touches an insulator
 contributes a zero gradient (no central difference mixes in a wall's value),
 and the cell value is the mean of its two faces along each axis. Cells outside
 the heat domain (insulators, including the inflation band) get an escape field
-(p_nearest_reachable - p) / sigma^2 that points back to the nearest cell the
-heat reaches; free cells no source can reach get 0 and are marked unreachable.
+that points back to the nearest cell the heat reaches, of length
+max(d / sigma^2, ESCAPE_MIN / sigma) for a distance d: the Gaussian pull of that
+cell, and never weaker than the score 3 sigma from a goal, so that in the band it
+dominates any along-wall component; free cells no source can reach get 0 and are marked unreachable.
 """
 from __future__ import annotations
 
@@ -14,6 +16,8 @@ from scipy import ndimage
 
 from lhd.heat.solver import conducting_faces
 from lhd.scenes.geometry import cell_centres
+
+ESCAPE_MIN = 3.0
 
 
 def log_heat(u: np.ndarray) -> np.ndarray:
@@ -30,15 +34,17 @@ def face_gradient_score(u: np.ndarray, insulated: np.ndarray, dx: float, dy: flo
     """
     gx, gy = conducting_faces(insulated)
     hot = u > 0
-    with np.errstate(divide="ignore"):
-        logu = np.where(hot, np.log(u), 0.0).astype(np.float32)
-    fx = np.diff(logu, axis=-1) * np.float32(1.0 / dx) * (gx & hot[..., :, 1:] & hot[..., :, :-1])
-    fy = np.diff(logu, axis=-2) * np.float32(-1.0 / dy) * (gy & hot[..., 1:, :] & hot[..., :-1, :])
+    logu = np.zeros(u.shape, dtype=np.float32)
+    np.log(u, out=logu, where=hot, casting="same_kind")
+    fx = np.diff(logu, axis=-1)
+    fx *= (gx & hot[..., :, 1:] & hot[..., :, :-1]) * np.float32(0.5 / dx)
+    fy = np.diff(logu, axis=-2)
+    fy *= (gy & hot[..., 1:, :] & hot[..., :-1, :]) * np.float32(-0.5 / dy)
     s = np.zeros(u.shape + (2,), dtype=np.float32)
-    s[..., :, 1:, 0] += 0.5 * fx
-    s[..., :, :-1, 0] += 0.5 * fx
-    s[..., 1:, :, 1] += 0.5 * fy
-    s[..., :-1, :, 1] += 0.5 * fy
+    s[..., :, 1:, 0] += fx
+    s[..., :, :-1, 0] += fx
+    s[..., 1:, :, 1] += fy
+    s[..., :-1, :, 1] += fy
     return s
 
 
@@ -63,11 +69,15 @@ def score_field(u: np.ndarray, insulated: np.ndarray, reachable: np.ndarray, sig
     """
     s = face_gradient_score(u, insulated, dx, dy)
     s *= reachable[None, ..., None]
-    escape = np.zeros(reachable.shape + (2,), dtype=np.float32)      # (S, H, W, 2)
-    done: dict[bytes, int] = {}
+    sig = np.asarray(sigmas, dtype=np.float32)[:, None, None]
+    done: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
     for k in range(reachable.shape[0]):
         key = np.packbits(reachable[k]).tobytes()
-        escape[k] = escape[done[key]] if key in done else escape_field(reachable[k], insulated)
-        done.setdefault(key, k)
-    s += escape[None] * (1.0 / np.asarray(sigmas, dtype=np.float32) ** 2)[:, None, None, None, None]
+        if key not in done:
+            esc = escape_field(reachable[k], insulated).astype(np.float32)              # (H, W, 2)
+            d = np.linalg.norm(esc, axis=-1)
+            done[key] = (esc / np.maximum(d, 1e-12)[..., None], d)
+        unit, d = done[key]
+        length = np.maximum(d / sig ** 2, ESCAPE_MIN / sig) * (d > 0)                  # (L, H, W)
+        s[:, k] += unit[None] * length[..., None]
     return s

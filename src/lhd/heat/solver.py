@@ -3,64 +3,55 @@
 Space: 5-point finite volumes on the cell grid. A face between two free cells
 conducts; faces touching an insulator or the map border carry zero flux.
 
-Time: dimensional splitting (Lie, alternating x-y / y-x order). Each 1-D step
-acts on every run ("segment") of free cells along a row or column with a dense
-positive kernel written in closed form on the infinite lattice and folded by
-the method of images (reflecting ends = zero flux):
+Time, chained from t = 0 through the level times:
 
-* exact step   exp(-tau L_1d):  G(d) = exp(-2 tau) I_d(2 tau)           (Bessel)
-* implicit step (I + tau L_1d)^-1: G(d) = rho^|d| / sqrt(1 + 4 tau)       (backward Euler)
+* small levels (sigma below `exact_from_cells` cells): unsplit 2-D backward
+  Euler, (I + h L) u_new = u_old, with a sparse LU factorised once per step size
+  and cached. I + h L is a diagonally dominant M-matrix: its inverse is positive
+  and the LU sweeps only add positive terms, so the far tail keeps full relative
+  accuracy (about 1e-100 at 100+ cells geodesic distance on 64x64, never a
+  clamp, no checkerboard, no exact zeros) and its log-gradient follows the
+  geodesic. An exact kernel would underflow to 0 there at these sigma.
+* middle levels (up to sigma = `smooth_from_sigma`): exact 1-D steps exp(-tau L_1d) in Strang splitting
+  a(h/2) b(h) a(h/2). Each acts on every run ("segment") of free cells of a row
+  or column with a dense kernel in closed form, the lattice heat kernel
+  G(d) = exp(-2 tau) I_d(2 tau) folded by the method of images (reflecting ends
+  = zero flux), tau = h / dx^2. In open space the axes commute, so these steps
+  have no time error at all: the field is the lattice heat kernel, Gaussian to
+  lattice accuracy; splitting error appears only at obstacle corners.
 
-with tau = h / dx^2. In open space the two axes commute, so exact steps give
-the lattice heat kernel with no time error at all (Gaussian to lattice
-accuracy); splitting error appears only at obstacle corners. The smallest
-levels use implicit steps: their kernel has a fatter (geometric) tail, so the
-far tail of u stays far above float64 underflow (an exact kernel at sigma below
-~1.5 cells underflows to 0 at 100+ cells geodesic distance, which would leave
-cells with no field). Every kernel entry is a positive closed-form value and
-each application only sums positive terms, so tiny tail values keep full
-relative accuracy; kernels are column-stochastic, so heat is conserved exactly.
-Kernels depend only on (kind, segment length, tau) and are cached globally.
+* large levels: unsplit backward Euler again. There the field is smooth and the
+  split steps would be long (tau of tens of cells^2), and their splitting error at
+  obstacle corners grows with tau (measured against the exact matrix exponential:
+  30-90% score error at the top levels with split steps, about 10% with three
+  implicit steps per level; benchmarks/heat_solver.py prints the errors).
+
+Every kernel entry is positive and column-stochastic, so heat is conserved
+exactly and positivity is preserved. Kernels depend only on (segment length,
+tau) and are cached globally.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Literal
 
 import numpy as np
-from scipy import ndimage, special
-
-StepKind = Literal["exact", "implicit"]
-
-
-# -- 1-D kernels ---------------------------------------------------------------------------
-def lattice_kernel(d: np.ndarray, tau: float, kind: StepKind) -> np.ndarray:
-    """Infinite-lattice kernel G(d) of one 1-D step of length tau (cells^2)."""
-    d = np.abs(d)
-    if kind == "exact":
-        return special.ive(d, 2.0 * tau)
-    rho = (1.0 + 2.0 * tau - np.sqrt(1.0 + 4.0 * tau)) / (2.0 * tau)
-    with np.errstate(under="ignore"):
-        return np.power(rho, d) / np.sqrt(1.0 + 4.0 * tau)
+from scipy import ndimage, sparse, special
+from scipy.sparse.linalg import splu
 
 
+# -- exact 1-D kernels --------------------------------------------------------------------
 @lru_cache(maxsize=512)
-def _lattice_table(tau: float, kind: StepKind) -> np.ndarray:
-    """G(d) for d = 0 .. D, D where G falls below float64 range (exact) or rho^D < 1e-300."""
-    if kind == "exact":
-        reach = int(12.0 * np.sqrt(tau) + 40.0)                  # Gaussian-like decay past ~8 sqrt(2 tau)
-    else:
-        g = lattice_kernel(np.array([0, 1]), tau, kind)
-        reach = int(700.0 / max(-np.log(g[1] / g[0]), 1e-3)) + 1
-    return lattice_kernel(np.arange(reach + 1), tau, kind)
+def _bessel_table(tau: float) -> np.ndarray:
+    """G(d) = exp(-2 tau) I_d(2 tau) for d = 0 .. D, past D it is negligible (< 1e-300 G(0))."""
+    return special.ive(np.arange(int(12.0 * np.sqrt(tau) + 40.0) + 1), 2.0 * tau)
 
 
 @lru_cache(maxsize=4096)
-def segment_kernel(n: int, tau: float, kind: StepKind) -> np.ndarray:
-    """(n, n) kernel K[i, j] of one 1-D step on a segment of n cells with zero-flux ends:
-    K[i, j] = sum_k G(i - j + 2nk) + G(i + j + 1 + 2nk)  (images of reflecting ends)."""
-    table = _lattice_table(tau, kind)
+def segment_kernel(n: int, tau: float) -> np.ndarray:
+    """(n, n) kernel exp(-tau L) of a segment of n cells with zero-flux ends:
+    K[i, j] = sum_k G(i - j + 2nk) + G(i + j + 1 + 2nk)  (images of the reflecting ends)."""
+    table = _bessel_table(tau)
     dmax = len(table) - 1
     kmax = dmax // (2 * n) + 1
     i = np.arange(n)[:, None]
@@ -74,9 +65,8 @@ def segment_kernel(n: int, tau: float, kind: StepKind) -> np.ndarray:
     return out
 
 
-# -- segments of free cells ------------------------------------------------------------
 def _runs(free_lines: np.ndarray, flat_index: np.ndarray) -> dict[int, np.ndarray]:
-    """Group runs of True along each line by length: {n: (count, n) flat indices}."""
+    """Runs of True along each line grouped by length: {n: (count, n) flat indices}."""
     groups: dict[int, list[np.ndarray]] = {}
     for line, idx in zip(free_lines, flat_index):
         padded = np.concatenate([[False], line, [False]])
@@ -92,36 +82,75 @@ def conducting_faces(insulated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return free[:, 1:] & free[:, :-1], free[1:, :] & free[:-1, :]
 
 
+def laplacian(insulated: np.ndarray, dx: float, dy: float) -> sparse.csc_matrix:
+    """(F, F) finite-volume Laplacian L (positive semi-definite, zero row sums) over the free
+    cells in row-major order; -L u is the discrete div(K grad u)."""
+    free = ~np.asarray(insulated, dtype=bool)
+    idx = -np.ones(free.shape, dtype=int)
+    idx[free] = np.arange(free.sum())
+    gx, gy = conducting_faces(insulated)
+    rows, cols, vals = [], [], []
+    for faces, a, b, w in ((gx, idx[:, :-1], idx[:, 1:], 1 / dx ** 2), (gy, idx[:-1, :], idx[1:, :], 1 / dy ** 2)):
+        i, j = a[faces], b[faces]
+        rows += [i, j]
+        cols += [j, i]
+        vals += [np.full(len(i), -w)] * 2
+    n = int(free.sum())
+    off = sparse.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    return (sparse.diags(-np.asarray(off.sum(axis=1)).ravel()) + off).tocsc()
+
+
 @dataclass
 class SplitHeatSolver:
     """Heat solver for one insulator mask (H, W) on a grid of cell size (dx, dy) units."""
     insulated: np.ndarray
     dx: float
     dy: float
-    exact_from_cells: float = 1.4   # levels with sigma >= this many cells use exact steps
-    _segments: tuple = field(default=(), repr=False)
+    exact_from_cells: float = 1.4   # levels with sigma >= this many cells use exact split steps
+    smooth_from_sigma: float = 0.25 # levels with sigma >= this (units) use unsplit implicit steps again
+    _lu: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         self.insulated = np.asarray(self.insulated, dtype=bool)
         h, w = self.insulated.shape
         flat = np.arange(h * w).reshape(h, w)
         free = ~self.insulated
+        self._free_index = flat[free]
         self._segments = (_runs(free, flat), _runs(free.T, flat.T))
+        self._laplacian = laplacian(self.insulated, self.dx, self.dy)
 
-    def _sweep(self, v: np.ndarray, axis: int, h: float, kind: StepKind) -> np.ndarray:
-        """One 1-D step of length h (units^2) along axis 0 = x (rows), 1 = y (columns).
+    # -- steps ---------------------------------------------------------------------------
+    def implicit_step(self, v: np.ndarray, h: float) -> np.ndarray:
+        """Backward Euler (I + h L) v_new = v for v (H*W, S); LU cached per h."""
+        key = float(h)
+        if key not in self._lu:
+            n = self._laplacian.shape[0]
+            self._lu[key] = splu((sparse.identity(n, format="csc") + h * self._laplacian).tocsc(),
+                                 permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                 options={"SymmetricMode": True})
+        out = v.copy()
+        out[self._free_index] = self._lu[key].solve(np.ascontiguousarray(v[self._free_index]))
+        return out
 
-        v: (H*W, S); cells outside every segment (insulators) keep their value.
-        """
+    def exact_sweep(self, v: np.ndarray, axis: int, h: float) -> np.ndarray:
+        """exp(-h L_axis) along axis 0 = x (rows) or 1 = y (columns) for v (H*W, S)."""
         spacing = self.dx if axis == 0 else self.dy
         tau = float(h / spacing ** 2)
         out = v.copy()
         s = v.shape[1]
         for n, idx in self._segments[axis].items():
-            kern = segment_kernel(n, tau, kind)
-            g = v[idx]                                        # (count, n, S)
-            g = g.transpose(1, 0, 2).reshape(n, -1)           # (n, count*S)
-            out[idx] = (kern @ g).reshape(n, -1, s).transpose(1, 0, 2)
+            g = v[idx].transpose(1, 0, 2).reshape(n, -1)          # (n, count*S)
+            out[idx] = (segment_kernel(n, tau) @ g).reshape(n, -1, s).transpose(1, 0, 2)
+        return out
+
+    def strang_sweeps(self, dt: float, m: int, level: int) -> list[tuple[int, float]]:
+        """(axis, h) sweeps for m Strang steps a(h/2) b(h) a(h/2) over dt, inner half steps
+        merged; the first axis alternates per level."""
+        h = dt / m
+        a, b = (0, 1) if level % 2 == 0 else (1, 0)
+        out = [(a, h / 2)]
+        for k in range(m):
+            out += [(b, h), (a, h if k < m - 1 else h / 2)]
         return out
 
     def switch_level(self, times: np.ndarray) -> int:
@@ -130,27 +159,13 @@ class SplitHeatSolver:
         above = np.flatnonzero(sigma_cells >= self.exact_from_cells)
         return int(above[0]) if len(above) else len(times)
 
-    def level_sweeps(self, dt: float, kind: StepKind, m: int, level: int) -> list[tuple[int, float]]:
-        """(axis, h) sweeps that advance one level interval dt in m split steps.
+    # -- all levels ----------------------------------------------------------------------
+    def solve(self, u0: np.ndarray, times: np.ndarray, substeps: int = 3, first_substeps: int = 2) -> np.ndarray:
+        """Heat at every level time.
 
-        implicit: Lie steps a(h) b(h) with alternating order; exact: Strang steps
-        a(h/2) b(h) a(h/2) with the inner half steps merged, a/b alternating per level."""
-        h = dt / m
-        a, b = (0, 1) if level % 2 == 0 else (1, 0)
-        if kind == "implicit":
-            return [ax for k in range(m) for ax in (((a, h), (b, h)) if k % 2 == 0 else ((b, h), (a, h)))]
-        out = [(a, h / 2)]
-        for k in range(m):
-            out += [(b, h), (a, h if k < m - 1 else h / 2)]
-        return out
-
-    def solve(self, u0: np.ndarray, times: np.ndarray, substeps: int = 2, first_substeps: int = 8) -> np.ndarray:
-        """Heat at every level time, chained from t = 0.
-
-        Levels below `exact_from_cells` use implicit steps (first_substeps to the first level,
-        one between levels), the others exact steps (`substeps` per level interval).
-        u0: (S, H, W) initial heat per source set (zero on insulators); times: (L,) increasing (units^2).
-        Returns u: (L, S, H, W) float64 with u[l, s].sum() == u0[s].sum().
+        u0: (S, H, W) initial heat per source set (zero on insulators); times: (L,) strictly
+        increasing heat times (units^2). first_substeps steps reach the first level, `substeps`
+        steps each later level. Returns u: (L, S, H, W) float64, u[l, s].sum() == u0[s].sum().
         """
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times[0] <= 0 or np.any(np.diff(times) <= 0):
@@ -162,10 +177,13 @@ class SplitHeatSolver:
         switch = self.switch_level(times)
         t_prev = 0.0
         for level, t in enumerate(times):
-            kind: StepKind = "exact" if level >= switch else "implicit"
-            m = first_substeps if level == 0 else (substeps if kind == "exact" else 1)
-            for axis, h in self.level_sweeps(t - t_prev, kind, m, level):
-                v = self._sweep(v, axis, h, kind)
+            m = first_substeps if level == 0 else substeps
+            if level < switch or np.sqrt(2.0 * t) >= self.smooth_from_sigma:
+                for _ in range(m):
+                    v = self.implicit_step(v, (t - t_prev) / m)
+            else:
+                for axis, h in self.strang_sweeps(t - t_prev, m, level):
+                    v = self.exact_sweep(v, axis, h)
             out[level] = v.T.reshape(n_src, hh, ww)
             t_prev = t
         return out

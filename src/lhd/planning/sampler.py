@@ -33,18 +33,32 @@ from lhd.config import RobotConfig, SamplerConfig
 from lhd.scenes.geometry import world_to_grid
 
 
+def bilinear_weights(pos: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Flat cell indices (N, 4) and weights (N, 4) of the bilinear read-out at positions (N, 2)
+    (x, y); positions off the grid read the nearest border cells."""
+    h, w = shape
+    dx, dy = 2.0 / w, 2.0 / h
+    c = np.clip((pos[:, 0] + 1.0) / dx - 0.5, 0, w - 1)
+    r = np.clip((1.0 - pos[:, 1]) / dy - 0.5, 0, h - 1)
+    c0 = np.minimum(c.astype(int), max(w - 2, 0))
+    r0 = np.minimum(r.astype(int), max(h - 2, 0))
+    fc, fr = c - c0, r - r0
+    base = r0 * w + c0
+    idx = np.stack([base, base + 1, base + w, base + w + 1], axis=1)
+    wts = np.stack([(1 - fr) * (1 - fc), (1 - fr) * fc, fr * (1 - fc), fr * fc], axis=1)
+    return idx, wts
+
+
 def bilinear(field: np.ndarray, target: np.ndarray, pos: np.ndarray) -> np.ndarray:
     """Read-out of fields (K, H, W, C) at positions (N, 2) (x, y) for robot targets (N,) -> (N, C)."""
-    _, h, w, _ = field.shape
-    rc = world_to_grid(pos, (h, w))
-    r = np.clip(rc[:, 0], 0, h - 1)
-    c = np.clip(rc[:, 1], 0, w - 1)
-    r0 = np.minimum(np.floor(r).astype(int), h - 2) if h > 1 else np.zeros(len(r), int)
-    c0 = np.minimum(np.floor(c).astype(int), w - 2) if w > 1 else np.zeros(len(c), int)
-    fr, fc = (r - r0)[:, None], (c - c0)[:, None]
-    k = np.asarray(target)
-    return ((1 - fr) * (1 - fc) * field[k, r0, c0] + (1 - fr) * fc * field[k, r0, c0 + 1]
-            + fr * (1 - fc) * field[k, r0 + 1, c0] + fr * fc * field[k, r0 + 1, c0 + 1])
+    k, h, w, ch = field.shape
+    idx, wts = bilinear_weights(np.asarray(pos, dtype=float), (h, w))
+    return read(field.reshape(k * h * w, ch), np.asarray(target) * (h * w), idx, wts)
+
+
+def read(flat_field: np.ndarray, offset: np.ndarray, idx: np.ndarray, wts: np.ndarray) -> np.ndarray:
+    """(N, C) values of a flattened field (K*H*W, C) at precomputed read-out weights."""
+    return np.einsum("nk,nkc->nc", wts, flat_field[idx + offset[:, None]])
 
 
 def cap_norm(v: np.ndarray, cap: float) -> np.ndarray:
@@ -124,20 +138,23 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
     arrive_tol = cfg.goal_eps / 2 if cfg.arrive_tol is None else cfg.arrive_tol
     states, levels = [x.copy()], []
     held = 0
-    finest = score[0]
+    n_lvl, k_t, h, w, _ = score.shape
+    flat = score.reshape(n_lvl, k_t * h * w, 2)
+    offset = np.asarray(target) * (h * w)
 
-    def arrived_now(p):
-        return np.linalg.norm(bilinear(finest, target, p), axis=-1) * sigma[0] ** 2 < arrive_tol
+    def arrived_at(idx, wts):
+        return np.linalg.norm(read(flat[0], offset, idx, wts), axis=-1) * sigma[0] ** 2 < arrive_tol
 
     schedule = [lvl for lvl in range(len(sigma) - 1, -1, -1) for _ in range(cfg.steps_per_level)]
     schedule += [0] * cfg.settle_steps
     main_steps = len(sigma) * cfg.steps_per_level
     for k, level in enumerate(schedule):
-        arrived = arrived_now(x)
+        idx, wts = bilinear_weights(x, (h, w))
+        arrived = arrived_at(idx, wts)
         if k >= main_steps and arrived.all():
             break
         alpha = cfg.step_scale * sigma[level]
-        s = bilinear(score[level], target, x)
+        s = read(flat[level], offset, idx, wts)
         drift = langevin_drift(s, alpha, cfg.max_step, np.where(arrived, 0.0, cfg.pursuit * cfg.max_step))
         rank = priority_rank(arrived)
         bar = barrier_displacement(x, rank, d_margin, cfg.barrier_gain, cfg.yield_weight, cfg.swirl)
@@ -172,4 +189,4 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
         x = new
         states.append(x.copy())
         levels.append(level)
-    return SampleResult(np.stack(states), np.array(levels, dtype=int), arrived_now(x), held)
+    return SampleResult(np.stack(states), np.array(levels, dtype=int), arrived_at(*bilinear_weights(x, (h, w))), held)

@@ -1,0 +1,186 @@
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from lhd.config import HeatConfig
+from lhd.heat.schedule import HeatSchedule, geometric_sigmas, heat_time
+from lhd.heat.solver import SplitHeatSolver, explicit_euler, reachable_from, segment_kernel
+from lhd.planning.fields import OracleFieldProvider, splat_sources
+from lhd.planning.interface import Task
+from lhd.scenes.geometry import Box, cell_centres, cell_size
+from lhd.scenes.scene import make_scene
+from tests.conftest import ALL_VARIANTS, BENCHMARK_FAMILIES, apple_fields
+from tests.heat.navigation import navigation_fraction
+
+
+def neumann_laplacian_1d(n: int) -> np.ndarray:
+    adj = np.eye(n, k=1) + np.eye(n, k=-1)
+    return np.diag(adj.sum(axis=1)) - adj
+
+
+@pytest.mark.parametrize("n,tau", [(1, 0.3), (5, 0.2), (17, 3.0), (40, 150.0)])
+def test_exact_segment_kernel_is_the_matrix_exponential(n, tau):
+    k = segment_kernel(n, tau)
+    np.testing.assert_allclose(k, expm(-tau * neumann_laplacian_1d(n)), atol=1e-13)
+    np.testing.assert_allclose(k.sum(axis=0), 1.0, atol=1e-12)
+
+
+def test_implicit_step_keeps_relative_accuracy_in_the_far_tail():
+    """Backward Euler on a 1-cell-wide corridor: the far tail ~1e-80 is exact to rounding
+    (a dense inverse or a matrix exponential returns noise or zeros there)."""
+    ins = np.ones((3, 64), dtype=bool)
+    ins[1, 2:62] = False
+    dx = cell_size((64, 64))[0]
+    solver = SplitHeatSolver(ins, dx, dx)
+    v = np.zeros((3 * 64, 1))
+    v[64 + 2] = 1.0
+    h = 0.05 * dx ** 2
+    out = solver.implicit_step(v, h)[64 + 2:64 + 62, 0]
+    tau = h / dx ** 2
+    k = np.linalg.solve(np.eye(60) + tau * neumann_laplacian_1d(60), np.eye(60)[:, 0])
+    rho = (1 + 2 * tau - np.sqrt(1 + 4 * tau)) / (2 * tau)
+    assert out[-1] < 1e-70 and out.min() > 0
+    np.testing.assert_allclose(out[1:40] / out[:39], rho, rtol=1e-9)
+    np.testing.assert_allclose(out[:20], k[:20], rtol=1e-9)
+
+
+def test_empty_map_score_is_gaussian():
+    """(1) sigma >= 3 cells, cells within 2 sigma of the source, > 3 sigma from the border:
+    score matches -(x - x0) / sigma^2 within 5% (median relative error)."""
+    shape = (64, 64)
+    ins = np.zeros(shape, dtype=bool)
+    dx, dy = cell_size(shape)
+    schedule = HeatSchedule.from_config(HeatConfig())
+    x0 = np.array([0.013, -0.021])           # off the cell centres: the splat is bilinear
+    solver = SplitHeatSolver(ins, dx, dy)
+    provider = OracleFieldProvider()
+    scene = make_scene([], shape)
+    f = provider.fields(scene, [Task(goal=tuple(x0))])
+    c = cell_centres(shape)
+    r = c - x0
+    dist = np.linalg.norm(r, axis=-1)
+    border = np.minimum(1 - np.abs(c[..., 0]), 1 - np.abs(c[..., 1]))
+    checked = 0
+    for lvl, sigma in enumerate(schedule.sigma):
+        if sigma < 3 * dx:
+            continue
+        sel = (dist < 2 * sigma) & (dist > 0.5 * dx) & (border > 3 * sigma) & ~f.insulated
+        if sel.sum() < 4:
+            continue
+        expected = -r[sel] / sigma ** 2
+        err = np.linalg.norm(f.score[lvl, 0][sel] - expected, axis=-1) / np.linalg.norm(expected, axis=-1)
+        assert np.median(err) < 0.05, (lvl, sigma, np.median(err))
+        checked += 1
+    assert checked >= 4
+    assert solver.switch_level(schedule.times) < len(schedule)
+
+
+@pytest.mark.parametrize("family", BENCHMARK_FAMILIES)
+def test_field_is_a_navigation_function_on_every_variant(family):
+    """(2) lower half of the levels, smallest included: following the normalised score with
+    half-cell steps from each reachable free cell reaches a source, never enters the obstacles
+    inflated by r, and travels at most 1.5x the geodesic distance, for >= 99% of cells."""
+    for fam, variant in ALL_VARIANTS:
+        if fam != family:
+            continue
+        scene, f = apple_fields(fam, variant)
+        for lvl in range(len(f.sigma) // 2):
+            frac, info = navigation_fraction(f.score[lvl, 0].astype(float), f.insulated, f.reachable[0],
+                                             f.sources[0], scene.clearance, 0.05, float(f.sigma[lvl]))
+            assert frac >= 0.99, (fam, variant, lvl, info)
+
+
+def test_no_score_component_into_obstacles_beyond_discretisation():
+    """(3) at free cells next to a straight stretch of insulator (the insulated neighbour and
+    both cells beside it are insulated), the component into it is at most the
+    discretisation scale dx / (2 sigma^2) of a face-difference score. At a convex corner
+    the geodesic itself bends around the corner, so a component toward the face is right."""
+    for fam, variant in ALL_VARIANTS[::3]:
+        _, f = apple_fields(fam, variant)
+        ins = np.pad(f.insulated, 1, constant_values=True)
+        dx = cell_size(f.insulated.shape)[0]
+        free = ~ins
+        h, w = f.insulated.shape
+        for (di, dj), n in (((0, 1), (1.0, 0.0)), ((0, -1), (-1.0, 0.0)), ((-1, 0), (0.0, 1.0)), ((1, 0), (0.0, -1.0))):
+            ti, tj = dj, di                                 # along the wall
+            nb = np.roll(ins, (-di, -dj), axis=(0, 1))
+            side1 = np.roll(ins, (-di - ti, -dj - tj), axis=(0, 1))
+            side2 = np.roll(ins, (-di + ti, -dj + tj), axis=(0, 1))
+            cells = (free & nb & side1 & side2)[1:h + 1, 1:w + 1]
+            if not cells.any():
+                continue
+            into = f.score[:, 0][:, cells] @ np.array(n)     # (L, cells)
+            bound = 0.5 * dx / f.sigma ** 2
+            assert np.all(into.max(axis=1) <= bound), (fam, variant, (di, dj), into.max(axis=1) / bound)
+
+
+def test_total_heat_is_conserved():
+    """(4) every level holds exactly the heat that was put in."""
+    for fam, variant in ALL_VARIANTS[::5]:
+        scene, f = apple_fields(fam, variant)
+        provider = OracleFieldProvider()
+        solver = provider._solver(scene)
+        u0 = np.stack([splat_sources(np.array([[0.1, 0.2], [-0.6, -0.5]]), solver.insulated),
+                       splat_sources(f.sources[0], solver.insulated)])
+        u = solver.solve(u0, provider.schedule.times)
+        np.testing.assert_allclose(u.sum(axis=(2, 3)), 1.0, atol=1e-12)
+        assert np.all(u[:, :, solver.insulated] == 0)
+
+
+def test_far_tail_is_positive_everywhere_reachable_at_the_smallest_level():
+    for fam, variant in ALL_VARIANTS[::4]:
+        scene, f = apple_fields(fam, variant)
+        provider = OracleFieldProvider()
+        solver = provider._solver(scene)
+        u = solver.solve(splat_sources(f.sources[0], solver.insulated)[None], provider.schedule.times)
+        reach = f.reachable[0]
+        assert np.all(u[:, 0][:, reach] > 0), (fam, variant)
+        assert u[0, 0][reach].min() < 1e-60          # a real tail, not a clamp
+
+
+def test_sealed_source_contributes_nothing_outside_its_pocket():
+    # a closed box (pocket) in the middle: one apple inside, one outside
+    walls = [Box(0.0, 0.45, 0.9, 0.1), Box(0.0, -0.45, 0.9, 0.1), Box(0.45, 0.0, 0.1, 1.0), Box(-0.45, 0.0, 0.1, 1.0)]
+    scene = make_scene(walls)
+    provider = OracleFieldProvider()
+    inside, outside = (0.0, 0.0), (0.75, 0.75)
+    both = provider.solve_sources(scene, [np.array([inside, outside])])
+    alone = provider.solve_sources(scene, [np.array([outside])])
+    pocket = provider.solve_sources(scene, [np.array([inside])])
+    ins = provider.insulated(scene)
+    out_region = alone[1][0]
+    assert out_region.any() and not (out_region & pocket[1][0]).any()
+    np.testing.assert_allclose(both[0][:, 0][:, out_region], alone[0][:, 0][:, out_region], rtol=1e-4, atol=1e-3)
+    # the pocket's heat stays in the pocket: the outside-only source set never reaches inside
+    assert not alone[1][0][~ins & pocket[1][0]].any()
+
+
+def test_explicit_baseline_shows_the_predecessors_checkerboard():
+    shape = (32, 32)
+    ins = np.zeros(shape, bool)
+    u0 = np.zeros(shape)
+    u0[16, 16] = 1
+    dx = cell_size(shape)[0]
+    u = explicit_euler(u0, ins, dx, heat_time(np.array([4 * dx])))
+    parity = (np.add.outer(np.arange(32), np.arange(32)) % 2).astype(bool)
+    n_steps = int(round(heat_time(4 * dx) / (dx * dx / 4)))
+    zero_parity = parity if n_steps % 2 == 0 else ~parity
+    assert np.all(u[0][zero_parity] == 0)             # half the cells exactly zero
+
+
+def test_schedule():
+    s = geometric_sigmas(0.02, 1.0, 20)
+    assert s[0] == pytest.approx(0.02) and s[-1] == pytest.approx(1.0)
+    assert np.allclose(np.diff(np.log(s)), np.log(50) / 19)
+    assert heat_time(0.2) == pytest.approx(0.02)
+    with pytest.raises(ValueError):
+        HeatSchedule.from_config(HeatConfig(sigma_min=0.5, sigma_max=0.1))
+
+
+def test_reachable_from_marks_only_the_connected_component():
+    ins = np.zeros((8, 8), bool)
+    ins[:, 4] = True
+    src = np.zeros((1, 8, 8))
+    src[0, 2, 1] = 1
+    r = reachable_from(src, ins)[0]
+    assert r[:, :4].all() and not r[:, 4:].any()
