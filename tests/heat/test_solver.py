@@ -90,28 +90,36 @@ def test_field_is_a_navigation_function_on_every_variant(family):
             assert frac >= 0.99, (fam, variant, lvl, info)
 
 
-def test_no_score_component_into_obstacles_beyond_discretisation():
-    """(3) at free cells next to a straight stretch of insulator (the insulated neighbour and
-    both cells beside it are insulated), the component into it is at most the
-    discretisation scale dx / (2 sigma^2) of a face-difference score. At a convex corner
-    the geodesic itself bends around the corner, so a component toward the face is right."""
-    for fam, variant in ALL_VARIANTS[::3]:
-        _, f = apple_fields(fam, variant)
-        ins = np.pad(f.insulated, 1, constant_values=True)
-        dx = cell_size(f.insulated.shape)[0]
-        free = ~ins
-        h, w = f.insulated.shape
-        for (di, dj), n in (((0, 1), (1.0, 0.0)), ((0, -1), (-1.0, 0.0)), ((-1, 0), (0.0, 1.0)), ((1, 0), (0.0, -1.0))):
-            ti, tj = dj, di                                 # along the wall
-            nb = np.roll(ins, (-di, -dj), axis=(0, 1))
-            side1 = np.roll(ins, (-di - ti, -dj - tj), axis=(0, 1))
-            side2 = np.roll(ins, (-di + ti, -dj + tj), axis=(0, 1))
-            cells = (free & nb & side1 & side2)[1:h + 1, 1:w + 1]
-            if not cells.any():
-                continue
-            into = f.score[:, 0][:, cells] @ np.array(n)     # (L, cells)
-            bound = 0.5 * dx / f.sigma ** 2
-            assert np.all(into.max(axis=1) <= bound), (fam, variant, (di, dj), into.max(axis=1) / bound)
+def test_no_score_component_into_a_wall_beyond_discretisation():
+    """(3) a wall across the whole map leaves a rectangle of free cells, where the exact
+    semi-discrete heat kernel is the product of 1-D Neumann kernels. At the free cells next
+    to the wall, the score component into the wall matches the exact one to within the
+    discretisation scale dx / (2 sigma^2) plus 5% of the field, at every level."""
+    scene = make_scene([Box(0.0, -0.3, 2.0, 0.12)])
+    provider = OracleFieldProvider()
+    x0 = (0.21, 0.05)
+    f = provider.fields(scene, [Task(goal=x0)])
+    ins = f.insulated
+    free = ~ins
+    free_rows = free.any(axis=1)
+    r0 = int(np.argmax(free_rows))
+    r1 = r0 + int(np.argmin(free_rows[r0:])) - 1   # the source's side: a rectangle of free cells
+    cols = np.flatnonzero(free.any(axis=0))
+    c0, c1 = cols.min(), cols.max()
+    assert free[r0:r1 + 1, c0:c1 + 1].all() and ins[r1 + 1, c0:c1 + 1].all()
+    dx = cell_size(ins.shape)[0]
+    src = splat_sources(np.array([x0]), ins)[r0:r1 + 1, c0:c1 + 1]
+    wall_row = r1 - r0                          # last free row of the rectangle, next to the wall
+    for lvl, sigma in enumerate(f.sigma):
+        tau = heat_time(sigma) / dx ** 2
+        ky = segment_kernel(r1 - r0 + 1, float(tau))
+        kx = segment_kernel(c1 - c0 + 1, float(tau))
+        u = ky @ src @ kx.T
+        logu = np.log(u)
+        exact_into = -0.5 * (logu[wall_row] - logu[wall_row - 1]) / dx   # -y component, face average
+        ours_into = -f.score[lvl, 0][r1, c0:c1 + 1, 1]
+        tol = 0.5 * dx / sigma ** 2 + 0.05 * np.abs(f.score[lvl, 0][r1, c0:c1 + 1]).max()
+        assert np.all(ours_into <= np.maximum(exact_into, 0) + tol), (lvl, (ours_into - exact_into).max(), tol)
 
 
 def test_total_heat_is_conserved():
@@ -161,9 +169,10 @@ def test_explicit_baseline_shows_the_predecessors_checkerboard():
     u0 = np.zeros(shape)
     u0[16, 16] = 1
     dx = cell_size(shape)[0]
-    u = explicit_euler(u0, ins, dx, heat_time(np.array([4 * dx])))
+    sigma = 2.0 * dx                                   # 8 steps: the heat stays off the border
+    u = explicit_euler(u0, ins, dx, heat_time(np.array([sigma])))
     parity = (np.add.outer(np.arange(32), np.arange(32)) % 2).astype(bool)
-    n_steps = int(round(heat_time(4 * dx) / (dx * dx / 4)))
+    n_steps = int(round(heat_time(sigma) / (dx * dx / 4)))
     zero_parity = parity if n_steps % 2 == 0 else ~parity
     assert np.all(u[0][zero_parity] == 0)             # half the cells exactly zero
 

@@ -107,7 +107,7 @@ class SplitHeatSolver:
     dx: float
     dy: float
     exact_from_cells: float = 1.4   # levels with sigma >= this many cells use exact split steps
-    smooth_from_sigma: float = 0.25 # levels with sigma >= this (units) use unsplit implicit steps again
+    smooth_from_sigma: float = 0.33 # levels with sigma >= this (units) use unsplit implicit steps again
     _lu: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
