@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -263,8 +264,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+_XY_TOKEN = re.compile(r"^-\d*\.?\d+(e-?\d+)?,")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # "-0.5,0.2" would read as an option to argparse; a leading space keeps it a value
+    argv = [" " + a if _XY_TOKEN.match(a) else a for a in argv]
     args = parser.parse_args(argv)
     try:
         return args.func(args)

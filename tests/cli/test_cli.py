@@ -1,0 +1,141 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from lhd.cli.main import main
+
+MOVINGAI = "../shared/data/movingai"
+
+
+def run(args, capsys):
+    code = main(args)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_plan_family_writes_json_png_gif(tmp_path, capsys):
+    code, out, err = run(["plan", "--family", "room", "--variant", "3", "--robots", "4", "--seed", "0",
+                          "--out", str(tmp_path)], capsys)
+    assert code == 0, err
+    assert "team success" in out
+    d = json.loads((tmp_path / "plan.json").read_text())
+    assert isinstance(d["team_success"], bool) and set(d["timings"]) >= {"total", "fields", "sampling", "validation"}
+    assert len(d["robots"]) == 4
+    r = d["robots"][0]
+    assert {"id", "instruction", "start", "goal", "waypoints", "success", "reasons"} <= set(r)
+    wp = np.array(r["waypoints"])
+    assert wp.shape[1] == 3 and wp[0, 0] == 0 and np.all(np.diff(wp[:, 0]) > 0)
+    np.testing.assert_allclose(wp[0, 1:], r["start"], atol=1e-6)     # waypoints are rounded to 1e-6
+    with Image.open(tmp_path / "plan.png"):
+        pass
+    with Image.open(tmp_path / "plan.gif") as im:
+        assert im.n_frames > 5
+
+
+def test_plan_from_image_mask_goals_and_starts(tmp_path, capsys):
+    mask = np.full((64, 64), 255, np.uint8)
+    mask[10:54, 30:34] = 0
+    Image.fromarray(mask).save(tmp_path / "mask.png")
+    Image.fromarray(np.full((64, 64, 3), 180, np.uint8)).save(tmp_path / "img.png")
+    (tmp_path / "goals.json").write_text(json.dumps([{"kind": "apple", "x": 0.6, "y": 0.0},
+                                                     {"kind": "pear", "x": -0.6, "y": 0.5}]))
+    code, out, err = run(["plan", "--image", str(tmp_path / "img.png"), "--mask", str(tmp_path / "mask.png"),
+                          "--goals", str(tmp_path / "goals.json"), "--starts", "-0.6,-0.3", "0.5,0.6",
+                          "--instructions", "go to the apple", "head over to the pear", "--out", str(tmp_path / "o"),
+                          "--no-gif", "--strict"], capsys)
+    assert code == 0, err + out
+    d = json.loads((tmp_path / "o" / "plan.json").read_text())
+    assert d["team_success"] and d["robots"][0]["goal"] == pytest.approx([0.6, 0.0])
+
+
+def test_plan_scene_json_and_goals_xy(tmp_path, capsys):
+    from lhd.scenes.scene import benchmark_scene
+    benchmark_scene("drop_region", 2).save(tmp_path / "s.json")
+    code, out, err = run(["plan", "--scene", str(tmp_path / "s.json"), "--starts", "-0.8,0.0",
+                          "--goals-xy", "0.8,0.0", "--out", str(tmp_path / "o"), "--no-gif"], capsys)
+    assert code == 0, err
+    assert json.loads((tmp_path / "o" / "plan.json").read_text())["team_success"]
+
+
+def test_plan_movingai_with_scenario(tmp_path, capsys):
+    code, out, err = run(["plan", "--movingai", f"{MOVINGAI}/room-32-32-4.map", "--scen",
+                          f"{MOVINGAI}/room-32-32-4-random-1.scen", "--robots", "3", "--robot-radius", "0.012",
+                          "--out", str(tmp_path), "--no-gif"], capsys)
+    assert code == 0, err
+    d = json.loads((tmp_path / "plan.json").read_text())
+    assert len(d["robots"]) == 3
+    assert sum(r["success"] for r in d["robots"]) >= 2
+
+
+def test_strict_exits_3_when_the_team_fails(tmp_path, capsys):
+    # two robots sent to the same apple: both cannot stand on it
+    code, out, err = run(["plan", "--family", "empty", "--starts", "-0.5,0", "0.5,0",
+                          "--goals-xy", "0,0.5", "0,0.5", "--out", str(tmp_path), "--no-gif", "--strict"], capsys)
+    assert code == 3, err
+
+
+def test_fields_png_and_npz(tmp_path, capsys):
+    code, out, err = run(["fields", "--family", "room", "--variant", "3", "--instruction", "go to the apple",
+                          "--out", str(tmp_path / "f.png"), "--npz", str(tmp_path / "f.npz")], capsys)
+    assert code == 0, err
+    z = np.load(tmp_path / "f.npz")
+    assert z["sigma"].shape == (20,) and z["score"].shape == (20, 64, 64, 2)
+    assert z["mask"].shape == (64, 64) and z["inflated"].shape == (64, 64) and z["sources"].shape[1] == 2
+    assert np.all(z["inflated"] >= z["mask"]) and list(z["extent"]) == [-1, 1, -1, 1]
+    # image orientation: at the smallest level, cells left of the apple point +x, above it point -y
+    src = z["sources"][0]
+    col = int((src[0] + 1) / 2 * 64)
+    row = int((1 - src[1]) / 2 * 64)
+    s = z["score"][0]
+    assert s[row, col - 2, 0] > 0 and s[row - 2, col, 1] < 0
+
+
+def test_demo(tmp_path, capsys):
+    code, out, err = run(["demo", "--out", str(tmp_path)], capsys)
+    assert code == 0, err
+    assert "9 robots" in out and str(tmp_path) in out
+    assert (tmp_path / "plan.png").exists() and (tmp_path / "plan.gif").exists()
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["plan", "--family", "castle"], "unknown map family"),
+    (["plan", "--family", "room", "--variant", "12"], "variant must be in 0..11"),
+    (["plan", "--family", "room", "--starts", "0,0", "--goals-xy", "0.5,0.5"], "inside an obstacle"),
+    (["plan", "--family", "room", "--starts", "1.4,0", "--goals-xy", "0.5,0.5"], "outside the workspace"),
+    (["plan", "--family", "empty", "--starts", "0,0", "0.05,0", "--goals-xy", "0.5,0.5", "-0.5,0.5"], "closer than d_safe"),
+    (["plan", "--family", "room", "--starts", "-0.5,0.5", "--instructions", "go to the spaceship"], "names no known object"),
+    (["plan", "--family", "empty", "--starts", "-0.5,0.5", "--instructions", "go to the mug"], "not in the scene"),
+    (["plan", "--family", "room", "--robots", "0"], "must be positive"),
+    (["plan", "--family", "room", "--robots", "-3"], "must be positive"),
+    (["plan", "--scene", "/nonexistent/scene.json"], "cannot read scene"),
+    (["plan", "--movingai", "/nonexistent/x.map"], "cannot read map"),
+    (["plan", "--family", "room", "--starts", "a,b", "--goals-xy", "0,0"], "not of the form X,Y"),
+    (["plan", "--family", "room", "--robot-radius", "-1"], "radius must be positive"),
+    (["fields", "--family", "room", "--instruction", "go to the moon"], "names no known object"),
+])
+def test_bad_input_exits_2_with_one_line(args, needle, capsys, tmp_path):
+    code, out, err = run(args + ["--out", str(tmp_path / "o")], capsys)
+    assert code == 2
+    assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_image_and_mask_of_different_sizes(tmp_path, capsys):
+    Image.fromarray(np.full((64, 64), 255, np.uint8)).save(tmp_path / "mask.png")
+    Image.fromarray(np.full((48, 64, 3), 180, np.uint8)).save(tmp_path / "img.png")
+    (tmp_path / "bad.png").write_bytes(b"\x89PNG garbage")
+    code, _, err = run(["plan", "--image", str(tmp_path / "img.png"), "--mask", str(tmp_path / "mask.png"),
+                        "--goals-xy", "0.5,0.5", "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "same size" in err
+    code, _, err = run(["plan", "--image", str(tmp_path / "bad.png"), "--mask", str(tmp_path / "mask.png"),
+                        "--goals-xy", "0.5,0.5", "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "cannot read image" in err
+
+
+def test_console_script_runs_without_traceback(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "lhd.cli.main", "plan", "--family", "nowhere"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and "Traceback" not in p.stderr

@@ -1,0 +1,159 @@
+import numpy as np
+import pytest
+
+from lhd.config import PlannerConfig, RobotConfig, SamplerConfig
+from lhd.planning.fields import OracleFieldProvider
+from lhd.planning.heat_planner import HeatDiffusionPlanner
+from lhd.planning.interface import Problem, ProblemError, Task
+from lhd.planning.problems import sample_case
+from lhd.planning.sampler import barrier_displacement, bilinear, priority_rank, segment_pair_min_distance
+from lhd.planning.trajectory import resample_uniform, time_stamps
+from lhd.planning.validation import obstacle_violations, pair_violations
+from lhd.scenes.geometry import Box, cell_centres
+from lhd.scenes.objects import ObjectInstance
+from lhd.scenes.scene import benchmark_scene, make_scene
+
+
+def test_bilinear_reads_x_and_y_the_right_way_round():
+    c = cell_centres((16, 16))
+    field = np.stack([2 * c[..., 0] + 0.5 * c[..., 1], -c[..., 1]], axis=-1)[None]   # linear in x, y
+    p = np.array([[0.31, -0.42], [-0.7, 0.15]])
+    out = bilinear(field, np.zeros(2, int), p)
+    np.testing.assert_allclose(out, np.stack([2 * p[:, 0] + 0.5 * p[:, 1], -p[:, 1]], -1), atol=1e-12)
+
+
+def test_barrier_pushes_apart_and_lower_priority_yields_more():
+    x = np.array([[0.0, 0.0], [0.08, 0.0]])
+    rank = priority_rank(np.array([False, False]))
+    d = barrier_displacement(x, rank, d_margin=0.13, gain=0.0025, yield_weight=0.3, swirl=0.0)
+    assert d[0, 0] < 0 < d[1, 0]                       # apart along the line between them
+    assert abs(d[1, 0]) > abs(d[0, 0])                  # robot 1 (lower priority) yields more
+    np.testing.assert_allclose(abs(d[0, 0]) + abs(d[1, 0]), 2 * 0.0025 / 0.08)   # -grad log(d/d_margin)
+    far = barrier_displacement(np.array([[0.0, 0.0], [0.2, 0.0]]), rank, 0.13, 0.0025, 0.3, 0.6)
+    assert np.all(far == 0)
+    swirl = barrier_displacement(x, rank, 0.13, 0.0025, 0.5, 1.0)
+    assert swirl[0, 1] * swirl[1, 1] < 0               # tangential parts opposite: they circle
+
+
+def test_arrived_robots_have_lowest_priority():
+    assert list(priority_rank(np.array([True, False, False, True]))) == [2, 0, 1, 3]
+
+
+def test_segment_pair_distance_sees_a_crossing_between_waypoints():
+    a0 = np.array([[-0.1, 0.0], [0.0, -0.1]])
+    a1 = np.array([[0.1, 0.0], [0.0, 0.1]])
+    d = segment_pair_min_distance(a0, a1)
+    assert d[0, 1] == pytest.approx(0.0)               # both pass the origin at mid-step
+    assert np.linalg.norm(a0[0] - a0[1]) > 0.1 and np.linalg.norm(a1[0] - a1[1]) > 0.1
+
+
+def test_validation_catches_collisions_along_segments():
+    scene = make_scene([Box(0.0, 0.0, 0.2, 0.2)])
+    t = np.array([0.0, 1.0])
+    through = np.array([[[-0.5, 0.0]], [[0.5, 0.0]]])          # passes through the box
+    assert obstacle_violations(scene, through, t, 0.05)[0]
+    beside = np.array([[[-0.5, 0.3]], [[0.5, 0.3]]])
+    assert not obstacle_violations(scene, beside, t, 0.05)[0]
+    pair = np.array([[[-0.2, 0.5], [0.2, 0.5]], [[0.2, 0.5], [-0.2, 0.5]]])   # swap places
+    reasons = pair_violations(pair, t, 0.1)
+    assert reasons[0] and reasons[1]
+
+
+def test_time_stamps_respect_max_speed_and_share_one_clock():
+    states = np.array([[[0, 0], [1, 1]], [[0.1, 0], [1, 1.05]], [[0.1, 0], [1, 1.05]], [[0.2, 0], [1, 1.1]]], float)
+    t, s = time_stamps(states, max_speed=0.5)
+    assert len(t) == 3                                          # the standing-still step is dropped
+    speeds = np.linalg.norm(np.diff(s, axis=0), axis=-1) / np.diff(t)[:, None]
+    assert speeds.max() == pytest.approx(0.5)
+    tu, su = resample_uniform(t, s, 0.05)
+    np.testing.assert_allclose(su[-1], s[-1])
+
+
+@pytest.mark.parametrize("family", ["drop_region", "conveyor", "room", "shelf"])
+def test_oracle_planner_succeeds_on_every_family(family):
+    planner = HeatDiffusionPlanner()
+    for case in range(2):
+        problem = sample_case(family, 3 * case + 1, 6, case)
+        plan = planner.plan(problem, seed=case)
+        assert plan.success, [r.reasons for r in plan.robots]
+        for r, g in zip(plan.robots, problem.scene.objects):
+            assert r.waypoints[0, 1:] == pytest.approx(problem.starts[r.robot])
+            assert np.linalg.norm(r.waypoints[-1, 1:] - np.array(r.goal)) <= 0.05
+
+
+def test_planner_is_deterministic_for_a_seed():
+    problem = sample_case("room", 2, 4, 0)
+    planner = HeatDiffusionPlanner()
+    a, b = planner.plan(problem, seed=3), planner.plan(problem, seed=3)
+    c = planner.plan(problem, seed=4)
+    np.testing.assert_array_equal(a.positions(), b.positions())
+    assert a.positions().shape != c.positions().shape or not np.array_equal(a.positions(), c.positions())
+
+
+def test_robot_goes_to_the_reachable_instance():
+    walls = [Box(0.55, 0.35, 0.5, 0.06), Box(0.55, 0.85, 0.5, 0.06), Box(0.33, 0.6, 0.06, 0.56), Box(0.77, 0.6, 0.06, 0.56)]
+    objects = (ObjectInstance("apple", 0.55, 0.6), ObjectInstance("apple", -0.6, -0.5),   # first one sealed
+               ObjectInstance("pear", -0.5, 0.5))
+    scene = make_scene(walls, objects=objects)
+    # robot 0 starts next to the sealed apple: the nearer instance by straight line
+    problem = Problem.from_instructions(scene, [[0.55, 0.1], [0.0, -0.6]], ["go to the apple", "reach the pear"])
+    plan = HeatDiffusionPlanner().plan(problem)
+    assert plan.success, [r.reasons for r in plan.robots]
+    assert plan.robots[0].goal == pytest.approx((-0.6, -0.5))
+
+
+def test_goal_coordinates_and_unknown_objects():
+    scene = benchmark_scene("room", 0)
+    planner = HeatDiffusionPlanner()
+    plan = planner.plan(Problem.from_goals(scene, [[-0.6, 0.6]], [[0.6, 0.6]]))
+    assert plan.success and plan.robots[0].goal == pytest.approx((0.6, 0.6))
+    with pytest.raises(ProblemError, match="not in the scene"):
+        planner.plan(Problem.from_instructions(make_scene([]), [[0, 0]], ["go to the apple"]))
+
+
+@pytest.mark.parametrize("starts,match", [
+    ([[0.0, 0.0]], "inside an obstacle"),                  # the room's wall crossing
+    ([[1.5, 0.0]], "outside the workspace"),
+    ([[-0.6, 0.6], [-0.55, 0.6]], "closer than d_safe"),
+])
+def test_bad_starts_are_rejected(starts, match):
+    scene = benchmark_scene("room", 0)
+    problem = Problem.from_goals(scene, starts, [[0.6, 0.6]] * len(starts))
+    with pytest.raises(ProblemError, match=match):
+        HeatDiffusionPlanner().plan(problem)
+
+
+def test_task_needs_exactly_one_target():
+    with pytest.raises(ProblemError):
+        Task()
+    with pytest.raises(ProblemError):
+        Task(instruction="go to the apple", goal=(0.0, 0.0))
+
+
+def test_fields_are_cached_per_scene_and_instruction():
+    provider = OracleFieldProvider()
+    scene = benchmark_scene("shelf", 1)
+    tasks = [Task(instruction="go to the apple"), Task(instruction="head over to the apple"), Task(instruction="go to the pear")]
+    f = provider.fields(scene, tasks)
+    assert f.score.shape[1] == 2 and list(f.target_of_robot) == [0, 0, 1]
+    assert len(provider._cache) == 2
+    g = provider.fields(scene, tasks[:1])
+    np.testing.assert_array_equal(g.score[:, 0], f.score[:, 0])
+    assert len(provider._cache) == 2
+
+
+def test_larger_radius_closes_doors():
+    scene = benchmark_scene("room", 0)                      # doors 0.28 wide
+    cfg = PlannerConfig(robot=RobotConfig(radius=0.16, heat_margin=0.0))
+    problem = Problem.from_goals(scene, [[-0.6, 0.6]], [[0.6, -0.6]])
+    plan = HeatDiffusionPlanner(config=cfg).plan(problem)
+    assert not plan.success
+    assert any("reachable" in r or "connected" in r for r in plan.robots[0].reasons)
+
+
+def test_impossible_settings_are_rejected():
+    from lhd.config import ConfigError
+    with pytest.raises(ConfigError):
+        PlannerConfig(sampler=SamplerConfig(max_step=-1)).validate()
+    with pytest.raises(ConfigError):
+        PlannerConfig(robot=RobotConfig(radius=0)).validate()
