@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 import subprocess
 import sys
 
@@ -8,7 +9,7 @@ from PIL import Image
 
 from lhd.cli.main import main
 
-MOVINGAI = "../shared/data/movingai"
+MOVINGAI = str(Path(__file__).resolve().parents[3] / "shared" / "data" / "movingai")
 
 
 def run(args, capsys):

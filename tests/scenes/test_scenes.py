@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from lhd.scenes.render import STYLES, render
 from lhd.scenes.scene import Scene, SceneError, benchmark_scene, random_scene
 from lhd.scenes.user import (movingai_scene, read_movingai_map, read_movingai_scen, scene_from_files)
 
-MOVINGAI = "../shared/data/movingai"
+MOVINGAI = str(Path(__file__).resolve().parents[3] / "shared" / "data" / "movingai")
 
 
 def test_grid_orientation_row0_is_top_col0_is_left():

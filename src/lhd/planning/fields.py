@@ -119,11 +119,10 @@ class OracleFieldProvider:
         solver = self._solver(scene)
         keys = [(scene.fingerprint, self.robot.inflation, tuple(np.round(np.sort(s, axis=0), 9).ravel()))
                 for s in source_sets]
-        todo = [i for i, k in enumerate(keys) if k not in self._cache]
-        todo = list(dict.fromkeys(todo))
-        uniq: dict = {}
-        for i in todo:
-            uniq.setdefault(keys[i], i)
+        uniq: dict = {}                                   # uncached key -> first source set with it
+        for i, k in enumerate(keys):
+            if k not in self._cache:
+                uniq.setdefault(k, i)
         if uniq:
             idx = list(uniq.values())
             u0 = np.stack([splat_sources(source_sets[i], solver.insulated) for i in idx])

@@ -16,15 +16,14 @@ from lhd.scenes.geometry import cell_size, world_to_grid
 
 
 def reachable_at(reachable: np.ndarray, points: np.ndarray, band: float) -> np.ndarray:
-    """(n,) whether each point (n, 2) lies on a reachable cell or within `band` (units) of one
+    """(n,) whether a reachable cell lies within `band` (units) plus a cell of each point (n, 2)
     (a point in the inflation band is served by the escape field)."""
     shape = reachable.shape
     rc = world_to_grid(points, shape)
     k = int(np.ceil(band / min(cell_size(shape)))) + 1
     out = np.zeros(len(points), dtype=bool)
     for n, (r, c) in enumerate(np.round(rc).astype(int)):
-        win = reachable[max(r - k, 0):r + k + 1, max(c - k, 0):c + k + 1]
-        out[n] = bool(win.any()) if not (0 <= r < shape[0] and 0 <= c < shape[1] and reachable[r, c]) else True
+        out[n] = bool(reachable[max(r - k, 0):r + k + 1, max(c - k, 0):c + k + 1].any())
     return out
 
 
@@ -70,6 +69,7 @@ class HeatDiffusionPlanner:
                                       tuple(map(float, goal)), wp, not reasons, tuple(reasons)))
         t3 = time.perf_counter()
         timings = {"fields": t1 - t0, "sampling": t2 - t1, "validation": t3 - t2, "total": t3 - t0}
-        info = {"steps": int(len(result.states) - 1), "shield_holds": result.held, "seed": seed,
+        info = {"steps": int(len(result.states) - 1), "settle_steps": int((result.level_of_step < 0).sum()),
+                "shield_holds": result.held, "seed": seed,
                 "levels": int(len(fields.sigma)), "config": self.config.to_dict()}
         return Plan(self.name, tuple(robots), timings, info)

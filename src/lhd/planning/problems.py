@@ -12,11 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from lhd.planning.interface import Problem, Task
-from lhd.scenes.families import variant_params
+from lhd.scenes.families import variant_boxes, variant_params
 from lhd.scenes.instructions import instruction
-from lhd.scenes.objects import CATALOGUE
+from lhd.scenes.objects import CATALOGUE, ObjectInstance
 from lhd.scenes.scene import make_scene, sample_free_points
-from lhd.scenes.families import variant_boxes
 
 CLEARANCE, SEPARATION, EXTENT = 0.16, 0.15, 0.9
 
@@ -45,7 +44,6 @@ def sample_case(family: str, variant: int, num_robots: int, case: int, resolutio
     goals = np.array(goals)
     if num_robots <= len(CATALOGUE):
         kinds = [CATALOGUE[k].name for k in rng.permutation(len(CATALOGUE))[:num_robots]]
-        from lhd.scenes.objects import ObjectInstance
         objs = tuple(ObjectInstance(k, float(g[0]), float(g[1])) for k, g in zip(kinds, goals))
         scene = make_scene(boxes, (resolution, resolution), objs, f"{family}-{variant}", seed=case)
         tasks = tuple(Task(instruction=instruction(k, rng)) for k in kinds)

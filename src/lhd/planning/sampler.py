@@ -115,7 +115,7 @@ def segment_pair_min_distance(a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class SampleResult:
     states: np.ndarray           # (T, N, 2) every intermediate state, starts first
-    level_of_step: np.ndarray    # (T-1,) level index of each step
+    level_of_step: np.ndarray    # (T-1,) level index of each step, -1 for settling steps
     arrived: np.ndarray          # (N,) at the field's minimum when sampling ended
     held: int                    # robot-steps the safety shield held back
 
@@ -188,5 +188,5 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
             held += len(np.unique(wait))
         x = new
         states.append(x.copy())
-        levels.append(level)
+        levels.append(level if k < main_steps else -1)
     return SampleResult(np.stack(states), np.array(levels, dtype=int), arrived_at(*bilinear_weights(x, (h, w))), held)

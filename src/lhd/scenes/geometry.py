@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 LO, HI = -1.0, 1.0
 
@@ -167,22 +166,11 @@ def mask_to_boxes(mask: np.ndarray) -> list[Box]:
     return boxes
 
 
-def inflate_mask(mask: np.ndarray, bounds: np.ndarray | None, radius: float) -> np.ndarray:
-    """Configuration-space obstacles: cells whose centre is within `radius` of an obstacle
-    or of the workspace border.
-
-    With box bounds the distance is exact; otherwise it is taken from the grid
-    (distance transform between cell centres, conservative by half a cell).
-    """
-    shape = mask.shape
-    if bounds is not None:
-        d = distance_to_boxes(cell_centres(shape), bounds)
-        near_border = border_distance(cell_centres(shape)) <= radius
-        return mask | (d <= radius) | near_border
-    dx, dy = cell_size(shape)
-    dist = ndimage.distance_transform_edt(~mask, sampling=(dy, dx))
-    near_border = border_distance(cell_centres(shape)) <= radius
-    return mask | (dist - 0.5 * min(dx, dy) <= radius) | near_border
+def inflate_mask(mask: np.ndarray, bounds: np.ndarray, radius: float) -> np.ndarray:
+    """Configuration-space obstacles (H, W): the mask plus every cell whose centre is within
+    `radius` (units) of an obstacle box (exact distance) or of the workspace border."""
+    c = cell_centres(mask.shape)
+    return mask | (distance_to_boxes(c, bounds) <= radius) | (border_distance(c) <= radius)
 
 
 def border_distance(p: np.ndarray) -> np.ndarray:

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from lhd.io import atomic_write_text
 from lhd.scenes.families import random_boxes, variant_boxes
 from lhd.scenes.geometry import Box, boxes_array, distance_to_boxes, border_distance, rasterise_boxes
 from lhd.scenes.objects import CATALOGUE, ObjectInstance
@@ -86,7 +87,6 @@ class Scene:
         return cls(str(d.get("name", "scene")), shape, boxes, objects, image)
 
     def save(self, path: str | Path) -> None:
-        from lhd.io import atomic_write_text
         atomic_write_text(path, json.dumps(self.to_dict()))
 
     @classmethod

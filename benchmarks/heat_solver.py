@@ -1,0 +1,110 @@
+"""Heat solver: all 20 levels for one source set, ours vs the predecessor's explicit Euler.
+
+Side by side in one run on a 64x64 benchmark map:
+  * ours: lhd.heat.solver.SplitHeatSolver (one chained solve through every level);
+  * explicit: explicit Euler at its stability limit dt = dx^2/4, every level re-simulated
+    from t = 0 (the predecessor's method);
+  * fine reference: the exact matrix exponential of the same 5-point operator
+    (scipy expm_multiply, float64), level by level.
+Errors against the reference: relative L1 error of u (max over levels) and the
+u-weighted relative error of the score grad log u where u > 1e-8 max u (mean over levels).
+
+    python benchmarks/heat_solver.py [--family room --variant 3 --repeats 20]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from scipy.sparse.linalg import expm_multiply
+
+from lhd.config import HeatConfig, RobotConfig
+from lhd.heat.schedule import HeatSchedule
+from lhd.heat.score import face_gradient_score
+from lhd.heat.solver import SplitHeatSolver, explicit_euler, laplacian
+from lhd.planning.fields import splat_sources
+from lhd.scenes.geometry import cell_size, inflate_mask
+from lhd.scenes.scene import benchmark_scene
+
+
+def reference(u0: np.ndarray, insulated: np.ndarray, dx: float, dy: float, times: np.ndarray) -> np.ndarray:
+    lap = laplacian(insulated, dx, dy)
+    free = ~insulated
+    out = np.zeros((len(times),) + insulated.shape)
+    for k, t in enumerate(times):
+        out[k][free] = expm_multiply(-t * lap, u0[free])
+    return out
+
+
+def errors(u: np.ndarray, ref: np.ndarray, insulated, dx, dy) -> tuple[float, float]:
+    l1 = max(np.abs(u[k] - ref[k]).sum() / ref[k].sum() for k in range(len(ref)))
+    s_u = face_gradient_score(u, insulated, dx, dy)
+    s_r = face_gradient_score(np.maximum(ref, 1e-300), insulated, dx, dy)
+    errs = []
+    for k in range(len(ref)):
+        w = ref[k] * (ref[k] > 1e-8 * ref[k].max())
+        e = np.linalg.norm(s_u[k] - s_r[k], axis=-1)
+        m = np.linalg.norm(s_r[k], axis=-1)
+        errs.append((w * e).sum() / max((w * m).sum(), 1e-300))
+    return float(l1), float(np.mean(errs))
+
+
+def timed(fn, repeats: int) -> float:
+    best = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best.append(time.perf_counter() - t0)
+    return float(np.median(best))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--family", default="room")
+    p.add_argument("--variant", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=20)
+    args = p.parse_args()
+    scene = benchmark_scene(args.family, args.variant)
+    cfg = HeatConfig()
+    times = HeatSchedule.from_config(cfg).times
+    robot = RobotConfig()
+    ins = inflate_mask(scene.mask, scene.bounds, robot.inflation)
+    dx, dy = cell_size(scene.shape)
+    u0 = splat_sources(np.array([o.position for o in scene.instances("apple")]), ins)
+
+    t0 = time.perf_counter()
+    solver = SplitHeatSolver(ins, dx, dy)
+    ours = solver.solve(u0[None], times, cfg.substeps, cfg.first_substeps)[:, 0]
+    t_setup = time.perf_counter() - t0
+    t_ours = timed(lambda: solver.solve(u0[None], times, cfg.substeps, cfg.first_substeps), args.repeats)
+    u9 = np.stack([u0] * 9)
+    t_ours9 = timed(lambda: solver.solve(u9, times, cfg.substeps, cfg.first_substeps), max(3, args.repeats // 4)) / 9
+    t_expl = timed(lambda: explicit_euler(u0, ins, dx, times), 3)
+    expl = explicit_euler(u0, ins, dx, times)
+    t0 = time.perf_counter()
+    ref = reference(u0, ins, dx, dy, times)
+    t_ref = time.perf_counter() - t0
+    e_ours, e_expl = errors(ours, ref, ins, dx, dy), errors(expl, ref, ins, dx, dy)
+    n_steps = int(sum(max(1, round(t / (dx * dx / 4))) for t in times))
+
+    print(f"map {scene.name} 64x64, {len(times)} levels sigma {np.sqrt(2 * times[0]):.3f}..{np.sqrt(2 * times[-1]):.3f}, "
+          f"one source set ('go to the apple'), fine reference: expm_multiply ({t_ref:.1f} s)")
+    print("| solver | time per source set ms | speed-up | max rel. L1 error of u | mean weighted score error | min u>0 in free cells |")
+    print("|---|---|---|---|---|---|")
+    for name, t, e, u in (("explicit Euler, dt = dx^2/4, from t=0 per level", t_expl, e_expl, expl),
+                          ("lhd split solver (warm)", t_ours, e_ours, ours)):
+        pos = u[:, ~ins]
+        print(f"| {name} | {t * 1e3:.1f} | {t_expl / t:.1f}x | {e[0]:.4f} | {e[1]:.4f} | "
+              f"{(pos > 0).mean() * 100:.1f}% of cells, min {pos[pos > 0].min():.1e} |")
+    print(f"| lhd split solver, 9 source sets batched | {t_ours9 * 1e3:.1f} | {t_expl / t_ours9:.1f}x | | | |")
+    print(f"explicit steps: {n_steps}; lhd one-off setup per map (LU factorisations, kernels): {t_setup * 1e3:.0f} ms")
+    ratio = t_expl / t_ours
+    print(f"target >= 100x at equal or better accuracy: {ratio:.1f}x "
+          f"({'met' if ratio >= 100 else 'MISSED'}), accuracy "
+          f"{'better' if e_ours[0] <= e_expl[0] and e_ours[1] <= e_expl[1] else 'NOT better'}; "
+          f"target <= 20 ms per source set: {t_ours * 1e3:.1f} ms ({'met' if t_ours <= 0.02 else 'MISSED'})")
+
+
+if __name__ == "__main__":
+    main()
