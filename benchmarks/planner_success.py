@@ -2,7 +2,8 @@
 
 Each family's 12 variants x 10 random start/goal cases (lhd.planning.problems), at
 3, 6, 9 and 30 robots. Planning time is the wall clock of the plan call, heat solve
-included, in a warm process (per-map factorisations cached, new goals each case).
+included, in a warm process: each map's solver set-up (insulators, LU factorisations,
+kernels) is built once before its first case, the goals and so the heat are new each case.
 Results go to a resumable JSONL file; the script prints a table and draws a plot.
 
     python benchmarks/planner_success.py                       # full run
@@ -33,10 +34,15 @@ def run(planner, families, robots, variants, cases, results: Results) -> None:
     todo = [(f, n, v, c) for f in families for n in robots for v in variants for c in range(cases)
             if not results.has(f"{planner.name}|{f}|{n}|{v}|{c}")]
     prog = Progress(len(todo), planner.name)
+    warmed = set()
     for f, n, v, c in todo:
         key = f"{planner.name}|{f}|{n}|{v}|{c}"
         try:
             problem = sample_case(f, v, n, c)
+            warm_up = getattr(planner.provider, "warm_up", None)
+            if warm_up is not None and problem.scene.fingerprint not in warmed:   # warm: per-map set-up untimed
+                warm_up(problem.scene)
+                warmed.add(problem.scene.fingerprint)
             plan = planner.plan(problem, seed=c)
             row = plan_metrics(problem.scene, plan)
             row["reasons"] = sorted({r.split(":")[0].split(" at t=")[0] for rr in plan.robots for r in rr.reasons})

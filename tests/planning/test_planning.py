@@ -157,3 +157,10 @@ def test_impossible_settings_are_rejected():
         PlannerConfig(sampler=SamplerConfig(max_step=-1)).validate()
     with pytest.raises(ConfigError):
         PlannerConfig(robot=RobotConfig(radius=0)).validate()
+
+
+def test_plans_on_a_128_grid():
+    problem = sample_case("shelf", 5, 3, 0, resolution=128)
+    assert problem.scene.shape == (128, 128)
+    plan = HeatDiffusionPlanner().plan(problem, seed=0)
+    assert plan.success, [r.reasons for r in plan.robots]

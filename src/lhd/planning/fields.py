@@ -99,6 +99,14 @@ class OracleFieldProvider:
         self._cache: OrderedDict = OrderedDict()
         self.cache_size = cache_size
 
+    def warm_up(self, scene: Scene) -> None:
+        """Build the solver of a scene (insulators, factorisations, kernels) ahead of timing."""
+        solver = self._solver(scene)
+        free = np.argwhere(~solver.insulated)[0]
+        u0 = np.zeros((1,) + solver.insulated.shape)
+        u0[0, free[0], free[1]] = 1.0
+        solver.solve(u0, self.schedule.times, self.heat.substeps, self.heat.first_substeps)
+
     def insulated(self, scene: Scene) -> np.ndarray:
         return self._solver(scene).insulated
 

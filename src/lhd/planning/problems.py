@@ -9,6 +9,8 @@ the catalogue size, goals are given as coordinates.
 """
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 
 from lhd.planning.interface import Problem, Task
@@ -27,7 +29,7 @@ def _quadrant(p, centre):
 def sample_case(family: str, variant: int, num_robots: int, case: int, resolution: int = 64,
                 seed: int = 0) -> Problem:
     """Case `case` of (family, variant) with `num_robots` robots; deterministic."""
-    rng = np.random.default_rng([seed, hash(family) % 10007, variant, num_robots, case])
+    rng = np.random.default_rng([seed, zlib.crc32(family.encode()), variant, num_robots, case])
     boxes = variant_boxes(family, variant)
     starts = sample_free_points(boxes, num_robots, rng, CLEARANCE, SEPARATION, EXTENT)
     goals = []

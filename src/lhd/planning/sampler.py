@@ -43,9 +43,11 @@ def bilinear_weights(pos: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarra
     c0 = np.minimum(c.astype(int), max(w - 2, 0))
     r0 = np.minimum(r.astype(int), max(h - 2, 0))
     fc, fr = c - c0, r - r0
-    base = r0 * w + c0
-    idx = np.stack([base, base + 1, base + w, base + w + 1], axis=1)
-    wts = np.stack([(1 - fr) * (1 - fc), (1 - fr) * fc, fr * (1 - fc), fr * fc], axis=1)
+    base = (r0 * w + c0)[:, None]
+    idx = base + np.array([0, 1, w, w + 1])
+    wr = np.stack([1 - fr, fr], axis=1)                 # (N, 2) row weights
+    wc = np.stack([1 - fc, fc], axis=1)                 # (N, 2) column weights
+    wts = (wr[:, :, None] * wc[:, None, :]).reshape(-1, 4)
     return idx, wts
 
 
@@ -61,8 +63,13 @@ def read(flat_field: np.ndarray, offset: np.ndarray, idx: np.ndarray, wts: np.nd
     return np.einsum("nk,nkc->nc", wts, flat_field[idx + offset[:, None]])
 
 
+def norm(v: np.ndarray, keepdims: bool = False) -> np.ndarray:
+    """Euclidean length over the last axis (faster than np.linalg.norm for small arrays)."""
+    return np.sqrt(np.einsum("...i,...i->...", v, v))[..., None] if keepdims else np.sqrt(np.einsum("...i,...i->...", v, v))
+
+
 def cap_norm(v: np.ndarray, cap: float) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    n = norm(v, keepdims=True)
     return v * np.minimum(1.0, cap / np.maximum(n, 1e-300))
 
 
@@ -74,7 +81,7 @@ def langevin_drift(s: np.ndarray, alpha: float, max_step: float, min_step: np.nd
     where 0.5 alpha^2 |s| would be far below the Gaussian value 0.5 c^2 d).
     """
     drift = 0.5 * alpha ** 2 * s
-    n = np.linalg.norm(drift, axis=-1, keepdims=True)
+    n = norm(drift, keepdims=True)
     length = np.clip(n, min_step[:, None], max_step)
     return drift * (length / np.maximum(n, 1e-300))
 
@@ -91,7 +98,7 @@ def barrier_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain:
                          yield_weight: float, swirl: float) -> np.ndarray:
     """(N, 2) displacement from -grad c_int, c_int = sum_{i<j} max(0, -log(|x_i - x_j| / d_margin))."""
     diff = x[:, None, :] - x[None, :, :]                         # (N, N, 2) from j to i
-    d = np.linalg.norm(diff, axis=-1)
+    d = norm(diff)
     near = (d < d_margin) & ~np.eye(len(x), dtype=bool)
     if not near.any():
         return np.zeros_like(x)
@@ -109,7 +116,7 @@ def segment_pair_min_distance(a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
     dd = (a1[..., :, None, :] - a1[..., None, :, :]) - d0
     den = (dd ** 2).sum(-1)
     tau = np.clip(-(d0 * dd).sum(-1) / np.maximum(den, 1e-30), 0.0, 1.0)
-    return np.linalg.norm(d0 + tau[..., None] * dd, axis=-1)
+    return norm(d0 + tau[..., None] * dd)
 
 
 @dataclass(frozen=True)
@@ -143,7 +150,7 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
     offset = np.asarray(target) * (h * w)
 
     def arrived_at(idx, wts):
-        return np.linalg.norm(read(flat[0], offset, idx, wts), axis=-1) * sigma[0] ** 2 < arrive_tol
+        return norm(read(flat[0], offset, idx, wts)) * sigma[0] ** 2 < arrive_tol
 
     schedule = [lvl for lvl in range(len(sigma) - 1, -1, -1) for _ in range(cfg.steps_per_level)]
     schedule += [0] * cfg.settle_steps
@@ -159,11 +166,12 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
         rank = priority_rank(arrived)
         bar = barrier_displacement(x, rank, d_margin, cfg.barrier_gain, cfg.yield_weight, cfg.swirl)
         noise = min(cfg.noise_scale * alpha, cfg.noise_cap) * rng.standard_normal(x.shape)
+        noise[arrived] = 0.0                      # no dithering on the goal: it only adds path length
         step = cap_norm(drift + bar + noise, 2.0 * cfg.max_step)
         new = x + step
         # safety shield: obstacles (try the pure score step, else wait) ...
         r_shield = robot.radius * 1.02
-        near = point_clearance(x) < r_shield + np.linalg.norm(new - x, axis=-1)   # others cannot touch
+        near = point_clearance(x) < r_shield + norm(new - x)   # the others cannot touch anything
         if near.any():
             bad = np.zeros(n, dtype=bool)
             bad[near] = segment_clearance(x[near], new[near]) < r_shield
