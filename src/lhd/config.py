@@ -78,17 +78,20 @@ class SamplerConfig:
     max_speed: float = 0.5        # units/s, for time stamps of the waypoints
 
     def validate(self) -> "SamplerConfig":
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if v is None:
-                continue
-            if f.name in ("steps_per_level",) and v < 1:
-                raise ConfigError(f"{f.name} must be >= 1, got {v}")
-            if f.name not in ("steps_per_level", "settle_steps", "noise_scale", "noise_cap",
-                              "yield_weight", "swirl", "pursuit") and not v > 0:
-                raise ConfigError(f"{f.name} must be positive, got {v}")
-            if v < 0:
-                raise ConfigError(f"{f.name} must be >= 0, got {v}")
+        positive = ("step_scale", "max_step", "barrier_gain", "goal_eps", "max_speed")
+        non_negative = ("settle_steps", "noise_scale", "noise_cap", "swirl", "pursuit")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in non_negative:
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.steps_per_level < 1:
+            raise ConfigError(f"steps_per_level must be >= 1, got {self.steps_per_level}")
+        if not 0 <= self.yield_weight <= 1:
+            raise ConfigError(f"yield_weight must be in [0, 1], got {self.yield_weight}")
+        if self.arrive_tol is not None and not self.arrive_tol > 0:
+            raise ConfigError(f"arrive_tol must be positive, got {self.arrive_tol}")
         if self.d_margin_factor < 1.0:
             raise ConfigError("d_margin_factor must be >= 1 (d_margin slightly larger than d_safe)")
         return self

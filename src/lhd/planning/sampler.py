@@ -96,7 +96,11 @@ def priority_rank(arrived: np.ndarray) -> np.ndarray:
 
 def barrier_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain: float,
                          yield_weight: float, swirl: float) -> np.ndarray:
-    """(N, 2) displacement from -grad c_int, c_int = sum_{i<j} max(0, -log(|x_i - x_j| / d_margin))."""
+    """(N, 2) displacement from -grad c_int, c_int = sum_{i<j} max(0, -log(|x_i - x_j| / d_margin)).
+
+    A `swirl` share turns each robot's repulsion to its right, so two robots that meet
+    head-on circle past each other instead of stopping face to face.
+    """
     diff = x[:, None, :] - x[None, :, :]                         # (N, N, 2) from j to i
     d = norm(diff)
     near = (d < d_margin) & ~np.eye(len(x), dtype=bool)
@@ -104,10 +108,10 @@ def barrier_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain:
         return np.zeros_like(x)
     d = np.where(near, d, 1.0)
     grad = diff / (d ** 2)[..., None]                             # -grad_{x_i} of -log(d/d_margin)
-    tangent = np.stack([grad[..., 1], -grad[..., 0]], axis=-1)    # right-hand turn
     share = np.where(rank[:, None] < rank[None, :], yield_weight, 1.0 - yield_weight) * 2.0
-    w = (near * share)[..., None]
-    return gain * (w * (grad + swirl * tangent)).sum(axis=1)
+    push = ((near * share)[..., None] * grad).sum(axis=1)         # (N, 2)
+    turn = np.stack([push[:, 1], -push[:, 0]], axis=-1)           # right-hand turn of the push
+    return gain * (push + swirl * turn)
 
 
 def segment_pair_min_distance(a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
