@@ -4,6 +4,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from scipy import ndimage
 
 from lhd.config import PlannerConfig
 from lhd.planning.fields import FieldProvider, OracleFieldProvider
@@ -12,19 +13,23 @@ from lhd.planning.sampler import annealed_langevin
 from lhd.planning.trajectory import time_stamps
 from lhd.planning.validation import (check_starts, nearest_goal, obstacle_violations, pair_violations,
                                      segment_clearance)
-from lhd.scenes.geometry import cell_size, world_to_grid
+from lhd.scenes.geometry import world_to_grid
 
 
-def reachable_at(reachable: np.ndarray, points: np.ndarray, band: float) -> np.ndarray:
-    """(n,) whether a reachable cell lies within `band` (units) plus a cell of each point (n, 2)
-    (a point in the inflation band is served by the escape field)."""
+def nearest_free_cell(insulated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(row, col) index maps (H, W) of the nearest free cell of every cell (itself if free);
+    the escape field and the source splat resolve insulated points to that cell."""
+    _, (ii, jj) = ndimage.distance_transform_edt(insulated, return_indices=True)
+    return ii, jj
+
+
+def reachable_at(reachable: np.ndarray, nearest: tuple[np.ndarray, np.ndarray], points: np.ndarray) -> np.ndarray:
+    """(n,) whether each point (n, 2) is served by the reachable heat domain: the nearest free
+    cell of its cell (`nearest_free_cell`) is reachable."""
     shape = reachable.shape
-    rc = world_to_grid(points, shape)
-    k = int(np.ceil(band / min(cell_size(shape)))) + 1
-    out = np.zeros(len(points), dtype=bool)
-    for n, (r, c) in enumerate(np.round(rc).astype(int)):
-        out[n] = bool(reachable[max(r - k, 0):r + k + 1, max(c - k, 0):c + k + 1].any())
-    return out
+    rc = np.clip(np.round(world_to_grid(points, shape)).astype(int), 0, np.array(shape) - 1)
+    ii, jj = nearest
+    return reachable[ii[rc[:, 0], rc[:, 1]], jj[rc[:, 0], rc[:, 1]]]
 
 
 class HeatDiffusionPlanner:
@@ -49,16 +54,16 @@ class HeatDiffusionPlanner:
         obst = obstacle_violations(problem.scene, states, times, robot.radius)
         pair = pair_violations(states, times, robot.safe_distance)
         robots = []
-        band = self.config.robot.inflation
+        nearest = None if fields.reachable is None else nearest_free_cell(fields.insulated)
         for i, task in enumerate(problem.tasks):
             reasons = obst[i] + pair[i]
             cands = fields.sources[fields.target_of_robot[i]]
             if fields.reachable is not None:
                 reach = fields.reachable[fields.target_of_robot[i]]
-                ok = reachable_at(reach, cands, band)
+                ok = reachable_at(reach, nearest, cands)
                 if not ok.any():
                     reasons.append("no goal instance is reachable for a robot of this radius")
-                elif not reachable_at(reach, problem.starts[i:i + 1], band)[0]:
+                elif not reachable_at(reach, nearest, problem.starts[i:i + 1])[0]:
                     reasons.append("start is not connected to any goal instance")
                 cands = cands[ok] if ok.any() else cands
             goal, dist = nearest_goal(states[-1, i], cands)
