@@ -139,10 +139,9 @@ def _problem(args, cfg: PlannerConfig) -> Problem:
 
 
 def _summary(plan) -> str:
+    from lhd.evaluation.metrics import path_lengths
     rows = [f"{'robot':>5}  {'task':<34} {'ok':<3} {'length m':>8}  reason"]
-    from lhd.config import METRES_PER_UNIT
-    for r in plan.robots:
-        length = np.linalg.norm(np.diff(r.waypoints[:, 1:], axis=0), axis=1).sum() * METRES_PER_UNIT
+    for r, length in zip(plan.robots, path_lengths(plan.positions())):
         rows.append(f"{r.robot:>5}  {r.task[:34]:<34} {'yes' if r.success else 'NO':<3} {length:8.2f}  "
                     f"{'; '.join(r.reasons)}")
     t = plan.timings

@@ -19,9 +19,14 @@ def team_success(plans: list[Plan]) -> float:
     return float(np.mean([p.success for p in plans])) if plans else float("nan")
 
 
+def path_lengths(pos: np.ndarray) -> np.ndarray:
+    """(N,) sum_t |q(t+1) - q(t)| of each robot, in metres."""
+    return np.linalg.norm(np.diff(pos, axis=0), axis=-1).sum(axis=0) * METRES_PER_UNIT
+
+
 def path_length(pos: np.ndarray) -> float:
-    """Mean over robots of sum_t |q(t+1) - q(t)|, in metres."""
-    return float(np.linalg.norm(np.diff(pos, axis=0), axis=-1).sum(axis=0).mean() * METRES_PER_UNIT)
+    """Mean over robots of the path length, in metres."""
+    return float(path_lengths(pos).mean())
 
 
 def velocities(times: np.ndarray, pos: np.ndarray) -> np.ndarray:
