@@ -20,12 +20,6 @@ from lhd.scenes.geometry import cell_centres
 ESCAPE_MIN = 3.0
 
 
-def log_heat(u: np.ndarray) -> np.ndarray:
-    """log u with -inf where u == 0 (float64, no clamp)."""
-    with np.errstate(divide="ignore"):
-        return np.log(np.asarray(u, dtype=float))
-
-
 def face_gradient_score(u: np.ndarray, insulated: np.ndarray, dx: float, dy: float) -> np.ndarray:
     """(..., H, W, 2) float32 grad log u from face differences of u (..., H, W).
 

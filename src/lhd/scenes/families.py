@@ -26,15 +26,6 @@ def drop_region(a: float, s: float) -> list[Box]:
     return [Box(sx * a, sy * a, s, s) for sx in (-1, 1) for sy in (-1, 1)]
 
 
-def drop_zones(a: float, s: float) -> list[tuple[float, float]]:
-    """The 16 drop regions, 0.15 outside each face midpoint of each box (drawn on the floor)."""
-    out = []
-    for sx, sy in itertools.product((-1, 1), (-1, 1)):
-        cx, cy, o = sx * a, sy * a, s / 2 + 0.15
-        out += [(cx + o, cy), (cx - o, cy), (cx, cy + o), (cx, cy - o)]
-    return out
-
-
 _DROP = list(itertools.product((0.35, 0.4, 0.45), (0.3, 0.35, 0.4, 0.45)))
 
 
