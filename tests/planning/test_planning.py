@@ -25,14 +25,16 @@ def test_bilinear_reads_x_and_y_the_right_way_round():
 def test_barrier_pushes_apart_and_lower_priority_yields_more():
     x = np.array([[0.0, 0.0], [0.08, 0.0]])
     rank = priority_rank(np.array([False, False]))
-    d = barrier_displacement(x, rank, d_margin=0.13, gain=0.0025, yield_weight=0.3, swirl=0.0)
+    d, turn = barrier_displacement(x, rank, d_margin=0.13, gain=0.0025, yield_weight=0.3, swirl=0.0)
+    assert np.all(turn == 0)
     assert d[0, 0] < 0 < d[1, 0]                       # apart along the line between them
     assert abs(d[1, 0]) > abs(d[0, 0])                  # robot 1 (lower priority) yields more
     np.testing.assert_allclose(abs(d[0, 0]) + abs(d[1, 0]), 2 * 0.0025 / 0.08)   # -grad log(d/d_margin)
     far = barrier_displacement(np.array([[0.0, 0.0], [0.2, 0.0]]), rank, 0.13, 0.0025, 0.3, 0.6)
-    assert np.all(far == 0)
-    swirl = barrier_displacement(x, rank, 0.13, 0.0025, 0.5, 1.0)
-    assert swirl[0, 1] * swirl[1, 1] < 0               # tangential parts opposite: they circle
+    assert np.all(far[0] == 0) and np.all(far[1] == 0)
+    push, turn = barrier_displacement(x, rank, 0.13, 0.0025, 0.5, 1.0)
+    assert turn[0, 1] * turn[1, 1] < 0                 # tangential parts opposite: they circle
+    np.testing.assert_allclose((push * turn).sum(axis=1), 0, atol=1e-15)
 
 
 def test_arrived_robots_have_lowest_priority():

@@ -14,8 +14,9 @@ plain version (see docs in README "Planner"):
   symmetry, and the robot of lower priority (arrived robots lowest, then index)
   takes the larger share, so one of two robots in a door yields;
 * safety shield: a step whose segment would bring a robot within r of an
-  obstacle, or a pair within d_safe, is not taken by the lower-priority robot
-  (it waits), so every waypoint and segment is collision-free by construction;
+  obstacle is retried as the pure score step, else the robot waits; of a pair
+  that would come within d_safe, the lower-priority robot waits; so every
+  waypoint and segment is collision-free by construction;
 * pursuit floor: a robot not yet at its goal moves at least pursuit * max_step
   along the score direction (the score's magnitude is not informative in the
   far tail at small sigma, its direction is);
@@ -95,23 +96,20 @@ def priority_rank(arrived: np.ndarray) -> np.ndarray:
 
 
 def barrier_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain: float,
-                         yield_weight: float, swirl: float) -> np.ndarray:
-    """(N, 2) displacement from -grad c_int, c_int = sum_{i<j} max(0, -log(|x_i - x_j| / d_margin)).
-
-    A `swirl` share turns each robot's repulsion to its right, so two robots that meet
-    head-on circle past each other instead of stopping face to face.
-    """
+                         yield_weight: float, swirl: float) -> tuple[np.ndarray, np.ndarray]:
+    """Displacements (N, 2) from -grad c_int, c_int = sum_{i<j} max(0, -log(|x_i - x_j| / d_margin)):
+    the push along -grad c_int, and its `swirl` share turned to the right, so that two robots
+    that meet head-on circle past each other instead of stopping face to face."""
     diff = x[:, None, :] - x[None, :, :]                         # (N, N, 2) from j to i
     d = norm(diff)
     near = (d < d_margin) & ~np.eye(len(x), dtype=bool)
     if not near.any():
-        return np.zeros_like(x)
+        return np.zeros_like(x), np.zeros_like(x)
     d = np.where(near, d, 1.0)
     grad = diff / (d ** 2)[..., None]                             # -grad_{x_i} of -log(d/d_margin)
     share = np.where(rank[:, None] < rank[None, :], yield_weight, 1.0 - yield_weight) * 2.0
-    push = ((near * share)[..., None] * grad).sum(axis=1)         # (N, 2)
-    turn = np.stack([push[:, 1], -push[:, 0]], axis=-1)           # right-hand turn of the push
-    return gain * (push + swirl * turn)
+    push = gain * ((near * share)[..., None] * grad).sum(axis=1)   # (N, 2)
+    return push, swirl * np.stack([push[:, 1], -push[:, 0]], axis=-1)
 
 
 def segment_pair_min_distance(a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
@@ -168,23 +166,23 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
         s = read(flat[level], offset, idx, wts)
         drift = langevin_drift(s, alpha, cfg.max_step, np.where(arrived, 0.0, cfg.pursuit * cfg.max_step))
         rank = priority_rank(arrived)
-        bar = barrier_displacement(x, rank, d_margin, cfg.barrier_gain, cfg.yield_weight, cfg.swirl)
+        push, turn = barrier_displacement(x, rank, d_margin, cfg.barrier_gain, cfg.yield_weight, cfg.swirl)
         noise = min(cfg.noise_scale * alpha, cfg.noise_cap) * rng.standard_normal(x.shape)
         noise[arrived] = 0.0                      # no dithering on the goal: it only adds path length
-        step = cap_norm(drift + bar + noise, 2.0 * cfg.max_step)
-        new = x + step
-        # safety shield: obstacles (try the pure score step, else wait) ...
+        new = x + cap_norm(drift + push + turn + noise, 2.0 * cfg.max_step)
+        # safety shield: obstacles (retry as the pure score step, else wait) ...
         r_shield = robot.radius * 1.02
         near = point_clearance(x) < r_shield + norm(new - x)   # the others cannot touch anything
+        bad = np.zeros(n, dtype=bool)
         if near.any():
-            bad = np.zeros(n, dtype=bool)
             bad[near] = segment_clearance(x[near], new[near]) < r_shield
-            if bad.any():
-                new[bad] = x[bad] + drift[bad]
-                still = np.zeros(n, dtype=bool)
-                still[bad] = segment_clearance(x[bad], new[bad]) < r_shield
-                new[still] = x[still]
-                held += int(still.sum())
+        if bad.any():
+            new[bad] = x[bad] + drift[bad]
+            still = np.zeros(n, dtype=bool)
+            still[bad] = segment_clearance(x[bad], new[bad]) < r_shield
+            bad = still
+        new[bad] = x[bad]
+        held += int(bad.sum())
         # ... and robot pairs: the lower-priority robot of a violating pair waits
         for _ in range(n):
             dmin = segment_pair_min_distance(x, new)
