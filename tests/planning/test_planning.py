@@ -166,3 +166,14 @@ def test_plans_on_a_128_grid():
     assert problem.scene.shape == (128, 128)
     plan = HeatDiffusionPlanner().plan(problem, seed=0)
     assert plan.success, [r.reasons for r in plan.robots]
+
+
+def test_benchmark_cases_are_the_same_in_every_process():
+    import os
+    import subprocess
+    import sys
+    code = ("from lhd.planning.problems import sample_case; "
+            "p = sample_case('room', 4, 3, 2); print(p.starts.round(6).tolist(), [t.label for t in p.tasks])")
+    outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                           env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("1", "2")}
+    assert len(outs) == 1
