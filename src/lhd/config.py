@@ -62,7 +62,7 @@ class HeatConfig:
 
 @dataclass(frozen=True)
 class SamplerConfig:
-    steps_per_level: int = 12     # K annealed Langevin steps per level (Algorithm 1)
+    steps_per_level: int = 16     # K annealed Langevin steps per level (Algorithm 1)
     settle_steps: int = 150       # extra steps at sigma_min while any robot is still away from its goal
     step_scale: float = 0.3       # alpha_t = step_scale * sigma_t  (alpha_t proportional to sigma_t)
     noise_scale: float = 0.05     # noise std = noise_scale * alpha_t, capped at noise_cap
