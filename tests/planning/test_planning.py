@@ -177,3 +177,14 @@ def test_benchmark_cases_are_the_same_in_every_process():
     outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                            env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("1", "2")}
     assert len(outs) == 1
+
+
+def test_source_sets_with_the_same_coordinates_in_other_pairs_are_different_fields():
+    from lhd.planning.fields import source_key
+    a, b = np.array([[0.5, -0.5], [-0.5, 0.5]]), np.array([[0.5, 0.5], [-0.5, -0.5]])
+    assert source_key(a) != source_key(b)
+    assert source_key(a) == source_key(a[::-1])
+    provider = OracleFieldProvider()
+    sa, _ = provider.solve_sources(make_scene([]), [a])
+    sb, _ = provider.solve_sources(make_scene([]), [b])
+    assert not np.allclose(sa, sb)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Protocol, Sequence
 
 import numpy as np
+from scipy import ndimage
 
 from lhd.config import HeatConfig, RobotConfig
 from lhd.heat.schedule import HeatSchedule
@@ -62,6 +63,20 @@ def task_sources(scene: Scene, task: Task) -> np.ndarray:
     return np.array([o.position for o in inst], dtype=float)
 
 
+def source_key(points: np.ndarray) -> tuple[float, ...]:
+    """Order-independent key of a source set (n, 2): its points sorted as rows, rounded to 1e-9."""
+    p = np.round(np.asarray(points, dtype=float).reshape(-1, 2), 9)
+    return tuple(p[np.lexsort((p[:, 1], p[:, 0]))].ravel())
+
+
+def nearest_free_cell(insulated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(row, col) index maps (H, W) of the nearest free cell of every cell (itself if free)."""
+    if insulated.all():
+        raise ProblemError("the map has no free cell for the robot (all insulated)")
+    _, (ii, jj) = ndimage.distance_transform_edt(insulated, return_indices=True)
+    return ii, jj
+
+
 def splat_sources(points: np.ndarray, insulated: np.ndarray) -> np.ndarray:
     """(H, W) unit heat spread bilinearly onto the free cells around each point (equal share
     per point); a point whose four cells are all insulated goes to its nearest free cell."""
@@ -78,11 +93,9 @@ def splat_sources(points: np.ndarray, insulated: np.ndarray) -> np.ndarray:
             if 0 <= r < shape[0] and 0 <= c < shape[1] and free[r, c]:
                 part[r, c] += w
         if part.sum() <= 1e-12:
-            rr, cc = np.nonzero(free)
-            if len(rr) == 0:
-                raise ProblemError("the map has no free cell for the robot (all insulated)")
-            k = np.argmin((rr - rc[0]) ** 2 + (cc - rc[1]) ** 2)
-            part[rr[k], cc[k]] = 1.0
+            ii, jj = nearest_free_cell(insulated)
+            r, c = np.clip(np.round(rc).astype(int), 0, np.array(shape) - 1)
+            part[ii[r, c], jj[r, c]] = 1.0
         u += part / part.sum()
     return u / len(points)
 
@@ -125,8 +138,7 @@ class OracleFieldProvider:
     def solve_sources(self, scene: Scene, source_sets: Sequence[np.ndarray]):
         """(score (L, K, H, W, 2), reachable (K, H, W)) for K source sets, using the cache."""
         solver = self._solver(scene)
-        keys = [(scene.fingerprint, self.robot.inflation, tuple(np.round(np.sort(s, axis=0), 9).ravel()))
-                for s in source_sets]
+        keys = [(scene.fingerprint, self.robot.inflation, source_key(s)) for s in source_sets]
         uniq: dict = {}                                   # uncached key -> first source set with it
         for i, k in enumerate(keys):
             if k not in self._cache:
@@ -148,12 +160,12 @@ class OracleFieldProvider:
         return score, reach
 
     def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
-        labels: dict[str, int] = {}
+        labels: dict[tuple, int] = {}
         sources: list[np.ndarray] = []
         target = []
         for t in tasks:
             src = task_sources(scene, t)
-            key = repr(np.round(np.sort(src, axis=0), 9).tolist())
+            key = source_key(src)
             if key not in labels:
                 labels[key] = len(sources)
                 sources.append(src)

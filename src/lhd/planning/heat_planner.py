@@ -4,10 +4,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy import ndimage
 
 from lhd.config import PlannerConfig
-from lhd.planning.fields import FieldProvider, OracleFieldProvider
+from lhd.planning.fields import FieldProvider, OracleFieldProvider, nearest_free_cell
 from lhd.planning.interface import Plan, Problem, RobotResult
 from lhd.planning.sampler import annealed_langevin
 from lhd.planning.trajectory import time_stamps
@@ -16,16 +15,9 @@ from lhd.planning.validation import (check_starts, nearest_goal, obstacle_violat
 from lhd.scenes.geometry import world_to_grid
 
 
-def nearest_free_cell(insulated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(row, col) index maps (H, W) of the nearest free cell of every cell (itself if free);
-    the escape field and the source splat resolve insulated points to that cell."""
-    _, (ii, jj) = ndimage.distance_transform_edt(insulated, return_indices=True)
-    return ii, jj
-
-
 def reachable_at(reachable: np.ndarray, nearest: tuple[np.ndarray, np.ndarray], points: np.ndarray) -> np.ndarray:
     """(n,) whether each point (n, 2) is served by the reachable heat domain: the nearest free
-    cell of its cell (`nearest_free_cell`) is reachable."""
+    cell of its cell (`nearest_free_cell`, as for the source splat) is reachable."""
     shape = reachable.shape
     rc = np.clip(np.round(world_to_grid(points, shape)).astype(int), 0, np.array(shape) - 1)
     ii, jj = nearest
