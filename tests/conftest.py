@@ -24,3 +24,25 @@ ALL_VARIANTS = [(f, v) for f in BENCHMARK_FAMILIES for v in range(NUM_VARIANTS)]
 @pytest.fixture
 def tmp_out(tmp_path):
     return tmp_path
+
+
+def tiny_train_config(tmp_dir, **over):
+    """A tiny, fast training config (32x32, 6 levels, a few layouts) for tests."""
+    from dataclasses import replace
+    from lhd.config import DataConfig, HeatConfig, ModelConfig, TrainConfig
+    cfg = TrainConfig(model=ModelConfig(channels=(8, 16, 16), head_width=16, embed_dim=16, heads=2),
+                      data=DataConfig(layouts=4, kinds_per_layout=1, resolution=32, validation_layouts=2,
+                                      shard_size=2, workers=1),
+                      heat=HeatConfig(num_levels=6), data_dir=str(tmp_dir / "data"), batch_size=2, steps=4,
+                      checkpoint_every=2, validate_every=4, validation_cases=1, log_every=1, warmup_steps=2)
+    return replace(cfg, **over)
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+    """(config, checkpoint dir) of a tiny model trained for 4 steps (shared by the tests)."""
+    from lhd.training.loop import train
+    d = tmp_path_factory.mktemp("tiny")
+    cfg = tiny_train_config(d)
+    train(cfg, d / "run", device="cpu", log=lambda *_: None)
+    return cfg, d / "run"

@@ -113,3 +113,146 @@ class PlannerConfig:
 
     def with_robot_radius(self, radius: float) -> "PlannerConfig":
         return replace(self, robot=replace(self.robot, radius=radius))
+
+
+# -- learned score network ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class ModelConfig:
+    """The temporal U-Net (lhd.model.unet). Channels per resolution 64 -> 32 -> 16 -> 8 cells."""
+    channels: tuple[int, ...] = (24, 48, 64, 96)
+    head_width: int = 64          # per-position MLP that reads the field at a level sigma
+    embed_dim: int = 64           # sinusoidal level embedding width
+    heads: int = 4                # attention heads (cross- and bottleneck self-attention)
+    text_encoder: str = "minilm"  # name in lhd.text.encoders.ENCODERS
+    text_dim: int = 384           # width of the encoder's token embeddings
+    max_tokens: int = 16          # instruction tokens kept (padding is masked)
+    field_cap: float = 4.0        # |sigma * score| of the targets is capped here (network output scale)
+
+    def validate(self) -> "ModelConfig":
+        if len(self.channels) < 2 or any(c < 4 or c % 4 for c in self.channels):
+            raise ConfigError(f"channels must list >= 2 widths, each a positive multiple of 4, got {self.channels}")
+        for name in ("head_width", "embed_dim", "heads", "text_dim", "max_tokens"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.embed_dim % 2:
+            raise ConfigError(f"embed_dim must be even, got {self.embed_dim}")
+        if any(c % self.heads for c in self.channels):
+            raise ConfigError(f"every channel width must divide by heads={self.heads}: {self.channels}")
+        if not self.field_cap > 0:
+            raise ConfigError(f"field_cap must be positive, got {self.field_cap}")
+        return self
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """Training examples: random layouts x object kinds with exact heat targets (lhd.training.data)."""
+    layouts: int = 2000           # random layouts (each gives `kinds_per_layout` examples)
+    kinds_per_layout: int = 2
+    resolution: int = 64
+    families: tuple[str, ...] = ("drop_region", "conveyor", "room", "shelf", "empty")
+    family_weights: tuple[float, ...] = (0.24, 0.24, 0.24, 0.24, 0.04)
+    max_objects: int = 12
+    duplicate_prob: float = 0.35  # a kind appears twice
+    sealed_prob: float = 0.25     # one of the duplicates is sealed in a walled pocket
+    validation_layouts: int = 48  # the fixed unseen layouts (a separate seed stream)
+    shard_size: int = 64          # examples per cached shard file
+    workers: int = 2              # processes for generation
+
+    def validate(self) -> "DataConfig":
+        if self.layouts < 1 or self.kinds_per_layout < 1 or self.validation_layouts < 1 or self.shard_size < 1:
+            raise ConfigError("layouts, kinds_per_layout, validation_layouts and shard_size must be >= 1")
+        if len(self.families) != len(self.family_weights) or not self.families:
+            raise ConfigError("families and family_weights must have the same, non-zero length")
+        if self.resolution < 16 or self.resolution % 8:
+            raise ConfigError(f"resolution must be a multiple of 8 and >= 16, got {self.resolution}")
+        for name in ("duplicate_prob", "sealed_prob"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ConfigError(f"{name} must be in [0, 1]")
+        if self.max_objects < 2:
+            raise ConfigError("max_objects must be >= 2")
+        return self
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything `lhd train` needs; read from a JSON file of the same shape (lhd.training.loop)."""
+    model: ModelConfig = field(default_factory=ModelConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    heat: HeatConfig = field(default_factory=HeatConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    data_dir: str = "data/generated/default"
+    objective: str = "points"     # "points": DSM at positions drawn from u_t; "dense": every cell weighted by u_t
+    points_per_level: int = 32    # positions per level and example ("points")
+    uniform_share: float = 0.25   # share of positions drawn uniformly over the grid (off the heat's support)
+    obstacle_weight: float = 0.5  # weight of the auxiliary obstacle-segmentation loss
+    batch_size: int = 16
+    steps: int = 4000
+    lr: float = 2e-3
+    warmup_steps: int = 100
+    weight_decay: float = 0.0
+    grad_clip: float = 1.0
+    checkpoint_every: int = 250
+    validate_every: int = 500
+    validation_cases: int = 4     # small planning-success check at each validation
+    log_every: int = 10
+    seed: int = 0
+    max_minutes: float | None = None  # stop (and checkpoint) after this wall time
+
+    def validate(self) -> "TrainConfig":
+        self.model.validate(), self.data.validate(), self.heat.validate(), self.robot.validate()
+        if self.objective not in ("points", "dense"):
+            raise ConfigError(f"objective must be 'points' or 'dense', got {self.objective!r}")
+        if self.batch_size < 1 or self.steps < 1 or self.points_per_level < 1:
+            raise ConfigError("batch_size, steps and points_per_level must be >= 1")
+        if not 0 <= self.uniform_share < 1:
+            raise ConfigError(f"uniform_share must be in [0, 1), got {self.uniform_share}")
+        if not self.lr > 0:
+            raise ConfigError(f"lr must be positive, got {self.lr}")
+        for name in ("checkpoint_every", "validate_every", "log_every"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1")
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        return _as_dict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "TrainConfig":
+        return _from_dict(cls, d, "train config")
+
+
+def _as_dict(obj) -> Any:
+    if hasattr(obj, "__dataclass_fields__"):
+        return {f.name: _as_dict(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, tuple):
+        return list(obj)
+    return obj
+
+
+def _from_dict(cls, d: Any, where: str):
+    """Build a (nested) frozen config dataclass from a dict, naming unknown keys and bad types."""
+    if not isinstance(d, dict):
+        raise ConfigError(f"{where}: expected an object, got {type(d).__name__}")
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(d) - set(known))
+    if unknown:
+        raise ConfigError(f"{where}: unknown setting(s) {', '.join(unknown)}; known: {', '.join(known)}")
+    kwargs = {}
+    defaults = cls()
+    for name, value in d.items():
+        current = getattr(defaults, name)
+        if hasattr(current, "__dataclass_fields__"):
+            kwargs[name] = _from_dict(type(current), value, f"{where}.{name}")
+        elif isinstance(current, tuple):
+            if not isinstance(value, list):
+                raise ConfigError(f"{where}.{name}: expected a list, got {value!r}")
+            kwargs[name] = tuple(value)
+        elif isinstance(current, bool) or (current is not None and isinstance(current, (int, float, str))):
+            if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            if type(value) is not type(current):
+                raise ConfigError(f"{where}.{name}: expected {type(current).__name__}, got {value!r}")
+            kwargs[name] = value
+        else:
+            kwargs[name] = value
+    return replace(defaults, **kwargs)

@@ -20,7 +20,7 @@ def run(args, capsys):
 
 def test_plan_family_writes_json_png_gif(tmp_path, capsys):
     code, out, err = run(["plan", "--family", "room", "--variant", "3", "--robots", "4", "--seed", "0",
-                          "--out", str(tmp_path)], capsys)
+                          "--field", "oracle", "--out", str(tmp_path)], capsys)
     assert code == 0, err
     assert "team success" in out
     d = json.loads((tmp_path / "plan.json").read_text())
@@ -47,7 +47,7 @@ def test_plan_from_image_mask_goals_and_starts(tmp_path, capsys):
     code, out, err = run(["plan", "--image", str(tmp_path / "img.png"), "--mask", str(tmp_path / "mask.png"),
                           "--goals", str(tmp_path / "goals.json"), "--starts", "-0.6,-0.3", "0.5,0.6",
                           "--instructions", "go to the apple", "head over to the pear", "--out", str(tmp_path / "o"),
-                          "--no-gif", "--strict"], capsys)
+                          "--no-gif", "--strict", "--field", "oracle"], capsys)
     assert code == 0, err + out
     d = json.loads((tmp_path / "o" / "plan.json").read_text())
     assert d["team_success"] and d["robots"][0]["goal"] == pytest.approx([0.6, 0.0])

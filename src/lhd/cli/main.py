@@ -1,4 +1,4 @@
-"""Command line: `lhd plan`, `lhd fields`, `lhd demo`.
+"""Command line: `lhd plan`, `lhd fields`, `lhd demo`, `lhd train`, `lhd data`.
 
 Bad input exits with status 2 and one line naming the problem; `--strict` makes a
 plan whose team failed exit with status 3.
@@ -70,8 +70,11 @@ def _load_scene(args, robots_for_case: int | None = None):
         if args.scene:
             return Scene.load(args.scene), None
         if args.mask or args.image:
-            if not args.mask:
-                raise UsageError("--image needs --mask (the oracle field needs the obstacles)")
+            if not args.mask:                          # the image alone: only the learned field plans on it
+                from lhd.scenes.scene import image_scene
+                from lhd.scenes.user import read_goals, read_image
+                objects = read_goals(args.goals) if args.goals else ()
+                return image_scene(read_image(args.image), objects, Path(args.image).stem), None
             return scene_from_files(args.image, args.mask, args.goals), None
         if args.movingai:
             from lhd.scenes.user import read_movingai_map
@@ -120,13 +123,17 @@ def _problem(args, cfg: PlannerConfig) -> Problem:
         tasks = tuple(Task(instruction=i) for i in args.instructions)
     else:
         if not scene.objects:
-            raise UsageError("this scene has no goal objects: give --goals-xy X,Y ... (one per robot)")
+            raise UsageError("this scene has no goal objects: give --instructions TEXT ... (or, with a "
+                             "mask, --goals-xy X,Y ...), one per robot")
         n = args.robots or (len(starts) if starts else min(9, len(scene.objects)))
         kinds = [o.kind for o in scene.objects]
         tasks = tuple(Task(instruction=instruction(kinds[i % len(kinds)], rng)) for i in range(n))
     n = len(tasks)
     if args.robots is not None and args.robots != n and (args.instructions or args.goals_xy):
         raise UsageError(f"--robots {args.robots} but {n} instructions/goals were given")
+    if starts is None and not scene.has_geometry:
+        raise UsageError("planning from an image alone needs the robots' positions: give --starts X,Y ... "
+                         "(one per instruction)")
     if starts is None:
         try:
             starts = sample_free_points(scene.boxes, n, rng, clearance=max(0.16, 2 * cfg.robot.radius),
@@ -147,6 +154,10 @@ def _summary(plan) -> str:
     t = plan.timings
     rows.append(f"team success: {plan.success}   planning time {t['total']:.3f} s "
                 f"(fields {t['fields']:.3f}, sampling {t['sampling']:.3f}, validation {t['validation']:.3f})")
+    unchecked = [c for c in ("obstacles", "goals") if c not in plan.info.get("validated", ["obstacles", "goals"])]
+    if unchecked:
+        rows.append(f"note: {' and '.join(unchecked)} unknown for this scene (an image only): not validated; "
+                    "give --mask / --goals to check them")
     return "\n".join(rows)
 
 
@@ -160,17 +171,42 @@ def write_plan_outputs(problem: Problem, plan, out: Path, radius: float, gif: bo
         animate_plan(problem.scene, plan, out / "plan.gif", radius)
 
 
-def _make_planner(args, cfg):
+FIELDS = ("learned", "oracle")
+DEFAULT_FIELD = "learned"
+
+
+def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None, device: str = "auto"):
+    """The field provider named on the command line (errors as UsageError)."""
+    if field not in FIELDS:
+        raise UsageError(f"unknown field {field!r}; available: {', '.join(FIELDS)}")
+    if field == "oracle":
+        if checkpoint:
+            raise UsageError("--checkpoint applies to --field learned")
+        from lhd.planning.fields import OracleFieldProvider
+        return OracleFieldProvider(cfg.heat, cfg.robot)
+    from lhd.model.checkpoint import CheckpointError
+    from lhd.planning.learned import LearnedFieldProvider
+    from lhd.text.encoders import EncoderError
+    from lhd.training.loop import resolve_device
+    try:
+        return LearnedFieldProvider(checkpoint, device=str(resolve_device(device)))
+    except (CheckpointError, EncoderError, ValueError) as e:
+        raise UsageError(str(e)) from None
+
+
+def _make_planner(args, cfg, problem: Problem):
     from lhd.planning.heat_planner import HeatDiffusionPlanner
-    if args.field != "oracle":
-        raise UsageError(f"unknown field {args.field!r}; available: oracle")
-    return HeatDiffusionPlanner(config=cfg)
+    field = args.field
+    if field is None:        # the network follows instructions; goal coordinates need the exact field
+        field = "oracle" if any(t.goal is not None for t in problem.tasks) else DEFAULT_FIELD
+    provider = make_provider(field, cfg, args.checkpoint, args.device)
+    return HeatDiffusionPlanner(provider, config=cfg)
 
 
 def cmd_plan(args) -> int:
     cfg = _config(args)
     problem = _problem(args, cfg)
-    planner = _make_planner(args, cfg)
+    planner = _make_planner(args, cfg, problem)
     try:
         plan = planner.plan(problem, seed=args.seed)
     except ProblemError as e:
@@ -184,7 +220,6 @@ def cmd_plan(args) -> int:
 
 def cmd_fields(args) -> int:
     from lhd.io import atomic_write_bytes
-    from lhd.planning.fields import OracleFieldProvider
     from lhd.visualisation.plots import plot_fields
     import io
     cfg = _config(args)
@@ -193,7 +228,7 @@ def cmd_fields(args) -> int:
         task = Task(goal=_xy(args.goal_xy, "--goal-xy"))
     else:
         task = Task(instruction=args.instruction or "go to the apple")
-    provider = OracleFieldProvider(cfg.heat, cfg.robot)
+    provider = make_provider(args.field, cfg, args.checkpoint, "auto")
     try:
         f = provider.fields(scene, [task])
     except ProblemError as e:
@@ -203,12 +238,13 @@ def cmd_fields(args) -> int:
     levels = args.levels or sorted({0, L // 4, L // 2, L - 1})
     if any(not 0 <= lv < L for lv in levels):
         raise UsageError(f"levels must be in 0..{L - 1}")
-    plot_fields(scene, f.sigma, score, levels, args.out, f.insulated, title=task.label)
+    blocked = f.insulated if f.insulated is not None else f.obstacles
+    plot_fields(scene, f.sigma, score, levels, args.out, blocked, title=f"{task.label} ({provider.name} field)")
     if args.npz:
         buf = io.BytesIO()
-        np.savez_compressed(buf, sigma=f.sigma, score=score, mask=scene.mask, inflated=f.insulated,
-                            sources=f.sources[0], extent=np.array([-1.0, 1.0, -1.0, 1.0]),
-                            reachable=f.reachable[0])
+        extra = {"reachable": f.reachable[0]} if f.reachable is not None else {"predicted_obstacles": f.obstacles}
+        np.savez_compressed(buf, sigma=f.sigma, score=score, mask=scene.mask, inflated=blocked,
+                            sources=f.sources[0], extent=np.array([-1.0, 1.0, -1.0, 1.0]), **extra)
         atomic_write_bytes(args.npz, buf.getvalue())
     print(f"wrote {args.out}" + (f" and {args.npz}" if args.npz else ""))
     return 0
@@ -220,13 +256,66 @@ def cmd_demo(args) -> int:
     d = json.loads(DEMO_FILE.read_text())
     scene = Scene.from_dict(d["scene"])
     problem = Problem.from_instructions(scene, d["starts"], d["instructions"])
-    planner = HeatDiffusionPlanner()
+    cfg = PlannerConfig()
+    planner = HeatDiffusionPlanner(make_provider(args.field, cfg, args.checkpoint, "auto"), cfg)
     plan = planner.plan(problem, seed=0)
     out = Path(args.out)
     write_plan_outputs(problem, plan, out, planner.config.robot.radius)
-    print(f"lhd demo: {problem.num_robots} robots on '{scene.name}' with instructions, oracle heat field")
+    print(f"lhd demo: {problem.num_robots} robots on '{scene.name}' with instructions, {planner.provider.name} field")
     print(_summary(plan))
     print(f"files: {(out / 'plan.png').resolve()}, {(out / 'plan.gif').resolve()}, {(out / 'plan.json').resolve()}")
+    return 0
+
+
+def _train_config(args):
+    import json
+    from lhd.config import TrainConfig
+    d: dict = {}
+    if getattr(args, "config", None):
+        try:
+            d = json.loads(Path(args.config).read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise UsageError(f"cannot read training config {args.config}: {e}") from None
+    cfg = TrainConfig.from_dict(d)
+    if getattr(args, "seed", None) is not None:
+        from dataclasses import replace
+        cfg = replace(cfg, seed=args.seed)
+    return cfg.validate()
+
+
+def cmd_data(args) -> int:
+    from lhd.training.data import generate
+    cfg = _train_config(args)
+    generate(cfg, args.data_dir, workers=args.workers)
+    return 0
+
+
+def cmd_train(args) -> int:
+    from lhd.model.checkpoint import CheckpointError, load_checkpoint
+    from lhd.training.data import DataError
+    from lhd.training.loop import train
+    if args.resume:
+        if args.out and Path(args.out) != Path(args.resume):
+            raise UsageError("--resume DIR continues in DIR; give --out only to repeat the same directory")
+        try:
+            cfg = load_checkpoint(args.resume).config
+        except CheckpointError as e:
+            raise UsageError(str(e)) from None
+        if args.config:
+            cfg = _train_config(args)
+        out = args.resume
+    else:
+        if not args.out:
+            raise UsageError("--out DIR is required (or --resume DIR)")
+        cfg = _train_config(args)
+        out = args.out
+    try:
+        train(cfg, out, resume=bool(args.resume), device=args.device, data_dir=args.data_dir)
+    except KeyboardInterrupt:
+        print(f"lhd train: interrupted; resume with: lhd train --resume {out}", file=sys.stderr)
+        return 130
+    except (DataError, CheckpointError, ValueError) as e:
+        raise UsageError(str(e)) from None
     return 0
 
 
@@ -241,7 +330,11 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--instructions", nargs="+", metavar="TEXT", help="one instruction per robot")
     pp.add_argument("--goals-xy", nargs="+", metavar="X,Y", help="goal positions instead of instructions")
     pp.add_argument("--scen", help="MovingAI .scen: starts and goals of the first --robots agents")
-    pp.add_argument("--field", default="oracle", help="score field: oracle (exact heat)")
+    pp.add_argument("--field", default=None, help="score field: learned (the network, from the image and "
+                    "instructions alone; the default) or oracle (exact heat from the mask and goal positions; the "
+                    "default when goals are given as coordinates)")
+    pp.add_argument("--checkpoint", help="network checkpoint directory for --field learned (default: the shipped one)")
+    pp.add_argument("--device", default="auto", help="auto | cpu | cuda (the network's device)")
     pp.add_argument("--seed", type=int, default=0)
     pp.add_argument("--out", default="lhd-plan", help="output directory")
     pp.add_argument("--strict", action="store_true", help="exit with status 3 if the team fails")
@@ -254,11 +347,31 @@ def build_parser() -> argparse.ArgumentParser:
     pf.add_argument("--goal-xy", metavar="X,Y", help="a goal position instead of an instruction")
     pf.add_argument("--levels", type=int, nargs="+", help="levels to draw (default four spread levels)")
     pf.add_argument("--out", default="fields.png")
+    pf.add_argument("--field", default="oracle", help="oracle (default) or learned")
+    pf.add_argument("--checkpoint", help="network checkpoint for --field learned")
     pf.add_argument("--npz", help="also save sigma, score, mask, inflated, sources, extent")
     pf.set_defaults(func=cmd_fields, seed=0)
 
+    pt = sub.add_parser("train", help="train the score network (denoising score matching on exact heat fields)")
+    pt.add_argument("--config", help="training config JSON (lhd.config.TrainConfig; missing keys take defaults)")
+    pt.add_argument("--out", help="run directory: checkpoints, history.jsonl")
+    pt.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    pt.add_argument("--seed", type=int, default=None, help="overrides the config's seed")
+    pt.add_argument("--device", default="auto", help="auto | cpu | cuda")
+    pt.add_argument("--data-dir", help="overrides the config's data_dir")
+    pt.set_defaults(func=cmd_train)
+
+    pg = sub.add_parser("data", help="generate (or complete) the training data set of a config")
+    pg.add_argument("--config", help="training config JSON")
+    pg.add_argument("--seed", type=int, default=None)
+    pg.add_argument("--data-dir", help="overrides the config's data_dir")
+    pg.add_argument("--workers", type=int, default=None, help="processes (default: the config's data.workers)")
+    pg.set_defaults(func=cmd_data)
+
     pd = sub.add_parser("demo", help="plan for 9 robots on the shipped scene")
     pd.add_argument("--out", default="lhd-demo")
+    pd.add_argument("--field", default=DEFAULT_FIELD, help="learned (default) or oracle")
+    pd.add_argument("--checkpoint", help="network checkpoint for --field learned")
     pd.set_defaults(func=cmd_demo)
     return p
 

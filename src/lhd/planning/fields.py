@@ -34,6 +34,7 @@ class ScoreFields:
     sources: tuple[np.ndarray, ...]          # per target (n_k, 2) units: goal candidates
     reachable: np.ndarray | None
     insulated: np.ndarray | None
+    obstacles: np.ndarray | None = None      # (H, W) predicted obstacle mask (learned); None: the scene's own
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -100,6 +101,12 @@ def splat_sources(points: np.ndarray, insulated: np.ndarray) -> np.ndarray:
     return u / len(points)
 
 
+def require_geometry(scene: Scene) -> None:
+    if not scene.has_geometry:
+        raise ProblemError("the oracle field needs the obstacle geometry (a --mask, a --scene file or a map "
+                           "family); this scene is an image only: plan it with --field learned")
+
+
 class OracleFieldProvider:
     """Exact heat score fields from the obstacle mask and goal positions."""
     name = "oracle"
@@ -124,6 +131,7 @@ class OracleFieldProvider:
         return self._solver(scene).insulated
 
     def _solver(self, scene: Scene) -> SplitHeatSolver:
+        require_geometry(scene)
         key = (scene.fingerprint, self.robot.inflation)
         if key not in self._solvers:
             ins = inflate_mask(scene.mask, scene.bounds, self.robot.inflation)
@@ -135,6 +143,14 @@ class OracleFieldProvider:
                 self._solvers.popitem(last=False)
         return self._solvers[key]
 
+    def solve_heat(self, scene: Scene, source_sets: Sequence[np.ndarray]):
+        """Uncached (u (L, K, H, W), score (L, K, H, W, 2), reachable (K, H, W)) for K source sets."""
+        solver = self._solver(scene)
+        u0 = np.stack([splat_sources(src, solver.insulated) for src in source_sets])
+        u = solver.solve(u0, self.schedule.times, self.heat.substeps, self.heat.first_substeps)
+        reach = reachable_from(u0, solver.insulated)
+        return u, score_field(u, solver.insulated, reach, self.schedule.sigma, solver.dx, solver.dy), reach
+
     def solve_sources(self, scene: Scene, source_sets: Sequence[np.ndarray]):
         """(score (L, K, H, W, 2), reachable (K, H, W)) for K source sets, using the cache."""
         solver = self._solver(scene)
@@ -145,10 +161,7 @@ class OracleFieldProvider:
                 uniq.setdefault(k, i)
         if uniq:
             idx = list(uniq.values())
-            u0 = np.stack([splat_sources(source_sets[i], solver.insulated) for i in idx])
-            u = solver.solve(u0, self.schedule.times, self.heat.substeps, self.heat.first_substeps)
-            reach = reachable_from(u0, solver.insulated)
-            s = score_field(u, solver.insulated, reach, self.schedule.sigma, solver.dx, solver.dy)
+            _, s, reach = self.solve_heat(scene, [source_sets[i] for i in idx])
             for j, i in enumerate(idx):
                 self._cache[keys[i]] = (s[:, j], reach[j])
             while len(self._cache) > self.cache_size:
@@ -160,6 +173,7 @@ class OracleFieldProvider:
         return score, reach
 
     def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
+        require_geometry(scene)
         labels: dict[tuple, int] = {}
         sources: list[np.ndarray] = []
         target = []

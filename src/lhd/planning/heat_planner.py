@@ -7,7 +7,8 @@ import numpy as np
 
 from lhd.config import PlannerConfig
 from lhd.planning.fields import FieldProvider, OracleFieldProvider, nearest_free_cell
-from lhd.planning.interface import Plan, Problem, RobotResult
+from lhd.planning.interface import Plan, Problem, ProblemError, RobotResult
+from lhd.planning.clearance import GridClearance
 from lhd.planning.sampler import annealed_langevin
 from lhd.planning.trajectory import time_stamps
 from lhd.planning.validation import (check_starts, nearest_goal, obstacle_violations, pair_violations,
@@ -34,16 +35,26 @@ class HeatDiffusionPlanner:
 
     def plan(self, problem: Problem, seed: int = 0) -> Plan:
         cfg, robot = self.config.sampler, self.config.robot
+        scene = problem.scene
         t0 = time.perf_counter()
         check_starts(problem, robot.radius, robot.safe_distance)
-        fields = self.provider.fields(problem.scene, problem.tasks)
+        fields = self.provider.fields(scene, problem.tasks)
         t1 = time.perf_counter()
+        if fields.obstacles is not None:
+            # learned: the shield sees what the network sees in the image, not the true geometry
+            shield = GridClearance(fields.obstacles)
+            point_clearance, seg_clearance = shield.point, shield.segment
+            if not scene.has_geometry:          # with geometry, check_starts has used the true obstacles
+                check_starts_on(shield, problem, robot.radius)
+        else:
+            point_clearance, seg_clearance = scene.clearance, (lambda a, b: segment_clearance(scene, a, b))
         rng = np.random.default_rng(seed)
         result = annealed_langevin(problem.starts, fields.score, fields.sigma, fields.target_of_robot, cfg, robot,
-                                   problem.scene.clearance, lambda a, b: segment_clearance(problem.scene, a, b), rng)
+                                   point_clearance, seg_clearance, rng)
         t2 = time.perf_counter()
         times, states = time_stamps(result.states, cfg.max_speed)
-        obst = obstacle_violations(problem.scene, states, times, robot.radius)
+        n = problem.num_robots
+        obst = obstacle_violations(scene, states, times, robot.radius) if scene.has_geometry else [[] for _ in range(n)]
         pair = pair_violations(states, times, robot.safe_distance)
         robots = []
         nearest = None if fields.reachable is None else nearest_free_cell(fields.insulated)
@@ -58,15 +69,36 @@ class HeatDiffusionPlanner:
                 elif not reachable_at(reach, nearest, problem.starts[i:i + 1])[0]:
                     reasons.append("start is not connected to any goal instance")
                 cands = cands[ok] if ok.any() else cands
-            goal, dist = nearest_goal(states[-1, i], cands)
-            if dist > cfg.goal_eps:
-                reasons.append(f"goal not reached: final distance {dist:.3f} > eps = {cfg.goal_eps}")
+            if len(cands):
+                goal, dist = nearest_goal(states[-1, i], cands)
+                if dist > cfg.goal_eps:
+                    reasons.append(f"goal not reached: final distance {dist:.3f} > eps = {cfg.goal_eps}")
+            else:                               # image only: no goal position to check against
+                goal = None
+                if not result.arrived[i]:
+                    reasons.append("did not settle at the field's goal")
             wp = np.column_stack([times, states[:, i]])
             robots.append(RobotResult(i, task.label, tuple(map(float, problem.starts[i])),
-                                      tuple(map(float, goal)), wp, not reasons, tuple(reasons)))
+                                      None if goal is None else tuple(map(float, goal)), wp, not reasons,
+                                      tuple(reasons)))
         t3 = time.perf_counter()
         timings = {"fields": t1 - t0, "sampling": t2 - t1, "validation": t3 - t2, "total": t3 - t0}
+        checked = ["robot pairs"] + (["obstacles"] if scene.has_geometry else []) + \
+            (["goals"] if all(len(s) for s in fields.sources) else [])
         info = {"steps": int(len(result.states) - 1), "settle_steps": int((result.level_of_step < 0).sum()),
-                "shield_holds": result.held, "seed": seed,
+                "shield_holds": result.held, "seed": seed, "field": self.provider.name, "validated": checked,
                 "levels": int(len(fields.sigma)), "config": self.config.to_dict()}
+        if hasattr(self.provider, "last_timings"):
+            timings.update({f"fields_{k}": v for k, v in self.provider.last_timings.items()})
         return Plan(self.name, tuple(robots), timings, info)
+
+
+def check_starts_on(clearance, problem: Problem, radius: float) -> None:
+    """Raise ProblemError for a start on an obstacle of a predicted occupancy grid."""
+    c = clearance.point(problem.starts)
+    bad = np.flatnonzero(c < radius)
+    if len(bad):
+        i = bad[0]
+        p = problem.starts[i]
+        raise ProblemError(f"start of robot {i} ({p[0]:.3f}, {p[1]:.3f}) lies on an obstacle seen in the image "
+                           f"(clearance {c[i]:.3f} < robot radius {radius})")

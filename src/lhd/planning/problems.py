@@ -14,7 +14,7 @@ import zlib
 import numpy as np
 
 from lhd.planning.interface import Problem, Task
-from lhd.scenes.families import variant_boxes, variant_params
+from lhd.scenes.families import random_boxes, variant_boxes, variant_params
 from lhd.scenes.instructions import instruction
 from lhd.scenes.objects import CATALOGUE, ObjectInstance
 from lhd.scenes.scene import make_scene, sample_free_points
@@ -30,16 +30,31 @@ def sample_case(family: str, variant: int, num_robots: int, case: int, resolutio
                 seed: int = 0) -> Problem:
     """Case `case` of (family, variant) with `num_robots` robots; deterministic."""
     rng = np.random.default_rng([seed, zlib.crc32(family.encode()), variant, num_robots, case])
-    boxes = variant_boxes(family, variant)
+    centre = variant_params(family, variant)[:2] if family == "room" else None
+    return case_on_boxes(variant_boxes(family, variant), num_robots, rng, resolution, f"{family}-{variant}",
+                         image_seed=case, room_centre=centre)
+
+
+def unseen_case(family: str, layout: int, num_robots: int, resolution: int = 64, seed: int = 0) -> Problem:
+    """A case on unseen random layout `layout` of `family`: the generator's character, drawn from a
+    seed stream ("unseen", 2) that the training data (streams 0 and 1) never uses."""
+    rng = np.random.default_rng([seed, 2, zlib.crc32(family.encode()), layout])
+    boxes = random_boxes(family, rng)
+    return case_on_boxes(boxes, num_robots, np.random.default_rng([seed, 2, layout, num_robots]), resolution,
+                         f"{family}-unseen-{layout}", image_seed=100_000 + layout)
+
+
+def case_on_boxes(boxes, num_robots: int, rng: np.random.Generator, resolution: int, name: str,
+                  image_seed: int = 0, room_centre=None) -> Problem:
+    """Starts and goals on given boxes as in the prior work's protocol (module docstring)."""
     starts = sample_free_points(boxes, num_robots, rng, CLEARANCE, SEPARATION, EXTENT)
     goals = []
-    centre = variant_params(family, variant)[:2] if family == "room" else None
     for i in range(num_robots):
         region = None
-        if centre is not None:
-            qs = _quadrant(starts[i], centre)
+        if room_centre is not None:
+            qs = _quadrant(starts[i], room_centre)
             adjacent = {qs ^ 1, qs ^ 2}
-            region = (lambda p, adj=adjacent: _quadrant(p, centre) in adj)
+            region = (lambda p, adj=adjacent: _quadrant(p, room_centre) in adj)
         g = sample_free_points(boxes, 1, rng, CLEARANCE, SEPARATION, EXTENT, avoid=np.array(goals).reshape(-1, 2),
                                region=region)
         goals.append(g[0])
@@ -47,9 +62,9 @@ def sample_case(family: str, variant: int, num_robots: int, case: int, resolutio
     if num_robots <= len(CATALOGUE):
         kinds = [CATALOGUE[k].name for k in rng.permutation(len(CATALOGUE))[:num_robots]]
         objs = tuple(ObjectInstance(k, float(g[0]), float(g[1])) for k, g in zip(kinds, goals))
-        scene = make_scene(boxes, (resolution, resolution), objs, f"{family}-{variant}", seed=case)
+        scene = make_scene(boxes, (resolution, resolution), objs, name, seed=image_seed)
         tasks = tuple(Task(instruction=instruction(k, rng)) for k in kinds)
     else:
-        scene = make_scene(boxes, (resolution, resolution), (), f"{family}-{variant}", seed=case)
+        scene = make_scene(boxes, (resolution, resolution), (), name, seed=image_seed)
         tasks = tuple(Task(goal=(float(g[0]), float(g[1]))) for g in goals)
     return Problem(scene, starts, tasks)

@@ -14,7 +14,9 @@ plain version (see docs in README "Planner"):
   symmetry, and the robot of lower priority (arrived robots lowest, then index)
   takes the larger share, so one of two robots in a door yields;
 * safety shield: a step whose segment would bring a robot within r of an
-  obstacle is retried as the pure score step, else the robot waits; of a pair
+  obstacle (and does not increase its clearance: a learned planner's estimated map
+  may place a robot inside an obstacle, and it must be able to leave) is retried
+  as the pure score step, else the robot waits; of a pair
   that would come within d_safe, the lower-priority robot waits; so every
   waypoint and segment is collision-free by construction;
 * pursuit floor: a robot not yet at its goal moves at least pursuit * max_step
@@ -172,14 +174,19 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
         new = x + cap_norm(drift + push + turn + noise, 2.0 * cfg.max_step)
         # safety shield: obstacles (retry as the pure score step, else wait) ...
         r_shield = robot.radius * 1.02
-        near = point_clearance(x) < r_shield + norm(new - x)   # the others cannot touch anything
+        here = point_clearance(x)
+        near = here < r_shield + norm(new - x)   # the others cannot touch anything
         bad = np.zeros(n, dtype=bool)
+
+        def blocked(idx, to):        # would come within r, and not a move out of an (estimated) obstacle
+            return (segment_clearance(x[idx], to) < r_shield) & (point_clearance(to) <= here[idx])
+
         if near.any():
-            bad[near] = segment_clearance(x[near], new[near]) < r_shield
+            bad[near] = blocked(near, new[near])
         if bad.any():
             new[bad] = x[bad] + drift[bad]
             still = np.zeros(n, dtype=bool)
-            still[bad] = segment_clearance(x[bad], new[bad]) < r_shield
+            still[bad] = blocked(bad, new[bad])
             bad = still
         new[bad] = x[bad]
         held += int(bad.sum())

@@ -33,7 +33,7 @@ def check_starts(problem: Problem, radius: float, d_safe: float) -> None:
         if not np.all(np.isfinite(p)) or np.any(np.abs(p) > 1.0):
             raise ProblemError(f"start of robot {i} ({p[0]:.3f}, {p[1]:.3f}) is outside the workspace [-1, 1]^2")
         c = float(problem.scene.clearance(p))
-        if c < radius:
+        if problem.scene.has_geometry and c < radius:
             raise ProblemError(f"start of robot {i} ({p[0]:.3f}, {p[1]:.3f}) is inside an obstacle or the border "
                                f"(clearance {c:.3f} < robot radius {radius})")
     if len(s) > 1:

@@ -27,12 +27,17 @@ class SceneError(ValueError):
 
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """shape (H, W) of the grid and image; boxes in units; image (H, W, 3) uint8."""
+    """shape (H, W) of the grid and image; boxes in units; image (H, W, 3) uint8.
+
+    has_geometry False: an image only (no obstacle mask known; boxes are empty). Only
+    the learned field plans on it, and the plan cannot be checked against obstacles.
+    """
     name: str
     shape: tuple[int, int]
     boxes: tuple[Box, ...]
     objects: tuple[ObjectInstance, ...]
     image: np.ndarray = field(repr=False)
+    has_geometry: bool = True
 
     @cached_property
     def mask(self) -> np.ndarray:
@@ -69,6 +74,7 @@ class Scene:
         return {"format": SCENE_FORMAT, "name": self.name, "height": self.shape[0], "width": self.shape[1],
                 "boxes": [[b.cx, b.cy, b.w, b.h] for b in self.boxes],
                 "objects": [{"kind": o.kind, "x": o.x, "y": o.y} for o in self.objects],
+                "has_geometry": self.has_geometry,
                 "image_png": base64.b64encode(buf.getvalue()).decode("ascii")}
 
     @classmethod
@@ -84,7 +90,7 @@ class Scene:
             raise SceneError(f"malformed scene: {e}") from e
         if image.shape[:2] != shape:
             raise SceneError(f"scene image is {image.shape[1]}x{image.shape[0]}, grid is {shape[1]}x{shape[0]}")
-        return cls(str(d.get("name", "scene")), shape, boxes, objects, image)
+        return cls(str(d.get("name", "scene")), shape, boxes, objects, image, bool(d.get("has_geometry", True)))
 
     def save(self, path: str | Path) -> None:
         atomic_write_text(path, json.dumps(self.to_dict()))
@@ -96,6 +102,14 @@ class Scene:
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
             raise SceneError(f"cannot read scene file {path}: {e}") from e
         return cls.from_dict(d)
+
+
+def image_scene(image: np.ndarray, objects=(), name: str = "image") -> Scene:
+    """A scene known only from its image (H, W, 3) uint8 (and optionally the goal objects)."""
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise SceneError(f"expected an RGB image (H, W, 3) uint8, got {image.shape} {image.dtype}")
+    return Scene(name, image.shape[:2], (), tuple(objects), image, has_geometry=False)
 
 
 def sample_free_points(boxes, n: int, rng: np.random.Generator, clearance: float = 0.16,

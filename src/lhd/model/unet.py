@@ -1,0 +1,200 @@
+"""The language-conditioned score network, in one file.
+
+    image (B, 3, H, W) in [0, 1]  --encode-->  ImageFeatures   (text- and level-independent, shared)
+    ImageFeatures + text tokens   --decode-->  per-cell features h (B, C, H, W)
+    h + sigma                     --read-out-> F = sigma * score  (B, L, H, W, 2), components (x, y)
+
+* encoder: a convolutional pyramid over the image plus two coordinate channels
+  (x, y in [-1, 1]); residual blocks, stride-2 downsampling; it also predicts the
+  obstacle mask (an auxiliary segmentation head, used by the planner's safety shield).
+* decoder: the U-Net's upward path down to half resolution; every block is a residual
+  block modulated by the pooled text embedding (FiLM) followed by cross-attention from
+  the cells to the instruction's token embeddings; the bottleneck adds self-attention
+  (global context: is that object walled in?). At full resolution a 1x1 convolution
+  fuses the upsampled decoder features with the encoder's finest (wall-sharp) features:
+  the per-instruction cost stays at the coarse levels.
+* read-out: F(x, sigma) = W(sigma) h(x) + b(sigma), where W, b come from an MLP of the
+  sinusoidal embedding of c_noise = ln(sigma) / 4 (EDM). Linear in h, so one decoder pass
+  gives every level, and the bilinear read-out of F at a continuous position equals the
+  read-out of h there: training at continuous positions and planning on the grid agree.
+
+The network predicts F = sigma * score (EDM-style preconditioning: O(1) on the heat's
+support at every level), so the score is F / sigma and the DSM loss with
+lambda(sigma) = sigma^2 is |F_theta - sigma * score|^2.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F_
+
+from lhd.config import ModelConfig
+
+
+def sinusoidal_embedding(x: torch.Tensor, dim: int) -> torch.Tensor:
+    """(N,) -> (N, dim): [cos(x w_k), sin(x w_k)], w_k geometric from 1 to 1000."""
+    half = dim // 2
+    freqs = torch.exp(torch.linspace(0.0, math.log(1000.0), half, device=x.device, dtype=x.dtype))
+    ang = x[:, None] * freqs[None, :]
+    return torch.cat([torch.cos(ang), torch.sin(ang)], dim=-1)
+
+
+def c_noise(sigma: torch.Tensor) -> torch.Tensor:
+    """EDM's noise conditioning input ln(sigma) / 4."""
+    return torch.log(sigma) / 4.0
+
+
+def groups(c: int) -> int:
+    return math.gcd(c, 8)
+
+
+class ResBlock(nn.Module):
+    """GN-SiLU-conv x2 with a residual path; optional FiLM from a condition vector (B, cond)."""
+
+    def __init__(self, c_in: int, c_out: int, cond: int | None = None):
+        super().__init__()
+        self.norm1, self.conv1 = nn.GroupNorm(groups(c_in), c_in), nn.Conv2d(c_in, c_out, 3, padding=1)
+        self.norm2, self.conv2 = nn.GroupNorm(groups(c_out), c_out), nn.Conv2d(c_out, c_out, 3, padding=1)
+        self.skip = nn.Identity() if c_in == c_out else nn.Conv2d(c_in, c_out, 1)
+        self.film = None if cond is None else nn.Linear(cond, 2 * c_out)
+
+    def forward(self, x: torch.Tensor, cond: torch.Tensor | None = None) -> torch.Tensor:
+        h = self.conv1(F_.silu(self.norm1(x)))
+        h = self.norm2(h)
+        if self.film is not None:
+            scale, shift = self.film(cond)[:, :, None, None].chunk(2, dim=1)
+            h = h * (1 + scale) + shift
+        return self.skip(x) + self.conv2(F_.silu(h))
+
+
+class Attention(nn.Module):
+    """Multi-head attention from the cells of x (B, C, H, W) to a context (B, T, D) with a mask
+    (B, T) (True = attend), or to the cells themselves (self-attention, context None)."""
+
+    def __init__(self, c: int, heads: int, context_dim: int | None = None):
+        super().__init__()
+        self.heads = heads
+        self.norm = nn.GroupNorm(groups(c), c)
+        self.q = nn.Linear(c, c)
+        self.kv = nn.Linear(context_dim or c, 2 * c)
+        self.out = nn.Linear(c, c)
+        nn.init.zeros_(self.out.weight)
+        nn.init.zeros_(self.out.bias)
+
+    def forward(self, x: torch.Tensor, context: torch.Tensor | None = None,
+                mask: torch.Tensor | None = None) -> torch.Tensor:
+        b, c, hh, ww = x.shape
+        q_in = self.norm(x).flatten(2).transpose(1, 2)                     # (B, HW, C)
+        ctx = q_in if context is None else context
+        k, v = self.kv(ctx).chunk(2, dim=-1)
+
+        def split(t):
+            return t.reshape(b, t.shape[1], self.heads, c // self.heads).transpose(1, 2)
+
+        attn_mask = None if mask is None else mask[:, None, None, :]
+        o = F_.scaled_dot_product_attention(split(self.q(q_in)), split(k), split(v), attn_mask=attn_mask)
+        o = self.out(o.transpose(1, 2).reshape(b, hh * ww, c))
+        return x + o.transpose(1, 2).reshape(b, c, hh, ww)
+
+
+@dataclass
+class ImageFeatures:
+    """The encoder's pyramid (finest first) and obstacle logits (B, 1, H, W); shared by instructions."""
+    skips: list[torch.Tensor]
+    obstacle_logits: torch.Tensor
+
+    def expand(self, index: torch.Tensor) -> "ImageFeatures":
+        """Features of image index[k] for each instruction k (no copy for a single image)."""
+        if self.obstacle_logits.shape[0] == 1:
+            n = len(index)
+            return ImageFeatures([s.expand(n, *s.shape[1:]) for s in self.skips],
+                                 self.obstacle_logits.expand(n, *self.obstacle_logits.shape[1:]))
+        return ImageFeatures([s[index] for s in self.skips], self.obstacle_logits[index])
+
+
+class ScoreNet(nn.Module):
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.cfg = cfg.validate()
+        ch = cfg.channels
+        self.stem = nn.Conv2d(5, ch[0], 3, padding=1)
+        self.enc = nn.ModuleList([ResBlock(ch[0], ch[0])] + [ResBlock(ch[i - 1], ch[i]) for i in range(1, len(ch))])
+        self.down = nn.ModuleList([nn.Conv2d(ch[i], ch[i], 3, stride=2, padding=1) for i in range(len(ch) - 1)])
+        self.obstacle_head = nn.Sequential(nn.Conv2d(ch[0], ch[0], 3, padding=1), nn.SiLU(), nn.Conv2d(ch[0], 1, 1))
+        cond = ch[-1]
+        self.text_pool = nn.Sequential(nn.Linear(cfg.text_dim, cond), nn.SiLU(), nn.Linear(cond, cond))
+        self.mid = ResBlock(ch[-1], ch[-1], cond)
+        self.mid_self = Attention(ch[-1], cfg.heads)
+        self.mid_cross = Attention(ch[-1], cfg.heads, cfg.text_dim)
+        self.dec = nn.ModuleList([ResBlock(ch[i + 1] + ch[i], ch[i], cond) for i in reversed(range(1, len(ch) - 1))])
+        self.dec_cross = nn.ModuleList([Attention(ch[i], cfg.heads, cfg.text_dim) for i in reversed(range(1, len(ch) - 1))])
+        self.out_norm = nn.GroupNorm(groups(ch[1]), ch[1])
+        self.fuse = nn.Conv2d(ch[1] + ch[0], cfg.head_width, 1)
+        self.basis = nn.Conv2d(cfg.head_width, cfg.head_width, 1)
+        self.level_mlp = nn.Sequential(nn.Linear(cfg.embed_dim, 128), nn.SiLU(), nn.Linear(128, 128), nn.SiLU(),
+                                       nn.Linear(128, 2 * cfg.head_width + 2))
+
+    # -- the three stages ------------------------------------------------------------------
+    def encode(self, image: torch.Tensor) -> ImageFeatures:
+        """image (B, 3, H, W) in [0, 1]; H, W divisible by 2^(levels-1)."""
+        b, _, hh, ww = image.shape
+        ys = torch.linspace(1 - 1 / hh, -1 + 1 / hh, hh, device=image.device, dtype=image.dtype)
+        xs = torch.linspace(-1 + 1 / ww, 1 - 1 / ww, ww, device=image.device, dtype=image.dtype)
+        coords = torch.stack(torch.meshgrid(xs, ys, indexing="xy"), dim=0).expand(b, 2, hh, ww)
+        h = self.stem(torch.cat([image * 2 - 1, coords], dim=1))
+        skips = []
+        for i, block in enumerate(self.enc):
+            if i > 0:
+                h = self.down[i - 1](h)
+            h = block(h)
+            skips.append(h)
+        return ImageFeatures(skips, self.obstacle_head(skips[0]))
+
+    def decode(self, feats: ImageFeatures, tokens: torch.Tensor, mask: torch.Tensor, pooled: torch.Tensor) -> torch.Tensor:
+        """Per-cell basis features (B, head_width, H, W) for instruction tokens (B, T, D), mask (B, T), pooled (B, D)."""
+        cond = self.text_pool(pooled)
+        h = self.mid(feats.skips[-1], cond)
+        h = self.mid_cross(self.mid_self(h), tokens, mask)
+        for block, cross, skip in zip(self.dec, self.dec_cross, reversed(feats.skips[1:-1])):
+            h = F_.interpolate(h, size=skip.shape[-2:], mode="nearest")
+            h = cross(block(torch.cat([h, skip], dim=1), cond), tokens, mask)
+        # full resolution: the coarse text-conditioned features fused with the image's finest features
+        h = F_.interpolate(F_.silu(self.out_norm(h)), size=feats.skips[0].shape[-2:], mode="bilinear",
+                           align_corners=False)
+        h = F_.silu(self.fuse(torch.cat([h, feats.skips[0]], dim=1)))
+        return F_.silu(self.basis(h))
+
+    def readout_weights(self, sigma: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """W (L, 2, head_width) and b (L, 2) of the read-out at levels sigma (L,) units."""
+        p = self.level_mlp(sinusoidal_embedding(c_noise(sigma), self.cfg.embed_dim))
+        hw = self.cfg.head_width
+        return p[:, :2 * hw].reshape(-1, 2, hw), p[:, 2 * hw:]
+
+    def field(self, basis: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
+        """F = sigma * score on the grid: basis (B, C, H, W), sigma (L,) -> (B, L, H, W, 2) (x, y)."""
+        w, b = self.readout_weights(sigma)
+        return torch.einsum("lkc,bchw->blhwk", w, basis) + b[None, :, None, None, :]
+
+    def field_at(self, basis: torch.Tensor, sigma: torch.Tensor, pos: torch.Tensor) -> torch.Tensor:
+        """F at continuous positions pos (B, L, M, 2) (x, y units), bilinear: -> (B, L, M, 2)."""
+        b_, l_, m_, _ = pos.shape
+        grid = torch.stack([pos[..., 0], -pos[..., 1]], dim=-1).reshape(b_, l_ * m_, 1, 2)
+        hx = F_.grid_sample(basis, grid, mode="bilinear", padding_mode="border", align_corners=False)
+        hx = hx[..., 0].reshape(b_, -1, l_, m_)                                   # (B, C, L, M)
+        w, b = self.readout_weights(sigma)
+        return torch.einsum("lkc,bclm->blmk", w, hx) + b[None, :, None, :]
+
+    def forward(self, image, tokens, mask, pooled, sigma, pos=None):
+        """One instruction per image: F on the grid (B, L, H, W, 2), or at positions pos
+        (B, L, M, 2) -> (B, L, M, 2); and the obstacle logits (B, 1, H, W)."""
+        feats = self.encode(image)
+        basis = self.decode(feats, tokens, mask, pooled)
+        f = self.field(basis, sigma) if pos is None else self.field_at(basis, sigma, pos)
+        return f, feats.obstacle_logits
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())

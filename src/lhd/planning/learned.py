@@ -1,0 +1,127 @@
+"""The learned field provider: score fields from the raw image and the instructions alone.
+
+Per plan call the network runs once per image (encoder, cached by image) and once
+per distinct instruction (decoder + read-out of every level in one pass), never per
+Langevin step. The scene's mask and goal positions, when it has them, are not read
+here: they only validate the plan afterwards. The network's own obstacle prediction
+serves the sampler's safety shield and the start check.
+"""
+from __future__ import annotations
+
+import hashlib
+import time
+from collections import OrderedDict
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from lhd.config import TrainConfig
+from lhd.model.checkpoint import load_checkpoint
+from lhd.model.unet import ScoreNet
+from lhd.planning.clearance import GridClearance
+from lhd.planning.fields import ScoreFields, task_sources
+from lhd.planning.interface import ProblemError, Task
+from lhd.scenes.instructions import InstructionError, parse_instruction
+from lhd.scenes.scene import Scene
+from lhd.text.encoders import load_encoder
+
+SHIPPED_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "minilm-64"
+
+
+class LearnedFieldProvider:
+    """Score fields from the ScoreNet: score = F / sigma at the training levels."""
+    name = "learned"
+
+    def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", cache_size: int = 8):
+        ck = load_checkpoint(checkpoint or SHIPPED_CHECKPOINT, device=device)
+        self._setup(ck.model, ck.config, device, cache_size)
+        self.checkpoint = ck.path
+
+    @classmethod
+    def from_model(cls, model: ScoreNet, config: TrainConfig, device="cpu", cache_size: int = 8) -> "LearnedFieldProvider":
+        self = cls.__new__(cls)
+        self._setup(model, config, device, cache_size)
+        self.checkpoint = None
+        return self
+
+    def _setup(self, model, config: TrainConfig, device, cache_size):
+        self.model, self.config = model.eval(), config
+        self.device = torch.device(device)
+        self.encoder = load_encoder(config.model.text_encoder, config.model.max_tokens)
+        h = config.heat
+        self.sigma = np.geomspace(h.sigma_min, h.sigma_max, h.num_levels)
+        self._sigma_t = torch.tensor(self.sigma, dtype=torch.float32, device=self.device)
+        self._images: OrderedDict = OrderedDict()
+        self.cache_size = cache_size
+        self.last_timings: dict[str, float] = {}
+
+    def _image_features(self, image: np.ndarray):
+        key = hashlib.sha1(image.tobytes() + str(image.shape).encode()).hexdigest()
+        if key not in self._images:
+            h, w = image.shape[:2]
+            f = 2 ** (len(self.config.model.channels) - 1)
+            if h % f or w % f:
+                raise ProblemError(f"the learned field needs an image whose sides divide by {f}, got {w}x{h}")
+            x = torch.from_numpy(image.astype(np.float32) / 255.0).permute(2, 0, 1)[None].to(self.device)
+            with torch.no_grad():
+                feats = self.model.encode(x)
+            obstacles = (feats.obstacle_logits[0, 0] > 0).cpu().numpy()
+            self._images[key] = (feats, obstacles, GridClearance(obstacles))
+            while len(self._images) > self.cache_size:
+                self._images.popitem(last=False)
+        self._images.move_to_end(key)
+        return self._images[key]
+
+    def obstacles(self, scene: Scene) -> np.ndarray:
+        """(H, W) bool obstacle mask predicted from the scene's image."""
+        return self._image_features(scene.image)[1]
+
+    def clearance(self, scene: Scene) -> GridClearance:
+        return self._image_features(scene.image)[2]
+
+    def predict(self, image: np.ndarray, instructions: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """(F (L, K, H, W, 2) = sigma * score, obstacle mask (H, W)) for K instructions."""
+        t0 = time.perf_counter()
+        feats, obstacles, _ = self._image_features(image)
+        t1 = time.perf_counter()
+        text = self.encoder.encode(list(instructions))
+        t2 = time.perf_counter()
+        tok = torch.from_numpy(text.tokens).to(self.device)
+        mask = torch.from_numpy(text.mask).to(self.device)
+        pooled = torch.from_numpy(text.pooled).to(self.device)
+        with torch.no_grad():
+            basis = self.model.decode(feats.expand(torch.zeros(len(tok), dtype=torch.long)), tok, mask, pooled)
+            f = self.model.field(basis, self._sigma_t)                    # (K, L, H, W, 2)
+        out = f.permute(1, 0, 2, 3, 4).cpu().numpy()
+        self.last_timings = {"image_encoder": t1 - t0, "text": t2 - t1, "network": time.perf_counter() - t2 + t1 - t0}
+        return out, obstacles
+
+    def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
+        labels: dict[str, int] = {}
+        texts: list[str] = []
+        target = []
+        for t in tasks:
+            if t.instruction is None:
+                raise ProblemError("the learned field follows instructions; a goal given as coordinates needs "
+                                   "--field oracle")
+            if t.instruction not in labels:
+                labels[t.instruction] = len(texts)
+                texts.append(t.instruction)
+            target.append(labels[t.instruction])
+        f, obstacles = self.predict(scene.image, texts)
+        score = f / self.sigma.astype(np.float32)[:, None, None, None, None]
+        sources = tuple(self._goal_candidates(scene, Task(instruction=t)) for t in texts)
+        return ScoreFields(self.sigma, score, np.array(target), sources, None, None, obstacles)
+
+    @staticmethod
+    def _goal_candidates(scene: Scene, task: Task) -> np.ndarray:
+        """The instances the plan is validated against, when the scene knows its objects (else (0, 2))."""
+        if not scene.objects:
+            try:
+                parse_instruction(task.instruction)          # a nonsense instruction is still an error
+            except InstructionError as e:
+                raise ProblemError(str(e)) from None
+            return np.zeros((0, 2))
+        return task_sources(scene, task)

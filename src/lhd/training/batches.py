@@ -1,0 +1,85 @@
+"""Training batches: symmetry and photometric augmentation, instructions, DSM positions.
+
+Pure functions on numpy arrays (the loop turns them into tensors):
+
+* the 8 symmetries of the square (flips and transpose) act on the image, the
+  obstacle mask, the heat weights and the field; the field's vectors are mapped
+  with the same linear map (x, y) -> (-x, y), (x, -y) or (-y, -x);
+* photometric augmentation as in the paper: brightness, contrast, Gaussian
+  noise, occasional grayscale or inversion;
+* positions for denoising score matching drawn from u_t (cell by its heat
+  weight, uniform within the cell), a `uniform_share` of them uniform over the map.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from lhd.scenes.instructions import TEMPLATES
+from lhd.scenes.objects import CATALOGUE
+
+
+def symmetry(k: int, image: np.ndarray, obstacles: np.ndarray, field: np.ndarray, weights: np.ndarray):
+    """Apply symmetry k in 0..7 (bit 0: x -> -x, bit 1: y -> -y, bit 2: (x, y) -> (-y, -x)).
+
+    image (H, W, 3), obstacles (H, W), field (L, H, W, 2) (x, y), weights (L, H, W); grids are
+    image-oriented (row 0 at y = +1, column 0 at x = -1).
+    """
+    field = field.copy()
+    if k & 1:                                     # columns reversed: x -> -x
+        image, obstacles, weights = image[:, ::-1], obstacles[:, ::-1], weights[..., :, ::-1]
+        field = field[..., :, ::-1, :] * np.array([-1, 1], dtype=field.dtype)
+    if k & 2:                                     # rows reversed: y -> -y
+        image, obstacles, weights = image[::-1], obstacles[::-1], weights[..., ::-1, :]
+        field = field[..., ::-1, :, :] * np.array([1, -1], dtype=field.dtype)
+    if k & 4:                                     # transpose: cell (r, c) <- (c, r), i.e. (x, y) -> (-y, -x)
+        image, obstacles = image.transpose(1, 0, 2), obstacles.T
+        weights = np.swapaxes(weights, -1, -2)
+        field = -np.swapaxes(field, -2, -3)[..., ::-1]
+    return (np.ascontiguousarray(image), np.ascontiguousarray(obstacles), np.ascontiguousarray(field),
+            np.ascontiguousarray(weights))
+
+
+def photometric(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """images (B, H, W, 3) uint8 -> float32 in [0, 1] with random brightness, contrast, noise,
+    grayscale (p = 0.1) and inversion (p = 0.05), per image."""
+    x = images.astype(np.float32) / 255.0
+    b = len(x)
+    mean = x.mean(axis=(1, 2, 3), keepdims=True)
+    x = (x - mean) * rng.uniform(0.7, 1.3, (b, 1, 1, 1)) + mean + rng.uniform(-0.15, 0.15, (b, 1, 1, 1))
+    x = x + rng.normal(size=x.shape).astype(np.float32) * rng.uniform(0, 0.04, (b, 1, 1, 1))
+    gray = rng.random(b) < 0.1
+    x[gray] = x[gray].mean(axis=-1, keepdims=True)
+    inv = rng.random(b) < 0.05
+    x[inv] = 1.0 - x[inv]
+    return np.clip(x, 0.0, 1.0).astype(np.float32)
+
+
+def training_instructions() -> tuple[list[str], np.ndarray]:
+    """Every template instruction for every kind and synonym: (texts, kind index of each)."""
+    texts, kinds = [], []
+    for i, k in enumerate(CATALOGUE):
+        for name in (k.name,) + k.synonyms:
+            for t in TEMPLATES:
+                texts.append(t.format(obj=name))
+                kinds.append(i)
+    return texts, np.array(kinds)
+
+
+def sample_positions(weights: np.ndarray, m: int, uniform_share: float, rng: np.random.Generator) -> np.ndarray:
+    """(B, L, m, 2) positions (x, y units): cells drawn by weights (B, L, H, W) (rows sum to 1),
+    uniform within the cell; round(m * uniform_share) of them uniform over [-1, 1]^2."""
+    b, l_, h, w = weights.shape
+    cum = np.cumsum(weights.reshape(b * l_, h * w).astype(np.float64), axis=1)
+    cum /= cum[:, -1:]
+    cum += np.arange(b * l_)[:, None]                          # rows made globally increasing
+    u = rng.random((b * l_, m)) + np.arange(b * l_)[:, None]
+    cell = np.searchsorted(cum.ravel(), u.ravel(), side="right").reshape(b * l_, m) - np.arange(b * l_)[:, None] * (h * w)
+    cell = np.clip(cell, 0, h * w - 1)
+    r, c = cell // w, cell % w
+    x = -1.0 + (c + rng.random(c.shape)) * (2.0 / w)
+    y = 1.0 - (r + rng.random(r.shape)) * (2.0 / h)
+    pos = np.stack([x, y], axis=-1).reshape(b, l_, m, 2)
+    n_u = int(round(m * uniform_share))
+    if n_u:
+        pos[:, :, :n_u] = rng.uniform(-1.0, 1.0, (b, l_, n_u, 2))
+    return pos.astype(np.float32)

@@ -1,0 +1,272 @@
+"""`lhd train`: denoising score matching of the ScoreNet against exact heat fields.
+
+Loss per example and level, lambda(sigma) = sigma^2 (the paper), with the network's
+output F = sigma * s_theta:
+
+    points: mean over positions x ~ u_t (a uniform_share uniform)  |F_theta(x) - sigma grad log u_t(x)|^2
+    dense:  sum over cells of ((1 - rho) u_t + rho / HW) |F_theta - sigma grad log u_t|^2
+
+plus obstacle_weight x the BCE of the auxiliary obstacle mask. Batches are a
+deterministic function of (seed, rank, step), so --resume continues the same
+stream. Under torchrun (WORLD_SIZE > 1) the model is wrapped in
+DistributedDataParallel (NCCL on CUDA, gloo on CPU); rank 0 writes checkpoints
+and logs, and every rank records a checksum of its final weights in
+DIR/ranks/rank<r>.json. Ctrl-C writes a checkpoint before exiting.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+import torch.nn.functional as F_
+
+from lhd.config import TrainConfig
+from lhd.io import atomic_write_text
+from lhd.model.checkpoint import CheckpointError, load_checkpoint, load_optimizer_state, save_checkpoint
+from lhd.model.unet import ScoreNet, count_parameters
+from lhd.text.encoders import load_encoder
+from lhd.training.batches import photometric, sample_positions, symmetry, training_instructions
+from lhd.training.data import generate, load_split
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda: no CUDA device is available here (use auto or cpu)")
+    if name not in ("cpu", "cuda"):
+        raise ValueError(f"unknown device {name!r}; choose auto, cpu or cuda")
+    return torch.device(name)
+
+
+def learning_rate(cfg: TrainConfig, step: int) -> float:
+    """Linear warm-up, then cosine decay to 10% of lr at cfg.steps."""
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    p = min(1.0, (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps))
+    return cfg.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * p)))
+
+
+def field_at_grid_positions(field: torch.Tensor, pos: torch.Tensor) -> torch.Tensor:
+    """Bilinear read-out of target fields (B, L, H, W, 2) at positions (B, L, M, 2) -> (B, L, M, 2),
+    the same interpolation as ScoreNet.field_at (so targets and predictions are read alike)."""
+    b, l_, h, w, _ = field.shape
+    grid = torch.stack([pos[..., 0], -pos[..., 1]], dim=-1).reshape(b * l_, -1, 1, 2)
+    out = F_.grid_sample(field.reshape(b * l_, h, w, 2).permute(0, 3, 1, 2), grid, mode="bilinear",
+                         padding_mode="border", align_corners=False)
+    return out[..., 0].permute(0, 2, 1).reshape(b, l_, -1, 2)
+
+
+class Batcher:
+    """Deterministic batches from the in-memory data split."""
+
+    def __init__(self, cfg: TrainConfig, data: dict, text, texts_of_kind: list[np.ndarray]):
+        self.cfg, self.data, self.text, self.texts_of_kind = cfg, data, text, texts_of_kind
+
+    def __call__(self, rng: np.random.Generator, index: np.ndarray, augment: bool = True) -> dict[str, torch.Tensor]:
+        cfg, d = self.cfg, self.data
+        imgs, obst, fields, wts = [], [], [], []
+        for i in index:
+            k = int(rng.integers(8)) if augment else 0
+            im, ob, f, w = symmetry(k, d["image"][i], d["obstacles"][i], d["field"][i], d["weights"][i])
+            imgs.append(im), obst.append(ob), fields.append(f), wts.append(w)
+        imgs = np.stack(imgs)
+        image = photometric(imgs, rng) if augment else imgs.astype(np.float32) / 255.0
+        weights = np.stack(wts).astype(np.float32)
+        text_id = np.array([rng.choice(self.texts_of_kind[int(d["kind"][i])]) for i in index])
+        out = {"image": torch.from_numpy(image).permute(0, 3, 1, 2),
+               "obstacles": torch.from_numpy(np.stack(obst).astype(np.float32))[:, None],
+               "field": torch.from_numpy(np.stack(fields).astype(np.float32)),
+               "weights": torch.from_numpy(weights),
+               "tokens": torch.from_numpy(self.text.tokens[text_id]),
+               "mask": torch.from_numpy(self.text.mask[text_id]),
+               "pooled": torch.from_numpy(self.text.pooled[text_id])}
+        if cfg.objective == "points":
+            out["pos"] = torch.from_numpy(sample_positions(weights, cfg.points_per_level, cfg.uniform_share, rng))
+        return out
+
+
+def losses(net, batch: dict[str, torch.Tensor], sigma: torch.Tensor, cfg: TrainConfig) -> dict[str, torch.Tensor]:
+    """Field (DSM) loss, obstacle BCE and their weighted total for one batch; `net` is the
+    ScoreNet or its DistributedDataParallel wrapper (the forward must go through it)."""
+    pos = batch.get("pos")
+    pred, logits = net(batch["image"], batch["tokens"], batch["mask"], batch["pooled"], sigma, pos)
+    if pos is not None:
+        target = field_at_grid_positions(batch["field"], pos)
+        field_loss = (pred - target).pow(2).sum(-1).mean()
+    else:
+        hw = pred.shape[2] * pred.shape[3]
+        w = (1 - cfg.uniform_share) * batch["weights"] + cfg.uniform_share / hw
+        field_loss = (w * (pred - batch["field"]).pow(2).sum(-1)).sum((2, 3)).mean()
+    obstacle_loss = F_.binary_cross_entropy_with_logits(logits, batch["obstacles"])
+    return {"loss": field_loss + cfg.obstacle_weight * obstacle_loss, "field": field_loss, "obstacle": obstacle_loss}
+
+
+@torch.no_grad()
+def field_metrics(model: ScoreNet, batcher: Batcher, sigma: torch.Tensor, device, limit: int = 64) -> dict[str, float]:
+    """On held-out layouts: the dense DSM error E_{u_t} |F - F*|^2 (the 'points' objective's
+    expectation without the uniform share), and the u_t-weighted cosine between predicted and
+    exact score directions, overall and on the lower half of the levels."""
+    n = min(limit, len(batcher.data["kind"]))
+    rng = np.random.default_rng(0)
+    errs, coss, low = [], [], []
+    for s in range(0, n, 16):
+        b = batcher(rng, np.arange(s, min(n, s + 16)), augment=False)
+        b = {k: v.to(device) for k, v in b.items()}
+        feats = model.encode(b["image"])
+        pred = model.field(model.decode(feats, b["tokens"], b["mask"], b["pooled"]), sigma)
+        w = b["weights"]
+        errs.append((w * (pred - b["field"]).pow(2).sum(-1)).sum((2, 3)).mean().item())
+        cos = F_.cosine_similarity(pred, b["field"], dim=-1, eps=1e-6)
+        c = (w * cos).sum((2, 3))                                 # (B, L)
+        coss.append(c.mean().item())
+        low.append(c[:, : c.shape[1] // 2].mean().item())
+    return {"val_field_error": float(np.mean(errs)), "val_cosine": float(np.mean(coss)),
+            "val_cosine_low_levels": float(np.mean(low))}
+
+
+def planning_check(model: ScoreNet, cfg: TrainConfig, cases: int, device) -> dict[str, float]:
+    """Team success of the learned planner on `cases` 3-robot problems on unseen random layouts
+    (layouts 10000.. of the unseen stream; the benchmark uses 0..)."""
+    if cases < 1:
+        return {}
+    from lhd.planning.learned import LearnedFieldProvider
+    from lhd.planning.heat_planner import HeatDiffusionPlanner
+    from lhd.planning.problems import unseen_case
+    provider = LearnedFieldProvider.from_model(model, cfg, device=device)
+    planner = HeatDiffusionPlanner(provider)
+    fams = [f for f in cfg.data.families if f != "empty"] or list(cfg.data.families)
+    ok = [planner.plan(unseen_case(fams[i % len(fams)], 10_000 + i, 3, cfg.data.resolution, cfg.seed), seed=i).success
+          for i in range(cases)]                       # (the scenes have geometry: starts are checked on it)
+    model.train()
+    return {"val_team_success": float(np.mean(ok))}
+
+
+def checksum(model: torch.nn.Module) -> str:
+    h = hashlib.sha256()
+    for k, v in sorted(model.state_dict().items()):
+        h.update(k.encode())
+        h.update(v.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()
+
+
+def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, device: str = "auto",
+          log: Callable[[str], None] = print, data_dir: str | Path | None = None) -> Path:
+    """Train (or resume) into out_dir; returns the checkpoint directory."""
+    cfg = cfg.validate()
+    out = Path(out_dir)
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = int(os.environ.get("RANK", "0"))
+    dev = resolve_device(device)
+    distributed = world > 1
+    if distributed:
+        import torch.distributed as dist
+        if dev.type == "cuda":
+            dev = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+            torch.cuda.set_device(dev)
+        dist.init_process_group("nccl" if dev.type == "cuda" else "gloo")
+    say = log if rank == 0 else (lambda *_: None)
+    torch.manual_seed(cfg.seed)
+
+    if rank == 0:
+        generate(cfg, data_dir, log=say)
+    if distributed:
+        dist.barrier()
+    train_data = load_split(cfg, "train", data_dir)
+    val_data = load_split(cfg, "val", data_dir)
+    encoder = load_encoder(cfg.model.text_encoder, cfg.model.max_tokens)
+    if encoder.dim != cfg.model.text_dim:
+        raise ValueError(f"text encoder {cfg.model.text_encoder!r} gives {encoder.dim}-d tokens, "
+                         f"model.text_dim is {cfg.model.text_dim}")
+    texts, kinds = training_instructions()
+    text = encoder.encode(texts)
+    texts_of_kind = [np.nonzero(kinds == k)[0] for k in range(kinds.max() + 1)]
+    batcher, val_batcher = Batcher(cfg, train_data, text, texts_of_kind), Batcher(cfg, val_data, text, texts_of_kind)
+
+    model = ScoreNet(cfg.model)
+    start = 0
+    if resume:
+        ck = load_checkpoint(out)
+        if ck.config.model != cfg.model:
+            raise CheckpointError(f"cannot resume {out}: its model settings differ from the config")
+        model.load_state_dict(ck.model.state_dict())
+        start = ck.step
+    model.to(dev)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    if resume:
+        load_optimizer_state(out, opt)
+    net = torch.nn.parallel.DistributedDataParallel(model) if distributed else model
+    sigma = torch.logspace(math.log10(cfg.heat.sigma_min), math.log10(cfg.heat.sigma_max), cfg.heat.num_levels,
+                           dtype=torch.float32).to(dev)
+    n_train = len(train_data["kind"])
+    say(f"train: {n_train} examples, {count_parameters(model):,} parameters, objective {cfg.objective}, "
+        f"device {dev}, world size {world}, steps {start} -> {cfg.steps}")
+    metrics: dict = {}
+    t0, last_t, last_step = time.time(), time.time(), start
+    step = start
+    history = out / "history.jsonl"
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+
+    def checkpoint(reason: str):
+        if rank == 0:
+            save_checkpoint(out, model, cfg, step, opt, metrics)
+            say(f"train: checkpoint at step {step} ({reason}) -> {out}")
+
+    try:
+        while step < cfg.steps:
+            if cfg.max_minutes is not None and time.time() - t0 > 60 * cfg.max_minutes:
+                say(f"train: max_minutes={cfg.max_minutes} reached")
+                break
+            rng = np.random.default_rng([cfg.seed, rank, step])
+            batch = batcher(rng, rng.integers(0, n_train, cfg.batch_size))
+            batch = {k: v.to(dev) for k, v in batch.items()}
+            for g in opt.param_groups:
+                g["lr"] = learning_rate(cfg, step)
+            parts = losses(net, batch, sigma, cfg)          # through DDP's forward when distributed
+            opt.zero_grad(set_to_none=True)
+            parts["loss"].backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+            opt.step()
+            step += 1
+            if rank == 0 and (step % cfg.log_every == 0 or step == cfg.steps):
+                now = time.time()
+                rate = (step - last_step) / max(now - last_t, 1e-9)
+                last_t, last_step = now, step
+                eta = (cfg.steps - step) / max(rate, 1e-9)
+                rec = {"step": step, "loss": parts["loss"].item(), "field": parts["field"].item(),
+                       "obstacle": parts["obstacle"].item(), "lr": learning_rate(cfg, step - 1),
+                       "elapsed_s": now - t0}
+                say(f"train: step {step}/{cfg.steps} loss {rec['loss']:.4f} (field {rec['field']:.4f}, obstacle "
+                    f"{rec['obstacle']:.4f}) {rate:.2f} it/s ETA {eta / 60:.1f} min")
+                with open(history, "a") as fh:
+                    fh.write(json.dumps(rec) + "\n")
+            if rank == 0 and step % cfg.validate_every == 0:
+                model.eval()
+                metrics = {"step": step, **field_metrics(model, val_batcher, sigma, dev),
+                           **planning_check(model, cfg, cfg.validation_cases, dev)}
+                model.train()
+                say("train: validation " + ", ".join(f"{k} {v:.4f}" for k, v in metrics.items() if k != "step"))
+                with open(history, "a") as fh:
+                    fh.write(json.dumps({"validation": metrics}) + "\n")
+            if step % cfg.checkpoint_every == 0:
+                checkpoint("periodic")
+    except KeyboardInterrupt:
+        checkpoint("interrupted")
+        raise
+    checkpoint("end")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "ranks").mkdir(exist_ok=True)
+    atomic_write_text(out / "ranks" / f"rank{rank}.json", json.dumps({"rank": rank, "world_size": world, "step": step,
+                                                                       "checksum": checksum(model)}))
+    if distributed:
+        dist.barrier()
+        dist.destroy_process_group()
+    return out

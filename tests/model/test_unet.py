@@ -1,0 +1,78 @@
+import numpy as np
+import pytest
+import torch
+
+from lhd.config import ConfigError, ModelConfig
+from lhd.model.unet import ScoreNet, sinusoidal_embedding
+from lhd.planning.sampler import bilinear
+from lhd.training.loop import field_at_grid_positions
+
+CFG = ModelConfig(channels=(8, 16, 16), head_width=16, embed_dim=16, heads=2, text_dim=12)
+
+
+def _inputs(b=2, hw=32, t=5):
+    g = torch.Generator().manual_seed(0)
+    tok = torch.randn(b, t, 12, generator=g)
+    mask = torch.ones(b, t, dtype=torch.bool)
+    mask[:, 3:] = False
+    return torch.rand(b, 3, hw, hw, generator=g), tok, mask, torch.randn(b, 12, generator=g)
+
+
+@pytest.fixture(scope="module")
+def net():
+    torch.manual_seed(0)
+    m = ScoreNet(CFG).eval()
+    for p in m.parameters():                       # zero-initialised attention outputs: give them weight
+        if p.abs().sum() == 0:
+            torch.nn.init.normal_(p, std=0.1)
+    return m
+
+
+def test_shapes_grid_and_positions(net):
+    img, tok, mask, pooled = _inputs()
+    sigma = torch.tensor([0.02, 0.1, 1.0])
+    f, logits = net(img, tok, mask, pooled, sigma)
+    assert f.shape == (2, 3, 32, 32, 2) and logits.shape == (2, 1, 32, 32)
+    pos = torch.rand(2, 3, 7, 2) * 2 - 1
+    fp, _ = net(img, tok, mask, pooled, sigma, pos)
+    assert fp.shape == (2, 3, 7, 2)
+    with pytest.raises(ConfigError):
+        ModelConfig(channels=(6, 16)).validate()
+
+
+def test_readout_at_positions_equals_planner_bilinear_of_the_grid(net):
+    """Training reads F at continuous positions; planning reads the grid with the sampler's
+    bilinear interpolation. The two must be the same function of position."""
+    img, tok, mask, pooled = _inputs(b=1)
+    sigma = torch.tensor([0.05, 0.5])
+    with torch.no_grad():
+        grid, _ = net(img, tok, mask, pooled, sigma)
+        pos = torch.rand(1, 2, 50, 2) * 1.9 - 0.95
+        at, _ = net(img, tok, mask, pooled, sigma, pos)
+        target_read = field_at_grid_positions(grid, pos)
+    for lv in range(2):
+        ref = bilinear(grid[0, lv][None].numpy(), np.zeros(50, dtype=int), pos[0, lv].numpy().astype(float))
+        np.testing.assert_allclose(at[0, lv].numpy(), ref, rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(target_read[0, lv].numpy(), ref, rtol=1e-4, atol=1e-5)
+
+
+def test_text_conditioning_mask_and_shared_image_features(net):
+    img, tok, mask, pooled = _inputs()
+    sigma = torch.tensor([0.1])
+    with torch.no_grad():
+        f, _ = net(img[:1].expand(2, -1, -1, -1), tok, mask, pooled, sigma)
+        assert not torch.allclose(f[0], f[1])                   # another instruction, another field
+        tok2 = tok.clone()
+        tok2[:, 3:] = 100.0                                       # padding: masked out
+        f2, _ = net(img[:1].expand(2, -1, -1, -1), tok2, mask, pooled, sigma)
+        torch.testing.assert_close(f, f2)
+        feats = net.encode(img[:1])                               # one encoder pass for both instructions
+        shared = net.field(net.decode(feats.expand(torch.zeros(2, dtype=torch.long)), tok, mask, pooled), sigma)
+        torch.testing.assert_close(shared, f, rtol=1e-4, atol=1e-5)
+
+
+def test_level_embedding_distinguishes_levels():
+    e = sinusoidal_embedding(torch.log(torch.tensor([0.02, 0.03, 1.0])) / 4, 16)
+    assert e.shape == (3, 16)
+    assert torch.all(e.abs() <= 1)
+    assert (e[0] - e[1]).norm() > 1e-2 and (e[0] - e[2]).norm() > (e[0] - e[1]).norm()

@@ -1,0 +1,90 @@
+import numpy as np
+import pytest
+
+from lhd.planning.clearance import GridClearance
+from lhd.planning.heat_planner import HeatDiffusionPlanner
+from lhd.planning.interface import Problem, ProblemError, Task
+from lhd.planning.learned import LearnedFieldProvider
+from lhd.scenes.geometry import Box
+from lhd.scenes.scene import image_scene, make_scene, benchmark_scene
+from lhd.config import PlannerConfig, HeatConfig
+from lhd.scenes.objects import ObjectInstance
+
+
+@pytest.fixture(scope="module")
+def provider(tiny_run):
+    return LearnedFieldProvider(tiny_run[1])
+
+
+def _scene(res=32):
+    return make_scene([Box(0.0, 0.0, 0.2, 1.0)], (res, res),
+                      [ObjectInstance("apple", 0.6, 0.2), ObjectInstance("pear", -0.6, -0.5)])
+
+
+def test_fields_once_per_image_and_distinct_instruction(provider, monkeypatch):
+    scene = _scene()
+    calls = {"encode": 0, "decode": []}
+    enc, dec = provider.model.encode, provider.model.decode
+    monkeypatch.setattr(provider.model, "encode", lambda *a: calls.__setitem__("encode", calls["encode"] + 1) or enc(*a))
+    monkeypatch.setattr(provider.model, "decode", lambda f, t, m, p: calls["decode"].append(len(t)) or dec(f, t, m, p))
+    tasks = [Task(instruction="go to the apple"), Task(instruction="go to the pear"), Task(instruction="go to the apple")]
+    f = provider.fields(scene, tasks)
+    assert f.score.shape == (6, 2, 32, 32, 2) and list(f.target_of_robot) == [0, 1, 0]
+    assert f.reachable is None and f.obstacles.shape == (32, 32) and f.obstacles.dtype == bool
+    assert calls == {"encode": 1, "decode": [2]}                # one batch for both instructions
+    provider.fields(scene, tasks[:1])
+    assert calls["encode"] == 1                                  # image features cached
+    np.testing.assert_allclose(f.sources[0], [[0.6, 0.2]])      # for validation only
+    sig = provider.sigma
+    np.testing.assert_allclose(sig, np.geomspace(0.02, 1.0, 6))
+    with pytest.raises(ProblemError, match="needs\n?.*--field oracle"):
+        provider.fields(scene, [Task(goal=(0.5, 0.5))])
+
+
+def test_plan_from_an_image_alone_reports_what_was_validated(provider, monkeypatch):
+    scene = _scene()
+    real = provider._image_features
+
+    def seen_right(image):                     # the 4-step model cannot see walls yet: give it the true mask
+        feats, _, _ = real(image)
+        return feats, scene.mask, GridClearance(scene.mask)
+
+    monkeypatch.setattr(provider, "_image_features", seen_right)
+    cfg = PlannerConfig(heat=HeatConfig(num_levels=6))
+    planner = HeatDiffusionPlanner(provider, cfg)
+    only = image_scene(scene.image)
+    prob = Problem.from_instructions(only, [[-0.6, 0.6], [0.6, -0.6]], ["go to the apple", "go to the pear"])
+    plan = planner.plan(prob, seed=0)
+    assert plan.info["validated"] == ["robot pairs"] and plan.info["field"] == "learned"
+    assert all(r.goal is None for r in plan.robots)
+    assert set(plan.timings) >= {"fields", "sampling", "validation", "fields_network"}
+    full = planner.plan(Problem.from_instructions(scene, prob.starts, ["go to the apple", "go to the pear"]), seed=0)
+    assert full.info["validated"] == ["robot pairs", "obstacles", "goals"]
+    with pytest.raises(ProblemError, match="oracle field needs the obstacle geometry"):
+        HeatDiffusionPlanner(config=cfg).plan(prob)
+    with pytest.raises(ProblemError, match="names no known object"):
+        planner.plan(Problem.from_instructions(only, [[-0.6, 0.6]], ["go to the moon"]))
+
+
+def test_grid_clearance_matches_the_exact_clearance_within_a_cell():
+    scene = benchmark_scene("room", 3)
+    gc = GridClearance(scene.mask)
+    p = np.random.default_rng(0).uniform(-0.95, 0.95, (500, 2))
+    err = np.maximum(gc.point(p), 0.0) - scene.clearance(p)
+    assert np.abs(err).max() < 2.0 / 64 * 1.01
+    a, b = p[:-1], p[1:] * 0.0 + p[:-1] + 0.02
+    assert np.all(gc.segment(a, b) <= np.minimum(gc.point(a), gc.point(b)) + 1e-12)
+
+
+def test_shield_lets_a_robot_leave_an_estimated_obstacle():
+    from lhd.config import RobotConfig, SamplerConfig
+    from lhd.planning.sampler import annealed_langevin
+    mask = np.zeros((32, 32), dtype=bool)
+    mask[14:18, 14:18] = True                                 # a small estimated block around the origin
+    gc = GridClearance(mask)
+    score = np.zeros((2, 1, 32, 32, 2))
+    score[..., 0] = 50.0                                     # field pushes +x, out of the block
+    res = annealed_langevin(np.array([[0.0, 0.0]]), score, np.array([0.1, 0.2]), np.array([0]),
+                            SamplerConfig(settle_steps=0, steps_per_level=8), RobotConfig(), gc.point, gc.segment,
+                            np.random.default_rng(0))
+    assert res.states[-1, 0, 0] > 0.2

@@ -1,0 +1,110 @@
+import numpy as np
+import pytest
+
+from lhd.planning.fields import OracleFieldProvider, nearest_free_cell
+from lhd.planning.heat_planner import reachable_at
+from lhd.training.batches import photometric, sample_positions, symmetry, training_instructions
+from lhd.training.data import DataError, build_shard, generate, load_split, make_layout, shard_path
+from lhd.scenes.instructions import HELD_OUT_PARAPHRASES, parse_instruction
+from tests.conftest import tiny_train_config
+
+
+def test_generation_is_deterministic_resumable_and_checked(tmp_path, capsys):
+    cfg = tiny_train_config(tmp_path)
+    generate(cfg, log=print)
+    a = load_split(cfg, "train")
+    assert a["image"].shape[1:] == (32, 32, 3) and a["field"].shape[1:] == (6, 32, 32, 2)
+    assert a["weights"].shape[1:] == (6, 32, 32)
+    np.testing.assert_allclose(a["weights"].astype(float).sum(axis=(2, 3)), 1.0, atol=1e-2)
+    assert np.abs(a["field"].astype(float)).max() <= cfg.model.field_cap + 1e-2
+    # resume: an existing shard is kept, a deleted one is made again, identically
+    p0, p1 = shard_path(tmp_path / "data", "train", 0), shard_path(tmp_path / "data", "train", 1)
+    before = p0.stat().st_mtime_ns
+    data1 = p1.read_bytes()
+    p1.unlink()
+    generate(cfg, log=print)
+    assert p0.stat().st_mtime_ns == before and p1.read_bytes() == data1
+    assert "generating 1 of" in capsys.readouterr().out
+    # other settings in the same dir: refused
+    from dataclasses import replace
+    with pytest.raises(DataError, match="other settings"):
+        generate(replace(cfg, seed=1))
+    p1.write_bytes(b"garbage")
+    with pytest.raises(DataError, match="corrupt"):
+        load_split(cfg, "train")
+
+
+def test_layout_streams_differ_and_sealed_duplicates_are_unreachable(tmp_path):
+    from dataclasses import replace
+    cfg = tiny_train_config(tmp_path)
+    dc = replace(cfg.data, resolution=64, duplicate_prob=1.0, sealed_prob=1.0)
+    train0 = make_layout(dc, 0, "train", 0)
+    val0 = make_layout(dc, 0, "val", 0)
+    assert train0.scene.boxes != val0.scene.boxes
+    provider = OracleFieldProvider()
+    for i in range(3):
+        lay = make_layout(dc, 0, "train", i)
+        kind = lay.kinds[0]
+        inst = lay.scene.instances(kind)
+        assert lay.sealed and len(inst) == 2
+        # each instance alone: the heat of the sealed one reaches only its pocket
+        _, _, reach = provider.solve_heat(lay.scene, [np.array([inst[0].position]), np.array([inst[1].position])])
+        near = nearest_free_cell(provider.insulated(lay.scene))
+        assert not reachable_at(reach[0], near, np.array([inst[1].position]))[0]
+        assert reach[0].sum() < 0.2 * reach[1].sum()
+
+
+def test_symmetries_match_the_heat_field_of_the_transformed_scene():
+    from lhd.scenes.geometry import Box
+    from lhd.scenes.objects import ObjectInstance
+    from lhd.scenes.scene import make_scene
+    provider = OracleFieldProvider()
+    boxes, g = [Box(0.3, 0.2, 0.2, 0.5), Box(-0.4, -0.3, 0.5, 0.1)], (0.5, -0.4)
+
+    def t(k, p):
+        x, y = p
+        x = -x if k & 1 else x
+        y = -y if k & 2 else y
+        return (-y, -x) if k & 4 else (x, y)
+
+    def tb(k, b):
+        cx, cy = t(k, (b.cx, b.cy))
+        return Box(cx, cy, *((b.h, b.w) if k & 4 else (b.w, b.h)))
+
+    s0 = make_scene(boxes, (64, 64), [ObjectInstance("apple", *g)])
+    u, f, _ = provider.solve_heat(s0, [np.array([g])])
+    for k in (1, 2, 5, 7):
+        s1 = make_scene([tb(k, b) for b in boxes], (64, 64), [ObjectInstance("apple", *t(k, g))])
+        u1, f1, _ = provider.solve_heat(s1, [np.array([t(k, g)])])
+        _, ob, ff, ww = symmetry(k, s0.image, s0.mask, f[:, 0], u[:, 0])
+        free = ~provider.insulated(s1)
+        np.testing.assert_array_equal(ob, s1.mask)
+        np.testing.assert_allclose(ww, u1[:, 0], atol=1e-3 * u1.max())
+        rel = np.abs(ff - f1[:, 0])[:, free] / (np.abs(f1[:, 0][:, free]) + 1e-3)
+        assert np.median(rel) < 1e-3
+
+
+def test_positions_follow_the_heat_and_the_uniform_share():
+    rng = np.random.default_rng(0)
+    w = np.zeros((1, 2, 16, 16))
+    w[0, 0, 4, 12] = 1.0                         # all heat in one cell
+    w[0, 1] = 1.0 / 256
+    pos = sample_positions(w, 400, 0.25, rng)
+    assert pos.shape == (1, 2, 400, 2)
+    cell_x, cell_y = -1 + (12 + 0.5) / 8, 1 - (4 + 0.5) / 8
+    inside = (np.abs(pos[0, 0, :, 0] - cell_x) <= 1 / 16) & (np.abs(pos[0, 0, :, 1] - cell_y) <= 1 / 16)
+    assert inside[100:].all() and inside[:100].mean() < 0.2     # first 25% uniform, the rest from u_t
+    assert np.abs(pos[0, 1].mean(axis=0)).max() < 0.1
+
+
+def test_photometric_augmentation_and_instructions():
+    rng = np.random.default_rng(0)
+    img = np.random.default_rng(1).integers(0, 255, (8, 16, 16, 3), dtype=np.uint8)
+    out = photometric(img, rng)
+    assert out.dtype == np.float32 and out.min() >= 0 and out.max() <= 1
+    assert not np.allclose(out, img / 255.0)
+    texts, kinds = training_instructions()
+    assert len(texts) == len(kinds) >= 120
+    held = {p.format(obj="apple") for p in HELD_OUT_PARAPHRASES}
+    assert not held & set(texts)                                  # paraphrases never trained on
+    assert all(parse_instruction(t) for t in texts[:20])

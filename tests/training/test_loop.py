@@ -1,0 +1,100 @@
+import json
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from lhd.model.checkpoint import load_checkpoint
+from lhd.training.loop import checksum, learning_rate, losses, train
+from tests.conftest import tiny_train_config
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_training_writes_checkpoint_history_and_validation(tiny_run):
+    cfg, run = tiny_run
+    for f in ("model.safetensors", "config.json", "optimizer.safetensors", "optimizer.json", "history.jsonl"):
+        assert (run / f).is_file(), f
+    ck = load_checkpoint(run)
+    assert ck.step == 4 and ck.config == cfg
+    hist = [json.loads(line) for line in (run / "history.jsonl").read_text().splitlines()]
+    assert [h["step"] for h in hist if "step" in h] == [1, 2, 3, 4]
+    val = [h["validation"] for h in hist if "validation" in h]
+    assert val and {"val_field_error", "val_cosine", "val_team_success"} <= set(val[0])
+    assert ck.metrics["val_field_error"] == val[-1]["val_field_error"]
+
+
+def test_resume_continues_the_same_run(tmp_path):
+    """4 steps in one go == 2 steps, stop, --resume to 4 (batches are a function of the step)."""
+    cfg = tiny_train_config(tmp_path, validation_cases=0, validate_every=100)
+    train(cfg, tmp_path / "straight", device="cpu", log=lambda *_: None)
+    train(replace(cfg, steps=2), tmp_path / "split", device="cpu", log=lambda *_: None)
+    assert load_checkpoint(tmp_path / "split").step == 2
+    train(cfg, tmp_path / "split", resume=True, device="cpu", log=lambda *_: None)
+    a, b = load_checkpoint(tmp_path / "straight"), load_checkpoint(tmp_path / "split")
+    assert b.step == 4
+    for k, v in a.model.state_dict().items():
+        torch.testing.assert_close(v, b.model.state_dict()[k], rtol=1e-5, atol=1e-6)
+    # and training did change the weights
+    c = tiny_train_config(tmp_path)
+    fresh = load_checkpoint(tmp_path / "straight").model
+    torch.manual_seed(c.seed)
+    from lhd.model.unet import ScoreNet
+    assert checksum(ScoreNet(c.model)) != checksum(fresh)
+
+
+def test_loss_formulas():
+    class Fake(torch.nn.Module):
+        def __init__(self, pred_grid):
+            super().__init__()
+            self.pred_grid = pred_grid
+
+        def forward(self, image, tokens, mask, pooled, sigma, pos=None):
+            from lhd.training.loop import field_at_grid_positions
+            f = self.pred_grid if pos is None else field_at_grid_positions(self.pred_grid, pos)
+            return f, torch.zeros(len(image), 1, 4, 4)
+
+    cfg = tiny_train_config(Path("/tmp"))
+    g = torch.Generator().manual_seed(0)
+    target = torch.randn(2, 3, 4, 4, 2, generator=g)
+    pred = target + 0.5                                     # |pred - target|^2 = 0.5 everywhere
+    w = torch.rand(2, 3, 4, 4, generator=g)
+    w = w / w.sum((2, 3), keepdim=True)
+    batch = {"image": torch.zeros(2, 3, 4, 4), "tokens": None, "mask": None, "pooled": None, "field": target,
+             "weights": w, "obstacles": torch.zeros(2, 1, 4, 4)}
+    dense = losses(Fake(pred), batch, torch.ones(3), replace(cfg, objective="dense"))
+    assert dense["field"].item() == pytest.approx(0.5, rel=1e-5)
+    assert dense["obstacle"].item() == pytest.approx(np.log(2), rel=1e-5)
+    batch["pos"] = torch.rand(2, 3, 9, 2, generator=g) * 2 - 1
+    pts = losses(Fake(pred), batch, torch.ones(3), cfg)
+    assert pts["field"].item() == pytest.approx(0.5, rel=1e-5)
+    assert pts["loss"].item() == pytest.approx(0.5 + cfg.obstacle_weight * np.log(2), rel=1e-5)
+    assert losses(Fake(target), batch, torch.ones(3), cfg)["field"].item() == pytest.approx(0.0, abs=1e-10)
+
+
+def test_learning_rate_warmup_and_decay(tmp_path):
+    cfg = tiny_train_config(tmp_path, steps=100, warmup_steps=10, lr=1e-3)
+    assert learning_rate(cfg, 0) == pytest.approx(1e-4)
+    assert learning_rate(cfg, 9) == pytest.approx(1e-3)
+    assert learning_rate(cfg, 100) == pytest.approx(1e-4)
+    assert learning_rate(cfg, 50) < learning_rate(cfg, 20)
+
+
+def test_two_process_distributed_run_ends_with_identical_weights(tmp_path):
+    cfg = tiny_train_config(tmp_path, validation_cases=0, validate_every=100, steps=3)
+    (tmp_path / "cfg.json").write_text(json.dumps(cfg.to_dict()))
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    torchrun = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29531"]
+    p = subprocess.run(torchrun + ["-m", "lhd.cli.main", "train", "--config", str(tmp_path / "cfg.json"),
+                                   "--out", str(tmp_path / "ddp"), "--device", "cpu"],
+                       capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    ranks = [json.loads((tmp_path / "ddp" / "ranks" / f"rank{r}.json").read_text()) for r in (0, 1)]
+    assert [r["world_size"] for r in ranks] == [2, 2] and [r["step"] for r in ranks] == [3, 3]
+    assert ranks[0]["checksum"] == ranks[1]["checksum"]
+    assert checksum(load_checkpoint(tmp_path / "ddp").model) == ranks[0]["checksum"]
