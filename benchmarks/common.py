@@ -46,3 +46,32 @@ class Progress:
               end="", file=sys.stderr, flush=True)
         if self.done == self.total:
             print(file=sys.stderr)
+
+
+def run_cases(planner, cases, results: Results, label: str | None = None) -> None:
+    """Plan every (key, meta dict, make_problem() -> (Problem, seed)) case not yet in `results`.
+
+    Warm: a provider's per-map set-up (warm_up) runs untimed before the map's first case.
+    One case's crash is stored as a failure with its error, and the run goes on.
+    """
+    import traceback
+    from lhd.evaluation.metrics import plan_metrics
+    todo = [c for c in cases if not results.has(c[0])]
+    prog = Progress(len(todo), label or planner.name)
+    warmed = set()
+    for key, meta, make in todo:
+        try:
+            problem, seed = make()
+            warm_up = getattr(planner.provider, "warm_up", None)
+            if warm_up is not None and problem.scene.fingerprint not in warmed:
+                warm_up(problem.scene)
+                warmed.add(problem.scene.fingerprint)
+            plan = planner.plan(problem, seed=seed)
+            row = plan_metrics(problem.scene, plan)
+            row["robot_success"] = [bool(r.success) for r in plan.robots]
+            row["timings"] = {k: float(v) for k, v in plan.timings.items()}
+            row["reasons"] = sorted({r.split(":")[0].split(" at t=")[0] for rr in plan.robots for r in rr.reasons})
+        except Exception as e:
+            row = {"success": 0.0, "error": f"{type(e).__name__}: {e}", "trace": traceback.format_exc(limit=3)}
+        results.add(key, {"planner": planner.name, **meta, **row})
+        prog.step(" ".join(f"{k}={v}" for k, v in meta.items() if k != "planner")[:40])

@@ -14,15 +14,13 @@ from __future__ import annotations
 import argparse
 import io
 import sys
-import traceback
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import Progress, Results  # noqa: E402
+from common import Results, run_cases  # noqa: E402
 
-from lhd.evaluation.metrics import plan_metrics  # noqa: E402
 from lhd.planning.heat_planner import HeatDiffusionPlanner  # noqa: E402
 from lhd.planning.problems import sample_case  # noqa: E402
 from lhd.scenes.families import NUM_VARIANTS  # noqa: E402
@@ -31,25 +29,9 @@ FAMILIES = ("drop_region", "conveyor", "room", "shelf")
 
 
 def run(planner, families, robots, variants, cases, results: Results) -> None:
-    todo = [(f, n, v, c) for f in families for n in robots for v in variants for c in range(cases)
-            if not results.has(f"{planner.name}|{f}|{n}|{v}|{c}")]
-    prog = Progress(len(todo), planner.name)
-    warmed = set()
-    for f, n, v, c in todo:
-        key = f"{planner.name}|{f}|{n}|{v}|{c}"
-        try:
-            problem = sample_case(f, v, n, c)
-            warm_up = getattr(planner.provider, "warm_up", None)
-            if warm_up is not None and problem.scene.fingerprint not in warmed:   # warm: per-map set-up untimed
-                warm_up(problem.scene)
-                warmed.add(problem.scene.fingerprint)
-            plan = planner.plan(problem, seed=c)
-            row = plan_metrics(problem.scene, plan)
-            row["reasons"] = sorted({r.split(":")[0].split(" at t=")[0] for rr in plan.robots for r in rr.reasons})
-        except Exception as e:                       # one case's crash is logged, the run goes on
-            row = {"success": 0.0, "error": f"{type(e).__name__}: {e}", "trace": traceback.format_exc(limit=3)}
-        results.add(key, {"planner": planner.name, "family": f, "robots": n, "variant": v, "case": c, **row})
-        prog.step(f"{f} n={n} v={v} c={c}")
+    run_cases(planner, [(f"{planner.name}|{f}|{n}|{v}|{c}", {"family": f, "robots": n, "variant": v, "case": c},
+                         (lambda f=f, n=n, v=v, c=c: (sample_case(f, v, n, c), c)))
+                        for f in families for n in robots for v in variants for c in range(cases)], results)
 
 
 def table(results: Results, planner: str, families, robots) -> str:

@@ -185,6 +185,7 @@ class TrainConfig:
     points_per_level: int = 32    # positions per level and example ("points")
     uniform_share: float = 0.25   # share of positions drawn uniformly over the grid (off the heat's support)
     obstacle_weight: float = 0.5  # weight of the auxiliary obstacle-segmentation loss
+    goal_weight: float = 0.5      # weight of the auxiliary grounding loss (where the instructed object is)
     batch_size: int = 16
     steps: int = 4000
     lr: float = 2e-3

@@ -140,3 +140,46 @@ def test_console_script_runs_without_traceback(tmp_path):
     p = subprocess.run([sys.executable, "-m", "lhd.cli.main", "plan", "--family", "nowhere"],
                        capture_output=True, text=True)
     assert p.returncode == 2 and "Traceback" not in p.stderr
+
+
+def test_plan_from_an_image_alone_with_a_checkpoint(tmp_path, capsys, tiny_run):
+    from lhd.scenes.scene import benchmark_scene
+    cfg, ck = tiny_run
+    img = benchmark_scene("room", 3, resolution=32).image
+    Image.fromarray(img).save(tmp_path / "room.png")
+    base = ["plan", "--image", str(tmp_path / "room.png"), "--checkpoint", str(ck), "--out", str(tmp_path / "o"),
+            "--no-gif"]
+    code, out, err = run(base + ["--starts", "-0.6,-0.6", "0.6,0.6",
+                                 "--instructions", "go to the apple", "head over to the pear"], capsys)
+    # the 4-step model may see walls under a start; either it plans, or it says so in one line
+    if code == 2:
+        assert "lies on an obstacle seen in the image" in err
+    else:
+        assert code == 0, err
+        d = json.loads((tmp_path / "o" / "plan.json").read_text())
+        assert d["info"]["validated"] == ["robot pairs"] and d["info"]["field"] == "learned"
+        assert "not validated" in out
+    code, _, err = run(base + ["--instructions", "go to the apple"], capsys)
+    assert code == 2 and "needs the robots' positions" in err
+    code, _, err = run(base + ["--starts", "0,0", "--instructions", "go to the apple", "--field", "oracle"], capsys)
+    assert code == 2 and "oracle field needs the obstacle geometry" in err
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["plan", "--family", "room", "--checkpoint", "/nonexistent/ck"], "no checkpoint directory"),
+    (["plan", "--family", "room", "--field", "magic"], "unknown field 'magic'"),
+    (["train", "--resume", "/nonexistent/run"], "no checkpoint directory"),
+    (["train"], "--out DIR is required"),
+])
+def test_learned_and_train_bad_input(argv, needle, capsys, tmp_path):
+    code, _, err = run(argv, capsys)
+    assert code == 2 and needle in err and "Traceback" not in err
+
+
+def test_train_config_errors_name_the_setting(tmp_path, capsys):
+    (tmp_path / "c.json").write_text(json.dumps({"model": {"chanels": [8, 16]}}))
+    code, _, err = run(["train", "--config", str(tmp_path / "c.json"), "--out", str(tmp_path / "r")], capsys)
+    assert code == 2 and "unknown setting(s) chanels" in err
+    (tmp_path / "c.json").write_text(json.dumps({"steps": "many"}))
+    code, _, err = run(["train", "--config", str(tmp_path / "c.json"), "--out", str(tmp_path / "r")], capsys)
+    assert code == 2 and "steps: expected int" in err

@@ -31,10 +31,10 @@ def net():
 def test_shapes_grid_and_positions(net):
     img, tok, mask, pooled = _inputs()
     sigma = torch.tensor([0.02, 0.1, 1.0])
-    f, logits = net(img, tok, mask, pooled, sigma)
-    assert f.shape == (2, 3, 32, 32, 2) and logits.shape == (2, 1, 32, 32)
+    f, logits, goal = net(img, tok, mask, pooled, sigma)
+    assert f.shape == (2, 3, 32, 32, 2) and logits.shape == (2, 1, 32, 32) and goal.shape == (2, 1, 32, 32)
     pos = torch.rand(2, 3, 7, 2) * 2 - 1
-    fp, _ = net(img, tok, mask, pooled, sigma, pos)
+    fp, _, _ = net(img, tok, mask, pooled, sigma, pos)
     assert fp.shape == (2, 3, 7, 2)
     with pytest.raises(ConfigError):
         ModelConfig(channels=(6, 16)).validate()
@@ -46,9 +46,9 @@ def test_readout_at_positions_equals_planner_bilinear_of_the_grid(net):
     img, tok, mask, pooled = _inputs(b=1)
     sigma = torch.tensor([0.05, 0.5])
     with torch.no_grad():
-        grid, _ = net(img, tok, mask, pooled, sigma)
+        grid, _, _ = net(img, tok, mask, pooled, sigma)
         pos = torch.rand(1, 2, 50, 2) * 1.9 - 0.95
-        at, _ = net(img, tok, mask, pooled, sigma, pos)
+        at, _, _ = net(img, tok, mask, pooled, sigma, pos)
         target_read = field_at_grid_positions(grid, pos)
     for lv in range(2):
         ref = bilinear(grid[0, lv][None].numpy(), np.zeros(50, dtype=int), pos[0, lv].numpy().astype(float))
@@ -60,11 +60,12 @@ def test_text_conditioning_mask_and_shared_image_features(net):
     img, tok, mask, pooled = _inputs()
     sigma = torch.tensor([0.1])
     with torch.no_grad():
-        f, _ = net(img[:1].expand(2, -1, -1, -1), tok, mask, pooled, sigma)
+        f, _, g = net(img[:1].expand(2, -1, -1, -1), tok, mask, pooled, sigma)
+        assert not torch.allclose(g[0], g[1])                   # grounding follows the instruction
         assert not torch.allclose(f[0], f[1])                   # another instruction, another field
         tok2 = tok.clone()
         tok2[:, 3:] = 100.0                                       # padding: masked out
-        f2, _ = net(img[:1].expand(2, -1, -1, -1), tok2, mask, pooled, sigma)
+        f2, _, _ = net(img[:1].expand(2, -1, -1, -1), tok2, mask, pooled, sigma)
         torch.testing.assert_close(f, f2)
         feats = net.encode(img[:1])                               # one encoder pass for both instructions
         shared = net.field(net.decode(feats.expand(torch.zeros(2, dtype=torch.long)), tok, mask, pooled), sigma)

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from lhd.model.checkpoint import load_checkpoint
-from lhd.training.loop import checksum, learning_rate, losses, train
+from lhd.training.loop import GOAL_POS_WEIGHT, checksum, goal_mask, learning_rate, losses, train
 from tests.conftest import tiny_train_config
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -57,7 +57,7 @@ def test_loss_formulas():
         def forward(self, image, tokens, mask, pooled, sigma, pos=None):
             from lhd.training.loop import field_at_grid_positions
             f = self.pred_grid if pos is None else field_at_grid_positions(self.pred_grid, pos)
-            return f, torch.zeros(len(image), 1, 4, 4)
+            return f, torch.zeros(len(image), 1, 4, 4), torch.zeros(len(image), 1, 4, 4)
 
     cfg = tiny_train_config(Path("/tmp"))
     g = torch.Generator().manual_seed(0)
@@ -73,7 +73,12 @@ def test_loss_formulas():
     batch["pos"] = torch.rand(2, 3, 9, 2, generator=g) * 2 - 1
     pts = losses(Fake(pred), batch, torch.ones(3), cfg)
     assert pts["field"].item() == pytest.approx(0.5, rel=1e-5)
-    assert pts["loss"].item() == pytest.approx(0.5 + cfg.obstacle_weight * np.log(2), rel=1e-5)
+    mask = goal_mask(w)
+    n_pos = mask.sum().item()
+    expect_goal = np.log(2) * (GOAL_POS_WEIGHT * n_pos + (mask.numel() - n_pos)) / mask.numel()
+    assert pts["goal"].item() == pytest.approx(expect_goal, rel=1e-5)
+    assert pts["loss"].item() == pytest.approx(0.5 + cfg.obstacle_weight * np.log(2) + cfg.goal_weight * expect_goal,
+                                               rel=1e-5)
     assert losses(Fake(target), batch, torch.ones(3), cfg)["field"].item() == pytest.approx(0.0, abs=1e-10)
 
 
@@ -98,3 +103,13 @@ def test_two_process_distributed_run_ends_with_identical_weights(tmp_path):
     assert [r["world_size"] for r in ranks] == [2, 2] and [r["step"] for r in ranks] == [3, 3]
     assert ranks[0]["checksum"] == ranks[1]["checksum"]
     assert checksum(load_checkpoint(tmp_path / "ddp").model) == ranks[0]["checksum"]
+
+
+def test_goal_mask_marks_the_cells_of_the_instances():
+    w = torch.zeros(1, 2, 8, 8)
+    w[0, 0, 2, 3], w[0, 0, 6, 6] = 0.7, 0.3          # two instances at the smallest level
+    w[0, 0, 0, 0] = 0.001                            # a trace below 1% of the peak: not a goal
+    w[0, 1] = 1 / 64
+    m = goal_mask(w)[0, 0]
+    assert m[2, 3] == 1 and m[1, 2] == 1 and m[6, 6] == 1 and m[4, 4] == 0
+    assert m.sum() == 18                             # a 3x3 block around each

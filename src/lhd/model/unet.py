@@ -7,6 +7,9 @@
 * encoder: a convolutional pyramid over the image plus two coordinate channels
   (x, y in [-1, 1]); residual blocks, stride-2 downsampling; it also predicts the
   obstacle mask (an auxiliary segmentation head, used by the planner's safety shield).
+* grounding: goal logits per cell = image key . instruction query (an auxiliary
+  head trained on where the instructed object's instances are); the map enters
+  every decoder stage, so the field's sinks follow the instruction, not every icon.
 * decoder: the U-Net's upward path down to half resolution; every block is a residual
   block modulated by the pooled text embedding (FiLM) followed by cross-attention from
   the cells to the instruction's token embeddings; the bottleneck adds self-attention
@@ -102,17 +105,19 @@ class Attention(nn.Module):
 
 @dataclass
 class ImageFeatures:
-    """The encoder's pyramid (finest first) and obstacle logits (B, 1, H, W); shared by instructions."""
+    """The encoder's pyramid (finest first), obstacle logits (B, 1, H, W) and grounding keys
+    (B, C, H, W); shared by all instructions on the image."""
     skips: list[torch.Tensor]
     obstacle_logits: torch.Tensor
+    goal_keys: torch.Tensor
 
     def expand(self, index: torch.Tensor) -> "ImageFeatures":
         """Features of image index[k] for each instruction k (no copy for a single image)."""
         if self.obstacle_logits.shape[0] == 1:
             n = len(index)
-            return ImageFeatures([s.expand(n, *s.shape[1:]) for s in self.skips],
-                                 self.obstacle_logits.expand(n, *self.obstacle_logits.shape[1:]))
-        return ImageFeatures([s[index] for s in self.skips], self.obstacle_logits[index])
+            ex = lambda t: t.expand(n, *t.shape[1:])
+            return ImageFeatures([ex(s) for s in self.skips], ex(self.obstacle_logits), ex(self.goal_keys))
+        return ImageFeatures([s[index] for s in self.skips], self.obstacle_logits[index], self.goal_keys[index])
 
 
 class ScoreNet(nn.Module):
@@ -126,13 +131,19 @@ class ScoreNet(nn.Module):
         self.obstacle_head = nn.Sequential(nn.Conv2d(ch[0], ch[0], 3, padding=1), nn.SiLU(), nn.Conv2d(ch[0], 1, 1))
         cond = ch[-1]
         self.text_pool = nn.Sequential(nn.Linear(cfg.text_dim, cond), nn.SiLU(), nn.Linear(cond, cond))
+        gk = ch[0]
+        self.goal_key = nn.Conv2d(ch[0] + ch[1], gk, 1)
+        self.goal_query = nn.Sequential(nn.Linear(cfg.text_dim, gk), nn.SiLU(), nn.Linear(gk, gk))
+        n_dec = len(ch) - 2
+        self.goal_in = nn.ModuleList([nn.Conv2d(1, c, 3, padding=1)
+                                      for c in [ch[-1]] + [ch[i] for i in reversed(range(1, len(ch) - 1))]][: n_dec + 1])
         self.mid = ResBlock(ch[-1], ch[-1], cond)
         self.mid_self = Attention(ch[-1], cfg.heads)
         self.mid_cross = Attention(ch[-1], cfg.heads, cfg.text_dim)
         self.dec = nn.ModuleList([ResBlock(ch[i + 1] + ch[i], ch[i], cond) for i in reversed(range(1, len(ch) - 1))])
         self.dec_cross = nn.ModuleList([Attention(ch[i], cfg.heads, cfg.text_dim) for i in reversed(range(1, len(ch) - 1))])
         self.out_norm = nn.GroupNorm(groups(ch[1]), ch[1])
-        self.fuse = nn.Conv2d(ch[1] + ch[0], cfg.head_width, 1)
+        self.fuse = nn.Conv2d(ch[1] + ch[0] + 1, cfg.head_width, 1)
         self.basis = nn.Conv2d(cfg.head_width, cfg.head_width, 1)
         self.level_mlp = nn.Sequential(nn.Linear(cfg.embed_dim, 128), nn.SiLU(), nn.Linear(128, 128), nn.SiLU(),
                                        nn.Linear(128, 2 * cfg.head_width + 2))
@@ -151,20 +162,35 @@ class ScoreNet(nn.Module):
                 h = self.down[i - 1](h)
             h = block(h)
             skips.append(h)
-        return ImageFeatures(skips, self.obstacle_head(skips[0]))
+        f0, f1 = skips[0], skips[1]
+        keys = self.goal_key(torch.cat([f0, F_.interpolate(f1, size=f0.shape[-2:], mode="nearest")], dim=1))
+        return ImageFeatures(skips, self.obstacle_head(f0), keys)
 
-    def decode(self, feats: ImageFeatures, tokens: torch.Tensor, mask: torch.Tensor, pooled: torch.Tensor) -> torch.Tensor:
-        """Per-cell basis features (B, head_width, H, W) for instruction tokens (B, T, D), mask (B, T), pooled (B, D)."""
+    def ground(self, feats: ImageFeatures, pooled: torch.Tensor) -> torch.Tensor:
+        """Goal logits (B, 1, H, W): where the instructed object is in the image, from the dot product of
+        per-cell image keys and a query of the pooled instruction embedding (B, D)."""
+        q = self.goal_query(pooled)
+        return torch.einsum("bchw,bc->bhw", feats.goal_keys, q)[:, None] / math.sqrt(feats.goal_keys.shape[1])
+
+    def decode(self, feats: ImageFeatures, tokens: torch.Tensor, mask: torch.Tensor, pooled: torch.Tensor,
+               goal_logits: torch.Tensor | None = None) -> torch.Tensor:
+        """Per-cell basis features (B, head_width, H, W) for instruction tokens (B, T, D), mask (B, T), pooled (B, D).
+
+        The grounding map (sigmoid of `ground`) enters every stage, max-pooled to its resolution:
+        the coarse stages turn "the goal is here" into directions around the walls."""
         cond = self.text_pool(pooled)
-        h = self.mid(feats.skips[-1], cond)
+        goal = torch.sigmoid(self.ground(feats, pooled) if goal_logits is None else goal_logits)
+        h = feats.skips[-1] + self.goal_in[0](F_.adaptive_max_pool2d(goal, feats.skips[-1].shape[-2:]))
+        h = self.mid(h, cond)
         h = self.mid_cross(self.mid_self(h), tokens, mask)
-        for block, cross, skip in zip(self.dec, self.dec_cross, reversed(feats.skips[1:-1])):
+        for block, cross, skip, gin in zip(self.dec, self.dec_cross, reversed(feats.skips[1:-1]), self.goal_in[1:]):
             h = F_.interpolate(h, size=skip.shape[-2:], mode="nearest")
-            h = cross(block(torch.cat([h, skip], dim=1), cond), tokens, mask)
+            h = block(torch.cat([h, skip], dim=1), cond) + gin(F_.adaptive_max_pool2d(goal, skip.shape[-2:]))
+            h = cross(h, tokens, mask)
         # full resolution: the coarse text-conditioned features fused with the image's finest features
         h = F_.interpolate(F_.silu(self.out_norm(h)), size=feats.skips[0].shape[-2:], mode="bilinear",
                            align_corners=False)
-        h = F_.silu(self.fuse(torch.cat([h, feats.skips[0]], dim=1)))
+        h = F_.silu(self.fuse(torch.cat([h, feats.skips[0], goal], dim=1)))
         return F_.silu(self.basis(h))
 
     def readout_weights(self, sigma: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -189,11 +215,12 @@ class ScoreNet(nn.Module):
 
     def forward(self, image, tokens, mask, pooled, sigma, pos=None):
         """One instruction per image: F on the grid (B, L, H, W, 2), or at positions pos
-        (B, L, M, 2) -> (B, L, M, 2); and the obstacle logits (B, 1, H, W)."""
+        (B, L, M, 2) -> (B, L, M, 2); the obstacle logits and the goal logits (B, 1, H, W)."""
         feats = self.encode(image)
-        basis = self.decode(feats, tokens, mask, pooled)
+        goal = self.ground(feats, pooled)
+        basis = self.decode(feats, tokens, mask, pooled, goal)
         f = self.field(basis, sigma) if pos is None else self.field_at(basis, sigma, pos)
-        return f, feats.obstacle_logits
+        return f, feats.obstacle_logits, goal
 
 
 def count_parameters(model: nn.Module) -> int:

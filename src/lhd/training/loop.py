@@ -97,7 +97,7 @@ def losses(net, batch: dict[str, torch.Tensor], sigma: torch.Tensor, cfg: TrainC
     """Field (DSM) loss, obstacle BCE and their weighted total for one batch; `net` is the
     ScoreNet or its DistributedDataParallel wrapper (the forward must go through it)."""
     pos = batch.get("pos")
-    pred, logits = net(batch["image"], batch["tokens"], batch["mask"], batch["pooled"], sigma, pos)
+    pred, logits, goal = net(batch["image"], batch["tokens"], batch["mask"], batch["pooled"], sigma, pos)
     if pos is not None:
         target = field_at_grid_positions(batch["field"], pos)
         field_loss = (pred - target).pow(2).sum(-1).mean()
@@ -106,7 +106,20 @@ def losses(net, batch: dict[str, torch.Tensor], sigma: torch.Tensor, cfg: TrainC
         w = (1 - cfg.uniform_share) * batch["weights"] + cfg.uniform_share / hw
         field_loss = (w * (pred - batch["field"]).pow(2).sum(-1)).sum((2, 3)).mean()
     obstacle_loss = F_.binary_cross_entropy_with_logits(logits, batch["obstacles"])
-    return {"loss": field_loss + cfg.obstacle_weight * obstacle_loss, "field": field_loss, "obstacle": obstacle_loss}
+    goal_loss = F_.binary_cross_entropy_with_logits(goal, goal_mask(batch["weights"]), pos_weight=torch.tensor(GOAL_POS_WEIGHT))
+    return {"loss": field_loss + cfg.obstacle_weight * obstacle_loss + cfg.goal_weight * goal_loss,
+            "field": field_loss, "obstacle": obstacle_loss, "goal": goal_loss}
+
+
+GOAL_POS_WEIGHT = 20.0          # goal cells are ~0.5% of the map
+
+
+def goal_mask(weights: torch.Tensor) -> torch.Tensor:
+    """(B, 1, H, W) cells near an instance of the instructed object: where the heat of the smallest
+    level (sigma_min, under a cell) is above 1% of its peak, grown by one cell."""
+    w0 = weights[:, :1]
+    hot = (w0 > 0.01 * w0.amax(dim=(2, 3), keepdim=True)).float()
+    return F_.max_pool2d(hot, 3, stride=1, padding=1)
 
 
 @torch.no_grad()
@@ -116,12 +129,15 @@ def field_metrics(model: ScoreNet, batcher: Batcher, sigma: torch.Tensor, device
     exact score directions, overall and on the lower half of the levels."""
     n = min(limit, len(batcher.data["kind"]))
     rng = np.random.default_rng(0)
-    errs, coss, low = [], [], []
+    errs, coss, low, hits = [], [], [], []
     for s in range(0, n, 16):
         b = batcher(rng, np.arange(s, min(n, s + 16)), augment=False)
         b = {k: v.to(device) for k, v in b.items()}
         feats = model.encode(b["image"])
         pred = model.field(model.decode(feats, b["tokens"], b["mask"], b["pooled"]), sigma)
+        goal = model.ground(feats, b["pooled"]) > 0
+        target = goal_mask(b["weights"]) > 0
+        hits.append(((goal & target).sum((1, 2, 3)).float() / (goal | target).sum((1, 2, 3)).clamp(min=1)).mean().item())
         w = b["weights"]
         errs.append((w * (pred - b["field"]).pow(2).sum(-1)).sum((2, 3)).mean().item())
         cos = F_.cosine_similarity(pred, b["field"], dim=-1, eps=1e-6)
@@ -129,7 +145,7 @@ def field_metrics(model: ScoreNet, batcher: Batcher, sigma: torch.Tensor, device
         coss.append(c.mean().item())
         low.append(c[:, : c.shape[1] // 2].mean().item())
     return {"val_field_error": float(np.mean(errs)), "val_cosine": float(np.mean(coss)),
-            "val_cosine_low_levels": float(np.mean(low))}
+            "val_cosine_low_levels": float(np.mean(low)), "val_goal_iou": float(np.mean(hits))}
 
 
 def planning_check(model: ScoreNet, cfg: TrainConfig, cases: int, device) -> dict[str, float]:
@@ -241,11 +257,10 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, device: s
                 rate = (step - last_step) / max(now - last_t, 1e-9)
                 last_t, last_step = now, step
                 eta = (cfg.steps - step) / max(rate, 1e-9)
-                rec = {"step": step, "loss": parts["loss"].item(), "field": parts["field"].item(),
-                       "obstacle": parts["obstacle"].item(), "lr": learning_rate(cfg, step - 1),
+                rec = {"step": step, **{k: v.item() for k, v in parts.items()}, "lr": learning_rate(cfg, step - 1),
                        "elapsed_s": now - t0}
                 say(f"train: step {step}/{cfg.steps} loss {rec['loss']:.4f} (field {rec['field']:.4f}, obstacle "
-                    f"{rec['obstacle']:.4f}) {rate:.2f} it/s ETA {eta / 60:.1f} min")
+                    f"{rec['obstacle']:.4f}, goal {rec['goal']:.4f}) {rate:.2f} it/s ETA {eta / 60:.1f} min")
                 with open(history, "a") as fh:
                     fh.write(json.dumps(rec) + "\n")
             if rank == 0 and step % cfg.validate_every == 0:

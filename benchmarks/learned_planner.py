@@ -1,0 +1,262 @@
+"""The learned planner (score network from image + instruction) against the oracle, on held-out data.
+
+Sections (each resumable: results are appended to benchmarks/results/learned.jsonl):
+
+  heldout      the 12 benchmark variants of each family x --cases random cases at 3, 6, 9 robots,
+               learned and oracle planners on the same cases (never in the training data)
+  unseen       --unseen random layouts per family (a seed stream the training never draws), 6 robots
+  reachability two identical objects, one sealed in a walled pocket; robot 0 is sent to that
+               object among N - 1 others (50 trials at N = 3, 6, 9): share of those robots that
+               reach the reachable instance
+  paraphrases  held-out cases at 6 robots with the HELD_OUT_PARAPHRASES instead of templates
+  latency      warm (model loaded, text embeddings cached), 64x64: 9 robots with 9 different
+               instructions, 30 robots with 30 different instructions; breakdown network /
+               sampling / validation
+
+    python benchmarks/learned_planner.py                           # everything
+    python benchmarks/learned_planner.py --sections latency        # one part
+    python benchmarks/learned_planner.py --checkpoint runs/x       # another checkpoint
+"""
+from __future__ import annotations
+
+import argparse
+import io
+import sys
+import time
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import Results, run_cases  # noqa: E402
+
+from lhd.io import atomic_write_bytes, atomic_write_text  # noqa: E402
+from lhd.planning.fields import OracleFieldProvider  # noqa: E402
+from lhd.planning.heat_planner import HeatDiffusionPlanner  # noqa: E402
+from lhd.planning.interface import Problem, Task  # noqa: E402
+from lhd.planning.learned import LearnedFieldProvider  # noqa: E402
+from lhd.planning.problems import CLEARANCE, EXTENT, SEPARATION, sample_case, unseen_case  # noqa: E402
+from lhd.scenes.families import NUM_VARIANTS, variant_boxes  # noqa: E402
+from lhd.scenes.instructions import HELD_OUT_PARAPHRASES, TEMPLATES, parse_instruction  # noqa: E402
+from lhd.scenes.objects import CATALOGUE, ObjectInstance  # noqa: E402
+from lhd.scenes.pockets import sealed_layout  # noqa: E402
+from lhd.scenes.scene import make_scene, sample_free_points  # noqa: E402
+
+FAMILIES = ("drop_region", "conveyor", "room", "shelf")
+SECTIONS = ("heldout", "unseen", "reachability", "paraphrases", "latency")
+
+
+def reachability_case(family: str, n: int, trial: int) -> Problem:
+    """Variant trial % 12 of `family` with a pocket holding one apple, a second apple outside, and
+    N - 1 other objects; robot 0: 'go to the apple', the others one distinct object each."""
+    rng = np.random.default_rng([7, zlib.crc32(family.encode()), n, trial])
+    kinds = [k.name for k in CATALOGUE if k.name != "apple"]
+    others = [kinds[i] for i in rng.permutation(len(kinds))[: n - 1]]
+    boxes, objects = sealed_layout(variant_boxes(family, trial % NUM_VARIANTS), "apple", others, rng)
+    scene = make_scene(boxes, (64, 64), objects, f"{family}-{trial % NUM_VARIANTS}-pocket", seed=trial)
+    goals = np.array([o.position for o in objects[1:]])
+    starts = sample_free_points(boxes, n, rng, CLEARANCE, SEPARATION, EXTENT, avoid=goals,
+                                region=lambda p: np.max(np.abs(p - objects[0].position)) > 0.3)
+    tasks = [Task(instruction="go to the apple")] + [Task(instruction=f"go to the {k}") for k in others]
+    return Problem(scene, starts, tuple(tasks))
+
+
+def paraphrased(problem: Problem, offset: int) -> Problem:
+    tasks = tuple(Task(instruction=HELD_OUT_PARAPHRASES[(i + offset) % len(HELD_OUT_PARAPHRASES)]
+                       .format(obj=parse_instruction(t.instruction))) for i, t in enumerate(problem.tasks))
+    return Problem(problem.scene, problem.starts, tasks)
+
+
+def latency_case(n: int, case: int) -> Problem:
+    """n robots with n different instructions on a benchmark variant (objects repeat past 12 kinds)."""
+    fam = FAMILIES[case % 4]
+    rng = np.random.default_rng([11, n, case])
+    boxes = variant_boxes(fam, case % NUM_VARIANTS)
+    pts = sample_free_points(boxes, 2 * n, rng, CLEARANCE, SEPARATION, EXTENT)
+    kinds = [CATALOGUE[i % len(CATALOGUE)].name for i in range(n)]
+    objs = tuple(ObjectInstance(k, *map(float, p)) for k, p in zip(kinds, pts[n:]))
+    scene = make_scene(boxes, (64, 64), objs, f"{fam}-latency", seed=case)
+    texts = [TEMPLATES[(i // len(CATALOGUE) + case) % len(TEMPLATES)].format(obj=k) for i, k in enumerate(kinds)]
+    return Problem(scene, pts[:n], tuple(Task(instruction=t) for t in texts))
+
+
+def summarise(rows, key="success"):
+    return float(np.mean([r[key] for r in rows])) if rows else float("nan")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--sections", nargs="+", default=list(SECTIONS), choices=SECTIONS)
+    p.add_argument("--checkpoint", default=None, help="default: the shipped checkpoint")
+    p.add_argument("--cases", type=int, default=10, help="cases per variant (heldout)")
+    p.add_argument("--unseen", type=int, default=30, help="unseen layouts per family")
+    p.add_argument("--trials", type=int, default=50, help="reachability trials per N")
+    p.add_argument("--latency-cases", type=int, default=20)
+    p.add_argument("--out", default="benchmarks/results")
+    args = p.parse_args()
+    out = Path(args.out)
+    res = Results(out / "learned.jsonl")
+    learned = HeatDiffusionPlanner(LearnedFieldProvider(args.checkpoint))
+    oracle = HeatDiffusionPlanner(OracleFieldProvider())
+    tag = str(learned.provider.checkpoint)
+    lines = [f"checkpoint: {tag}", ""]
+    try:
+        if "heldout" in args.sections:
+            for planner in (learned, oracle):
+                run_cases(planner, [(f"heldout|{planner.name}|{tag}|{f}|{n}|{v}|{c}",
+                                     {"section": "heldout", "ck": tag, "family": f, "robots": n, "variant": v, "case": c},
+                                     (lambda f=f, n=n, v=v, c=c: (sample_case(f, v, n, c), c)))
+                                    for n in (3, 6, 9) for f in FAMILIES for v in range(NUM_VARIANTS)
+                                    for c in range(args.cases)], res, f"heldout {planner.name}")
+        if "unseen" in args.sections:
+            for planner in (learned, oracle):
+                run_cases(planner, [(f"unseen|{planner.name}|{tag}|{f}|{i}",
+                                     {"section": "unseen", "ck": tag, "family": f, "robots": 6, "layout": i},
+                                     (lambda f=f, i=i: (unseen_case(f, i, 6), i)))
+                                    for f in FAMILIES for i in range(args.unseen)], res, f"unseen {planner.name}")
+        if "reachability" in args.sections:
+            for planner in (learned, oracle):
+                run_cases(planner, [(f"reach|{planner.name}|{tag}|{n}|{t}",
+                                     {"section": "reachability", "ck": tag, "robots": n, "trial": t,
+                                      "family": FAMILIES[t % 4]},
+                                     (lambda n=n, t=t: (reachability_case(FAMILIES[t % 4], n, t), t)))
+                                    for n in (3, 6, 9) for t in range(args.trials)], res, f"reachability {planner.name}")
+        if "paraphrases" in args.sections:
+            run_cases(learned, [(f"para|{learned.name}|{tag}|{f}|{v}|{c}",
+                                 {"section": "paraphrases", "ck": tag, "family": f, "robots": 6, "variant": v, "case": c},
+                                 (lambda f=f, v=v, c=c: (paraphrased(sample_case(f, v, 6, c), c), c)))
+                                for f in FAMILIES for v in range(NUM_VARIANTS) for c in range(3)], res, "paraphrases")
+        if "latency" in args.sections:
+            for n in (9, 30):
+                warm = latency_case(n, 0)
+                learned.provider.encoder.encode([t.instruction for t in warm.tasks])
+                learned.plan(warm, seed=0)                                    # warm-up: first call
+                run_cases(learned, [(f"latency|{learned.name}|{tag}|{n}|{c}",
+                                     {"section": "latency", "ck": tag, "robots": n, "case": c},
+                                     (lambda n=n, c=c: _cached(learned, latency_case(n, c), c)))
+                                    for c in range(args.latency_cases)], res, f"latency n={n}")
+    except KeyboardInterrupt:
+        print("\ninterrupted: results so far are kept; run the same command again to resume", file=sys.stderr)
+    rows = [r for r in res.rows.values() if r.get("ck") == tag]
+    lines += report(rows, learned.name, oracle.name)
+    text = "\n".join(lines)
+    print(text)
+    atomic_write_text(out / "learned_planner.md", text + "\n")
+    plot(rows, learned.name, oracle.name, out / "learned_planner.png")
+    print(f"wrote {out / 'learned_planner.md'} and {out / 'learned_planner.png'}")
+
+
+def _cached(planner, problem, seed):
+    """Latency is measured with the text embeddings cached (the issue's 'warm')."""
+    planner.provider.encoder.encode([t.instruction for t in problem.tasks])
+    return problem, seed
+
+
+def report(rows, lname, oname) -> list[str]:
+    out = []
+
+    def sel(**kw):
+        return [r for r in rows if all(r.get(k) == v for k, v in kw.items())]
+
+    if sel(section="heldout"):
+        out += ["## Held-out benchmark variants (team success, same cases for both planners)", "",
+                "| family | robots | cases | learned | oracle | difference | learned median time s | learned failures |",
+                "|---|---|---|---|---|---|---|---|"]
+        for n in (3, 6, 9):
+            for f in FAMILIES + ("all",):
+                kw = {} if f == "all" else {"family": f}
+                lr, orr = sel(section="heldout", planner=lname, robots=n, **kw), sel(section="heldout", planner=oname, robots=n, **kw)
+                if not lr:
+                    continue
+                fails: dict = {}
+                for r in lr:
+                    for why in r.get("reasons", []) + ([r["error"][:60]] if "error" in r else []):
+                        fails[why] = fails.get(why, 0) + 1
+                t = np.median([r["planning_time_s"] for r in lr if "planning_time_s" in r])
+                out.append(f"| {f} | {n} | {len(lr)} | {summarise(lr):.3f} | {summarise(orr):.3f} | "
+                           f"{summarise(lr) - summarise(orr):+.3f} | {t:.3f} | "
+                           f"{'; '.join(f'{k} x{v}' for k, v in sorted(fails.items()))} |")
+        out.append("")
+    if sel(section="unseen"):
+        out += ["## Unseen random layouts, 6 robots (team success)", "", "| family | layouts | learned | oracle |",
+                "|---|---|---|---|"]
+        for f in FAMILIES + ("all",):
+            kw = {} if f == "all" else {"family": f}
+            lr, orr = sel(section="unseen", planner=lname, **kw), sel(section="unseen", planner=oname, **kw)
+            out.append(f"| {f} | {len(lr)} | {summarise(lr):.3f} | {summarise(orr):.3f} |")
+        out.append("")
+    if sel(section="reachability"):
+        out += ["## Reachability: one of two apples sealed in a pocket", "",
+                "| robots | trials | learned: apple robot reaches the open apple | learned team success | "
+                "oracle: apple robot | oracle team success |", "|---|---|---|---|---|---|"]
+        for n in (3, 6, 9):
+            lr, orr = sel(section="reachability", planner=lname, robots=n), sel(section="reachability", planner=oname, robots=n)
+            if not lr:
+                continue
+            first = lambda rr: float(np.mean([r["robot_success"][0] if "robot_success" in r else 0.0 for r in rr]))
+            out.append(f"| {n} | {len(lr)} | {first(lr):.3f} | {summarise(lr):.3f} | {first(orr):.3f} | {summarise(orr):.3f} |")
+        out.append("")
+    if sel(section="paraphrases"):
+        pr = sel(section="paraphrases", planner=lname)
+        keys = {(r["family"], r["variant"], r["case"]) for r in pr}
+        base = [r for r in sel(section="heldout", planner=lname, robots=6) if (r["family"], r["variant"], r["case"]) in keys]
+        out += ["## Held-out paraphrases (6 robots, the same cases)", "", "| instructions | cases | team success |",
+                "|---|---|---|", f"| templates | {len(base)} | {summarise(base):.3f} |",
+                f"| held-out paraphrases | {len(pr)} | {summarise(pr):.3f} |",
+                f"| difference | | {summarise(pr) - summarise(base):+.3f} |", ""]
+    if sel(section="latency"):
+        out += ["## Latency, warm, 64x64 (median s over cases)", "",
+                "| robots | instructions | cases | total | network | sampling | validation | team success |",
+                "|---|---|---|---|---|---|---|---|"]
+        for n in (9, 30):
+            lr = [r for r in sel(section="latency", robots=n) if "timings" in r]
+            if not lr:
+                continue
+            med = lambda k: float(np.median([r["timings"].get(k, np.nan) for r in lr]))
+            out.append(f"| {n} | {n} different | {len(lr)} | {med('total'):.3f} | {med('fields'):.3f} | "
+                       f"{med('sampling'):.3f} | {med('validation'):.3f} | {summarise(lr):.3f} |")
+        out.append("")
+    return out
+
+
+def plot(rows, lname, oname, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for planner, style in ((lname, "o-"), (oname, "s--")):
+        for f in FAMILIES:
+            xs = [n for n in (3, 6, 9) if any(r for r in rows if r["section"] == "heldout" and r["planner"] == planner
+                                              and r["family"] == f and r["robots"] == n)]
+            ys = [summarise([r for r in rows if r["section"] == "heldout" and r["planner"] == planner
+                             and r["family"] == f and r["robots"] == n]) for n in xs]
+            if xs:
+                axes[0].plot(xs, ys, style, label=f"{f} ({planner.split('-')[-1]})")
+    axes[0].set_xlabel("robots")
+    axes[0].set_ylabel("team success")
+    axes[0].set_ylim(0, 1.02)
+    axes[0].grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[0].set_title("held-out benchmark variants")
+    lat = [r for r in rows if r["section"] == "latency" and "timings" in r]
+    for i, n in enumerate((9, 30)):
+        rr = [r for r in lat if r["robots"] == n]
+        if rr:
+            bottom = 0.0
+            for k, c in (("fields", "tab:blue"), ("sampling", "tab:orange"), ("validation", "tab:green")):
+                v = float(np.median([r["timings"][k] for r in rr]))
+                axes[1].bar(i, v, bottom=bottom, color=c, label=k if i == 0 else None)
+                bottom += v
+    axes[1].set_xticks([0, 1], ["9 robots", "30 robots"])
+    axes[1].set_ylabel("median planning time (s)")
+    axes[1].legend()
+    axes[1].set_title("latency breakdown (network = fields)")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+if __name__ == "__main__":
+    main()
