@@ -9,6 +9,8 @@ Sections (each resumable: results are appended to benchmarks/results/learned.jso
                object among N - 1 others (50 trials at N = 3, 6, 9): share of those robots that
                reach the reachable instance
   paraphrases  held-out cases at 6 robots with the HELD_OUT_PARAPHRASES instead of templates
+  shifts       held-out cases at 6 robots rendered with the paper's test shifts (Light, Dark,
+               Texture, Clutter; never used in training)
   latency      warm (model loaded, text embeddings cached), 64x64: 9 robots with 9 different
                instructions, 30 robots with 30 different instructions; breakdown network /
                sampling / validation
@@ -44,7 +46,8 @@ from lhd.scenes.pockets import sealed_layout  # noqa: E402
 from lhd.scenes.scene import make_scene, sample_free_points  # noqa: E402
 
 FAMILIES = ("drop_region", "conveyor", "room", "shelf")
-SECTIONS = ("heldout", "unseen", "reachability", "paraphrases", "latency")
+SECTIONS = ("heldout", "unseen", "reachability", "paraphrases", "shifts", "latency")
+STYLES = ("light", "dark", "texture", "clutter")
 
 
 def reachability_case(family: str, n: int, trial: int) -> Problem:
@@ -66,6 +69,15 @@ def paraphrased(problem: Problem, offset: int) -> Problem:
     tasks = tuple(Task(instruction=HELD_OUT_PARAPHRASES[(i + offset) % len(HELD_OUT_PARAPHRASES)]
                        .format(obj=parse_instruction(t.instruction))) for i, t in enumerate(problem.tasks))
     return Problem(problem.scene, problem.starts, tasks)
+
+
+def restyled(problem: Problem, style: str, seed: int) -> Problem:
+    """The same case with its image rendered in a test-time style."""
+    from dataclasses import replace
+    from lhd.scenes.render import render
+    sc = problem.scene
+    return Problem(replace(sc, image=render(sc.boxes, sc.objects, sc.shape, seed=seed, style=style)),
+                   problem.starts, problem.tasks)
 
 
 def latency_case(n: int, case: int) -> Problem:
@@ -93,6 +105,8 @@ def main() -> None:
     p.add_argument("--unseen", type=int, default=30, help="unseen layouts per family")
     p.add_argument("--trials", type=int, default=50, help="reachability trials per N")
     p.add_argument("--latency-cases", type=int, default=20)
+    p.add_argument("--planners", nargs="+", default=["learned", "oracle"], choices=["learned", "oracle"],
+                   help="which planners run (the report shows whatever is stored)")
     p.add_argument("--out", default="benchmarks/results")
     args = p.parse_args()
     out = Path(args.out)
@@ -100,34 +114,42 @@ def main() -> None:
     learned = HeatDiffusionPlanner(LearnedFieldProvider(args.checkpoint))
     oracle = HeatDiffusionPlanner(OracleFieldProvider())
     tag = str(learned.provider.checkpoint)
+    both = [pl for pl, name in ((learned, "learned"), (oracle, "oracle")) if name in args.planners]
+    only_learned = [learned] if "learned" in args.planners else []
     lines = [f"checkpoint: {tag}", ""]
     try:
         if "heldout" in args.sections:
-            for planner in (learned, oracle):
+            for planner in both:
                 run_cases(planner, [(f"heldout|{planner.name}|{tag}|{f}|{n}|{v}|{c}",
                                      {"section": "heldout", "ck": tag, "family": f, "robots": n, "variant": v, "case": c},
                                      (lambda f=f, n=n, v=v, c=c: (sample_case(f, v, n, c), c)))
                                     for n in (3, 6, 9) for f in FAMILIES for v in range(NUM_VARIANTS)
                                     for c in range(args.cases)], res, f"heldout {planner.name}")
         if "unseen" in args.sections:
-            for planner in (learned, oracle):
+            for planner in both:
                 run_cases(planner, [(f"unseen|{planner.name}|{tag}|{f}|{i}",
                                      {"section": "unseen", "ck": tag, "family": f, "robots": 6, "layout": i},
                                      (lambda f=f, i=i: (unseen_case(f, i, 6), i)))
                                     for f in FAMILIES for i in range(args.unseen)], res, f"unseen {planner.name}")
         if "reachability" in args.sections:
-            for planner in (learned, oracle):
+            for planner in both:
                 run_cases(planner, [(f"reach|{planner.name}|{tag}|{n}|{t}",
                                      {"section": "reachability", "ck": tag, "robots": n, "trial": t,
                                       "family": FAMILIES[t % 4]},
                                      (lambda n=n, t=t: (reachability_case(FAMILIES[t % 4], n, t), t)))
                                     for n in (3, 6, 9) for t in range(args.trials)], res, f"reachability {planner.name}")
-        if "paraphrases" in args.sections:
+        if "paraphrases" in args.sections and only_learned:
             run_cases(learned, [(f"para|{learned.name}|{tag}|{f}|{v}|{c}",
                                  {"section": "paraphrases", "ck": tag, "family": f, "robots": 6, "variant": v, "case": c},
                                  (lambda f=f, v=v, c=c: (paraphrased(sample_case(f, v, 6, c), c), c)))
                                 for f in FAMILIES for v in range(NUM_VARIANTS) for c in range(3)], res, "paraphrases")
-        if "latency" in args.sections:
+        if "shifts" in args.sections and only_learned:
+            run_cases(learned, [(f"shift|{learned.name}|{tag}|{st}|{f}|{v}",
+                                 {"section": "shifts", "ck": tag, "style": st, "family": f, "robots": 6, "variant": v,
+                                  "case": 0},
+                                 (lambda st=st, f=f, v=v: (restyled(sample_case(f, v, 6, 0), st, 0), 0)))
+                                for st in STYLES for f in FAMILIES for v in range(NUM_VARIANTS)], res, "shifts")
+        if "latency" in args.sections and only_learned:
             for n in (9, 30):
                 warm = latency_case(n, 0)
                 learned.provider.encoder.encode([t.instruction for t in warm.tasks])
@@ -205,6 +227,14 @@ def report(rows, lname, oname) -> list[str]:
                 "|---|---|---|", f"| templates | {len(base)} | {summarise(base):.3f} |",
                 f"| held-out paraphrases | {len(pr)} | {summarise(pr):.3f} |",
                 f"| difference | | {summarise(pr) - summarise(base):+.3f} |", ""]
+    if sel(section="shifts"):
+        base = [r for r in sel(section="heldout", planner=lname, robots=6) if r["case"] == 0]
+        out += ["## Test-time visual shifts (6 robots, case 0 of every variant)", "", "| rendering | cases | team success |",
+                "|---|---|---|", f"| default | {len(base)} | {summarise(base):.3f} |"]
+        for st in STYLES:
+            rr = sel(section="shifts", style=st)
+            out.append(f"| {st} | {len(rr)} | {summarise(rr):.3f} |")
+        out.append("")
     if sel(section="latency"):
         out += ["## Latency, warm, 64x64 (median s over cases)", "",
                 "| robots | instructions | cases | total | network | sampling | validation | team success |",

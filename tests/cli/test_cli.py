@@ -161,8 +161,11 @@ def test_plan_from_an_image_alone_with_a_checkpoint(tmp_path, capsys, tiny_run):
         assert "not validated" in out
     code, _, err = run(base + ["--instructions", "go to the apple"], capsys)
     assert code == 2 and "needs the robots' positions" in err
-    code, _, err = run(base + ["--starts", "0,0", "--instructions", "go to the apple", "--field", "oracle"], capsys)
+    oracle = [a for a in base if a not in ("--checkpoint", str(ck))] + ["--field", "oracle"]
+    code, _, err = run(oracle + ["--starts", "0,0", "--instructions", "go to the apple"], capsys)
     assert code == 2 and "oracle field needs the obstacle geometry" in err
+    code, _, err = run(base + ["--starts", "0,0", "--instructions", "go to the apple", "--field", "oracle"], capsys)
+    assert code == 2 and "--checkpoint applies to --field learned" in err
 
 
 @pytest.mark.parametrize("argv,needle", [

@@ -113,3 +113,25 @@ def test_goal_mask_marks_the_cells_of_the_instances():
     m = goal_mask(w)[0, 0]
     assert m[2, 3] == 1 and m[1, 2] == 1 and m[6, 6] == 1 and m[4, 4] == 0
     assert m.sum() == 18                             # a 3x3 block around each
+
+
+def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
+    import signal
+    import time
+    cfg = tiny_train_config(tmp_path, steps=100000, validation_cases=0, validate_every=100000,
+                            checkpoint_every=100000)
+    (tmp_path / "cfg.json").write_text(json.dumps(cfg.to_dict()))
+    proc = subprocess.Popen([sys.executable, "-m", "lhd.cli.main", "train", "--config", str(tmp_path / "cfg.json"),
+                             "--out", str(tmp_path / "run"), "--device", "cpu"], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    hist = tmp_path / "run" / "history.jsonl"
+    t0 = time.time()
+    while not (hist.exists() and len(hist.read_text().splitlines()) >= 3):
+        assert proc.poll() is None and time.time() - t0 < 120, proc.communicate()
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err[-2000:]
+    assert "resume with: lhd train --resume" in err
+    ck = load_checkpoint(tmp_path / "run")
+    assert ck.step >= 3

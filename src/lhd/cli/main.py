@@ -172,7 +172,9 @@ def write_plan_outputs(problem: Problem, plan, out: Path, radius: float, gif: bo
 
 
 FIELDS = ("learned", "oracle")
-DEFAULT_FIELD = "learned"
+# The learned field becomes the default once the shipped checkpoint meets the targets of the
+# held-out benchmark (team success >= 0.95 at 3, 6, 9 robots); it does not yet (README, Benchmarks).
+DEFAULT_FIELD = "oracle"
 
 
 def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None, device: str = "auto"):
@@ -330,9 +332,9 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--instructions", nargs="+", metavar="TEXT", help="one instruction per robot")
     pp.add_argument("--goals-xy", nargs="+", metavar="X,Y", help="goal positions instead of instructions")
     pp.add_argument("--scen", help="MovingAI .scen: starts and goals of the first --robots agents")
-    pp.add_argument("--field", default=None, help="score field: learned (the network, from the image and "
-                    "instructions alone; the default) or oracle (exact heat from the mask and goal positions; the "
-                    "default when goals are given as coordinates)")
+    pp.add_argument("--field", default=None, help=f"score field: learned (the network, from the image and "
+                    f"instructions alone) or oracle (exact heat from the mask and goal positions); default "
+                    f"{DEFAULT_FIELD}, and oracle when goals are given as coordinates")
     pp.add_argument("--checkpoint", help="network checkpoint directory for --field learned (default: the shipped one)")
     pp.add_argument("--device", default="auto", help="auto | cpu | cuda (the network's device)")
     pp.add_argument("--seed", type=int, default=0)
@@ -370,7 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     pd = sub.add_parser("demo", help="plan for 9 robots on the shipped scene")
     pd.add_argument("--out", default="lhd-demo")
-    pd.add_argument("--field", default=DEFAULT_FIELD, help="learned (default) or oracle")
+    pd.add_argument("--field", default=DEFAULT_FIELD, help=f"learned or oracle (default {DEFAULT_FIELD})")
     pd.add_argument("--checkpoint", help="network checkpoint for --field learned")
     pd.set_defaults(func=cmd_demo)
     return p

@@ -123,6 +123,27 @@ def segment_pair_min_distance(a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
     return norm(d0 + tau[..., None] * dd)
 
 
+def pair_candidates(d0: np.ndarray, a0: np.ndarray, a1: np.ndarray, radius: float):
+    """Index arrays (..., i, j), i < j, of the robot pairs that may come within `radius` while
+    moving a0 -> a1 (..., N, 2), given their distances d0 (..., N, N) at a0: the others cannot,
+    since the distance falls by at most the sum of the two step lengths."""
+    step = norm(a1 - a0)
+    bound = d0 - step[..., :, None] - step[..., None, :]
+    n = a0.shape[-2]
+    return np.nonzero((bound < radius) & np.triu(np.ones((n, n), dtype=bool), 1))
+
+
+def pair_min_distance(a0: np.ndarray, a1: np.ndarray, idx: tuple[np.ndarray, ...]) -> np.ndarray:
+    """Exact minimum distance over one linear step of the pairs idx = (..., i, j) (pair_candidates)."""
+    *lead, i, j = idx
+    p, q = a0[(*lead, i)], a0[(*lead, j)]
+    d0 = p - q
+    dd = (a1[(*lead, i)] - a1[(*lead, j)]) - d0
+    den = (dd ** 2).sum(-1)
+    tau = np.clip(-(d0 * dd).sum(-1) / np.maximum(den, 1e-30), 0.0, 1.0)
+    return norm(d0 + tau[..., None] * dd)
+
+
 @dataclass(frozen=True)
 class SampleResult:
     states: np.ndarray           # (T, N, 2) every intermediate state, starts first
@@ -179,7 +200,7 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
         bad = np.zeros(n, dtype=bool)
 
         def blocked(idx, to):        # would come within r, and not a move out of an (estimated) obstacle
-            return (segment_clearance(x[idx], to) < r_shield) & (point_clearance(to) <= here[idx])
+            return (segment_clearance(x[idx], to) < r_shield) & (point_clearance(to) < here[idx])
 
         if near.any():
             bad[near] = blocked(near, new[near])
@@ -191,13 +212,13 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
         new[bad] = x[bad]
         held += int(bad.sum())
         # ... and robot pairs: the lower-priority robot of a violating pair waits
+        d_here = norm(x[:, None, :] - x[None, :, :])
         for _ in range(n):
-            dmin = segment_pair_min_distance(x, new)
-            np.fill_diagonal(dmin, np.inf)
-            viol = dmin < d_safe * 1.02
+            cand = pair_candidates(d_here, x, new, d_safe * 1.02)
+            viol = pair_min_distance(x, new, cand) < d_safe * 1.02
             if not viol.any():
                 break
-            i, j = np.nonzero(np.triu(viol))
+            i, j = cand[0][viol], cand[1][viol]
             moving = ~np.all(new == x, axis=1)
             wait = np.where(rank[i] > rank[j], i, j)
             wait = np.where(moving[wait], wait, np.where(wait == i, j, i))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from lhd.planning.interface import Problem, ProblemError
-from lhd.planning.sampler import segment_pair_min_distance
+from lhd.planning.sampler import pair_candidates, pair_min_distance
 from lhd.scenes.geometry import border_distance, segment_distance_to_boxes
 from lhd.scenes.scene import Scene
 
@@ -52,7 +52,14 @@ def obstacle_violations(scene: Scene, pos: np.ndarray, times: np.ndarray, radius
     if len(pos) < 2:
         clr = scene.clearance(pos[0])[None]
     else:
-        clr = segment_clearance(scene, pos[:-1], pos[1:])            # (T-1, N)
+        # a lower bound from the endpoints' clearances (1-Lipschitz along the segment); the exact
+        # segment distance only where the bound does not already clear the robot
+        d = scene.clearance(pos)
+        length = np.linalg.norm(pos[1:] - pos[:-1], axis=-1)
+        clr = 0.5 * (d[:-1] + d[1:] - length)                           # (T-1, N)
+        near = clr < radius + 1e-6
+        if near.any():
+            clr[near] = segment_clearance(scene, pos[:-1][near], pos[1:][near])
     for i in range(n):
         bad = np.flatnonzero(clr[:, i] < radius - 1e-9)
         if len(bad):
@@ -62,21 +69,23 @@ def obstacle_violations(scene: Scene, pos: np.ndarray, times: np.ndarray, radius
 
 
 def pair_violations(pos: np.ndarray, times: np.ndarray, d_safe: float) -> list[list[str]]:
+    """Per robot reasons for pos (T, N, 2): pairs closer than d_safe on some segment (exact)."""
     n = pos.shape[1]
     out: list[list[str]] = [[] for _ in range(n)]
     if n < 2:
         return out
-    if len(pos) < 2:
-        dmin = np.linalg.norm(pos[0][:, None] - pos[0][None], axis=-1)[None]
-    else:
-        dmin = segment_pair_min_distance(pos[:-1], pos[1:])                 # (T-1, N, N)
-    for i in range(n):
-        for j in range(i + 1, n):
-            bad = np.flatnonzero(dmin[:, i, j] < d_safe - 1e-9)
-            if len(bad):
-                msg = f"closer than d_safe = {d_safe} to robot {{}} at t={times[bad[0]]:.2f}s ({dmin[bad[0], i, j]:.3f})"
-                out[i].append(msg.format(j))
-                out[j].append(msg.format(i))
+    p0, p1 = (pos[:1], pos[:1]) if len(pos) < 2 else (pos[:-1], pos[1:])
+    d0 = np.linalg.norm(p0[:, :, None] - p0[:, None, :], axis=-1)              # (T-1, N, N)
+    t, i, j = pair_candidates(d0, p0, p1, d_safe)
+    dmin = pair_min_distance(p0, p1, (t, i, j))
+    bad = dmin < d_safe - 1e-9
+    first: dict[tuple[int, int], tuple[int, float]] = {}
+    for tt, ii, jj, dd in zip(t[bad], i[bad], j[bad], dmin[bad]):         # time-major: the first is kept
+        first.setdefault((int(ii), int(jj)), (int(tt), float(dd)))
+    for (ii, jj), (tt, dd) in sorted(first.items()):
+        msg = f"closer than d_safe = {d_safe} to robot {{}} at t={times[tt]:.2f}s ({dd:.3f})"
+        out[ii].append(msg.format(jj))
+        out[jj].append(msg.format(ii))
     return out
 
 

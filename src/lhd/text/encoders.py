@@ -88,9 +88,16 @@ class TextEncoder:
     def _disk_put(self, key: str, value) -> None:
         if self.cache_dir is None:
             return
+        try:
+            self.cache_dir.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            return                               # a read-only home: memory cache only
         buf = io.BytesIO()
         np.savez(buf, tokens=value[0], pooled=value[1])
-        atomic_write_bytes(self.cache_dir / f"{key}.npz", buf.getvalue())
+        try:
+            atomic_write_bytes(self.cache_dir / f"{key}.npz", buf.getvalue())
+        except OSError:
+            pass
 
     def encode(self, texts: Sequence[str]) -> TextEmbedding:
         texts = [str(t) for t in texts]
@@ -204,8 +211,17 @@ ENCODERS = {"minilm": MiniLMEncoder, "clip": CLIPEncoder}
 _LOADED: dict[tuple, TextEncoder] = {}
 
 
-def load_encoder(spec: str = "minilm", max_tokens: int = 16, cache_dir: str | Path | None = None) -> TextEncoder:
-    """An encoder by name, optionally with a weights path: "minilm", "clip", "clip:/path". Loaded once per process."""
+def default_cache_dir() -> Path:
+    """$LHD_CACHE_DIR/text, else ~/.cache/lhd/text."""
+    root = os.environ.get("LHD_CACHE_DIR") or Path.home() / ".cache" / "lhd"
+    return Path(root) / "text"
+
+
+def load_encoder(spec: str = "minilm", max_tokens: int = 16, cache_dir: str | Path | None = "default") -> TextEncoder:
+    """An encoder by name, optionally with a weights path: "minilm", "clip", "clip:/path". Loaded once per
+    process. Embeddings are cached on disk in `cache_dir` ("default": default_cache_dir(); None: memory only)."""
+    if cache_dir == "default":
+        cache_dir = default_cache_dir()
     name, _, path = spec.partition(":")
     if name not in ENCODERS:
         raise EncoderError(f"unknown text encoder {spec!r}; choose one of: {', '.join(ENCODERS)} "
