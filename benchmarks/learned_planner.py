@@ -102,6 +102,7 @@ def main() -> None:
     p.add_argument("--sections", nargs="+", default=list(SECTIONS), choices=SECTIONS)
     p.add_argument("--checkpoint", default=None, help="default: the shipped checkpoint")
     p.add_argument("--cases", type=int, default=10, help="cases per variant (heldout)")
+    p.add_argument("--robots", type=int, nargs="+", default=[3, 6, 9], help="team sizes (heldout)")
     p.add_argument("--unseen", type=int, default=30, help="unseen layouts per family")
     p.add_argument("--trials", type=int, default=50, help="reachability trials per N")
     p.add_argument("--latency-cases", type=int, default=20)
@@ -123,7 +124,7 @@ def main() -> None:
                 run_cases(planner, [(f"heldout|{planner.name}|{tag}|{f}|{n}|{v}|{c}",
                                      {"section": "heldout", "ck": tag, "family": f, "robots": n, "variant": v, "case": c},
                                      (lambda f=f, n=n, v=v, c=c: (sample_case(f, v, n, c), c)))
-                                    for n in (3, 6, 9) for f in FAMILIES for v in range(NUM_VARIANTS)
+                                    for n in args.robots for f in FAMILIES for v in range(NUM_VARIANTS)
                                     for c in range(args.cases)], res, f"heldout {planner.name}")
         if "unseen" in args.sections:
             for planner in both:

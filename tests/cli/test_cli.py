@@ -170,6 +170,7 @@ def test_plan_from_an_image_alone_with_a_checkpoint(tmp_path, capsys, tiny_run):
 
 @pytest.mark.parametrize("argv,needle", [
     (["plan", "--family", "room", "--checkpoint", "/nonexistent/ck"], "no checkpoint directory"),
+    (["plan", "--family", "room", "--field", "oracle", "--checkpoint", "/x"], "--checkpoint applies to --field learned"),
     (["plan", "--family", "room", "--field", "magic"], "unknown field 'magic'"),
     (["train", "--resume", "/nonexistent/run"], "no checkpoint directory"),
     (["train"], "--out DIR is required"),

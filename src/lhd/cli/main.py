@@ -199,8 +199,13 @@ def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None,
 def _make_planner(args, cfg, problem: Problem):
     from lhd.planning.heat_planner import HeatDiffusionPlanner
     field = args.field
-    if field is None:        # the network follows instructions; goal coordinates need the exact field
-        field = "oracle" if any(t.goal is not None for t in problem.tasks) else DEFAULT_FIELD
+    if field is None:        # goal coordinates need the exact field; an image alone or a checkpoint, the network
+        if any(t.goal is not None for t in problem.tasks):
+            field = "oracle"
+        elif not problem.scene.has_geometry or args.checkpoint:
+            field = "learned"
+        else:
+            field = DEFAULT_FIELD
     provider = make_provider(field, cfg, args.checkpoint, args.device)
     return HeatDiffusionPlanner(provider, config=cfg)
 
@@ -230,7 +235,8 @@ def cmd_fields(args) -> int:
         task = Task(goal=_xy(args.goal_xy, "--goal-xy"))
     else:
         task = Task(instruction=args.instruction or "go to the apple")
-    provider = make_provider(args.field, cfg, args.checkpoint, "auto")
+    field = args.field or ("learned" if args.checkpoint or not scene.has_geometry else "oracle")
+    provider = make_provider(field, cfg, args.checkpoint, "auto")
     try:
         f = provider.fields(scene, [task])
     except ProblemError as e:
@@ -259,7 +265,8 @@ def cmd_demo(args) -> int:
     scene = Scene.from_dict(d["scene"])
     problem = Problem.from_instructions(scene, d["starts"], d["instructions"])
     cfg = PlannerConfig()
-    planner = HeatDiffusionPlanner(make_provider(args.field, cfg, args.checkpoint, "auto"), cfg)
+    field = args.field or ("learned" if args.checkpoint else DEFAULT_FIELD)
+    planner = HeatDiffusionPlanner(make_provider(field, cfg, args.checkpoint, "auto"), cfg)
     plan = planner.plan(problem, seed=0)
     out = Path(args.out)
     write_plan_outputs(problem, plan, out, planner.config.robot.radius)
@@ -334,7 +341,7 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--scen", help="MovingAI .scen: starts and goals of the first --robots agents")
     pp.add_argument("--field", default=None, help=f"score field: learned (the network, from the image and "
                     f"instructions alone) or oracle (exact heat from the mask and goal positions); default "
-                    f"{DEFAULT_FIELD}, and oracle when goals are given as coordinates")
+                    f"{DEFAULT_FIELD}; learned for an image alone or with --checkpoint, oracle for goal coordinates")
     pp.add_argument("--checkpoint", help="network checkpoint directory for --field learned (default: the shipped one)")
     pp.add_argument("--device", default="auto", help="auto | cpu | cuda (the network's device)")
     pp.add_argument("--seed", type=int, default=0)
@@ -349,7 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
     pf.add_argument("--goal-xy", metavar="X,Y", help="a goal position instead of an instruction")
     pf.add_argument("--levels", type=int, nargs="+", help="levels to draw (default four spread levels)")
     pf.add_argument("--out", default="fields.png")
-    pf.add_argument("--field", default="oracle", help="oracle (default) or learned")
+    pf.add_argument("--field", default=None, help="oracle (default) or learned (default with --checkpoint or an image alone)")
     pf.add_argument("--checkpoint", help="network checkpoint for --field learned")
     pf.add_argument("--npz", help="also save sigma, score, mask, inflated, sources, extent")
     pf.set_defaults(func=cmd_fields, seed=0)
@@ -372,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     pd = sub.add_parser("demo", help="plan for 9 robots on the shipped scene")
     pd.add_argument("--out", default="lhd-demo")
-    pd.add_argument("--field", default=DEFAULT_FIELD, help=f"learned or oracle (default {DEFAULT_FIELD})")
+    pd.add_argument("--field", default=None, help=f"learned or oracle (default {DEFAULT_FIELD}; learned with --checkpoint)")
     pd.add_argument("--checkpoint", help="network checkpoint for --field learned")
     pd.set_defaults(func=cmd_demo)
     return p
