@@ -16,7 +16,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from lhd.config import ModelConfig, TrainConfig
+from lhd.config import TrainConfig
 from lhd.io import atomic_write_text
 from lhd.model.checkpoint import load_checkpoint
 from lhd.training.loop import train

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import io
 import sys
-import time
 import zlib
 from pathlib import Path
 

@@ -5,7 +5,6 @@ import pytest
 import torch
 
 from lhd.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from lhd.model.unet import ScoreNet
 
 
 def test_round_trip_weights_config_and_optimizer(tiny_run, tmp_path):

@@ -4,7 +4,7 @@ import pytest
 from lhd.planning.fields import OracleFieldProvider, nearest_free_cell
 from lhd.planning.heat_planner import reachable_at
 from lhd.training.batches import photometric, sample_positions, symmetry, training_instructions
-from lhd.training.data import DataError, build_shard, generate, load_split, make_layout, shard_path
+from lhd.training.data import DataError, generate, load_split, make_layout, shard_path
 from lhd.scenes.instructions import HELD_OUT_PARAPHRASES, parse_instruction
 from tests.conftest import tiny_train_config
 

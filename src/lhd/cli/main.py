@@ -287,7 +287,6 @@ def _train_config(args):
             raise UsageError(f"cannot read training config {args.config}: {e}") from None
     cfg = TrainConfig.from_dict(d)
     if getattr(args, "seed", None) is not None:
-        from dataclasses import replace
         cfg = replace(cfg, seed=args.seed)
     return cfg.validate()
 

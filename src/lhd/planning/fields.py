@@ -153,7 +153,7 @@ class OracleFieldProvider:
 
     def solve_sources(self, scene: Scene, source_sets: Sequence[np.ndarray]):
         """(score (L, K, H, W, 2), reachable (K, H, W)) for K source sets, using the cache."""
-        solver = self._solver(scene)
+        require_geometry(scene)
         keys = [(scene.fingerprint, self.robot.inflation, source_key(s)) for s in source_sets]
         uniq: dict = {}                                   # uncached key -> first source set with it
         for i, k in enumerate(keys):

@@ -29,7 +29,7 @@ from typing import Callable
 
 import numpy as np
 
-from lhd.config import DataConfig, HeatConfig, RobotConfig, TrainConfig
+from lhd.config import DataConfig, TrainConfig
 from lhd.io import atomic_write_bytes, atomic_write_text
 from lhd.planning.fields import OracleFieldProvider
 from lhd.scenes.families import NUM_VARIANTS, random_boxes, variant_boxes
