@@ -196,16 +196,21 @@ def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None,
         raise UsageError(str(e)) from None
 
 
+def choose_field(field: str | None, checkpoint: str | None, scene, tasks) -> str:
+    """The field given, else: oracle for goal coordinates (the network follows instructions), learned
+    for an image alone or with a checkpoint, DEFAULT_FIELD otherwise."""
+    if field is not None:
+        return field
+    if any(t.goal is not None for t in tasks):
+        return "oracle"
+    if not scene.has_geometry or checkpoint:
+        return "learned"
+    return DEFAULT_FIELD
+
+
 def _make_planner(args, cfg, problem: Problem):
     from lhd.planning.heat_planner import HeatDiffusionPlanner
-    field = args.field
-    if field is None:        # goal coordinates need the exact field; an image alone or a checkpoint, the network
-        if any(t.goal is not None for t in problem.tasks):
-            field = "oracle"
-        elif not problem.scene.has_geometry or args.checkpoint:
-            field = "learned"
-        else:
-            field = DEFAULT_FIELD
+    field = choose_field(args.field, args.checkpoint, problem.scene, problem.tasks)
     provider = make_provider(field, cfg, args.checkpoint, args.device)
     return HeatDiffusionPlanner(provider, config=cfg)
 
@@ -235,8 +240,7 @@ def cmd_fields(args) -> int:
         task = Task(goal=_xy(args.goal_xy, "--goal-xy"))
     else:
         task = Task(instruction=args.instruction or "go to the apple")
-    field = args.field or ("learned" if args.checkpoint or not scene.has_geometry else "oracle")
-    provider = make_provider(field, cfg, args.checkpoint, "auto")
+    provider = make_provider(choose_field(args.field, args.checkpoint, scene, [task]), cfg, args.checkpoint, "auto")
     try:
         f = provider.fields(scene, [task])
     except ProblemError as e:
@@ -265,7 +269,7 @@ def cmd_demo(args) -> int:
     scene = Scene.from_dict(d["scene"])
     problem = Problem.from_instructions(scene, d["starts"], d["instructions"])
     cfg = PlannerConfig()
-    field = args.field or ("learned" if args.checkpoint else DEFAULT_FIELD)
+    field = choose_field(args.field, args.checkpoint, scene, problem.tasks)
     planner = HeatDiffusionPlanner(make_provider(field, cfg, args.checkpoint, "auto"), cfg)
     plan = planner.plan(problem, seed=0)
     out = Path(args.out)
@@ -277,7 +281,6 @@ def cmd_demo(args) -> int:
 
 
 def _train_config(args):
-    import json
     from lhd.config import TrainConfig
     d: dict = {}
     if getattr(args, "config", None):
@@ -355,7 +358,8 @@ def build_parser() -> argparse.ArgumentParser:
     pf.add_argument("--goal-xy", metavar="X,Y", help="a goal position instead of an instruction")
     pf.add_argument("--levels", type=int, nargs="+", help="levels to draw (default four spread levels)")
     pf.add_argument("--out", default="fields.png")
-    pf.add_argument("--field", default=None, help="oracle (default) or learned (default with --checkpoint or an image alone)")
+    pf.add_argument("--field", default=None, help=f"oracle or learned (default {DEFAULT_FIELD}; learned with --checkpoint "
+                    "or an image alone, oracle for --goal-xy)")
     pf.add_argument("--checkpoint", help="network checkpoint for --field learned")
     pf.add_argument("--npz", help="also save sigma, score, mask, inflated, sources, extent")
     pf.set_defaults(func=cmd_fields, seed=0)

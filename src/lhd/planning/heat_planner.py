@@ -7,12 +7,12 @@ import numpy as np
 
 from lhd.config import PlannerConfig
 from lhd.planning.fields import FieldProvider, OracleFieldProvider, nearest_free_cell
-from lhd.planning.interface import Plan, Problem, ProblemError, RobotResult
+from lhd.planning.interface import Plan, Problem, RobotResult
 from lhd.planning.clearance import GridClearance
 from lhd.planning.sampler import annealed_langevin
 from lhd.planning.trajectory import time_stamps
-from lhd.planning.validation import (check_starts, nearest_goal, obstacle_violations, pair_violations,
-                                     segment_clearance)
+from lhd.planning.validation import (check_start_clearance, check_starts, nearest_goal, obstacle_violations,
+                                     pair_violations, segment_clearance)
 from lhd.scenes.geometry import world_to_grid
 
 
@@ -45,7 +45,7 @@ class HeatDiffusionPlanner:
             shield = GridClearance(fields.obstacles)
             point_clearance, seg_clearance = shield.point, shield.segment
             if not scene.has_geometry:          # with geometry, check_starts has used the true obstacles
-                check_starts_on(shield, problem, robot.radius)
+                check_start_clearance(problem.starts, shield.point, robot.radius, "lies on an obstacle seen in the image")
         else:
             point_clearance, seg_clearance = scene.clearance, (lambda a, b: segment_clearance(scene, a, b))
         rng = np.random.default_rng(seed)
@@ -92,13 +92,3 @@ class HeatDiffusionPlanner:
             timings.update({f"fields_{k}": v for k, v in self.provider.last_timings.items()})
         return Plan(self.name, tuple(robots), timings, info)
 
-
-def check_starts_on(clearance, problem: Problem, radius: float) -> None:
-    """Raise ProblemError for a start on an obstacle of a predicted occupancy grid."""
-    c = clearance.point(problem.starts)
-    bad = np.flatnonzero(c < radius)
-    if len(bad):
-        i = bad[0]
-        p = problem.starts[i]
-        raise ProblemError(f"start of robot {i} ({p[0]:.3f}, {p[1]:.3f}) lies on an obstacle seen in the image "
-                           f"(clearance {c[i]:.3f} < robot radius {radius})")

@@ -33,7 +33,6 @@ from typing import Callable
 import numpy as np
 
 from lhd.config import RobotConfig, SamplerConfig
-from lhd.scenes.geometry import world_to_grid
 
 
 def bilinear_weights(pos: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -114,13 +113,17 @@ def barrier_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain:
     return push, swirl * np.stack([push[:, 1], -push[:, 0]], axis=-1)
 
 
-def segment_pair_min_distance(a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
-    """(..., N, N) minimum distance between robots moving linearly a0 -> a1 (..., N, 2) over one step."""
-    d0 = a0[..., :, None, :] - a0[..., None, :, :]
-    dd = (a1[..., :, None, :] - a1[..., None, :, :]) - d0
+def linear_min_distance(d0: np.ndarray, d1: np.ndarray) -> np.ndarray:
+    """(...,) minimum of |d(tau)| over tau in [0, 1] for the separation d(tau) = d0 + tau (d1 - d0) (..., 2)."""
+    dd = d1 - d0
     den = (dd ** 2).sum(-1)
     tau = np.clip(-(d0 * dd).sum(-1) / np.maximum(den, 1e-30), 0.0, 1.0)
     return norm(d0 + tau[..., None] * dd)
+
+
+def segment_pair_min_distance(a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
+    """(..., N, N) minimum distance between robots moving linearly a0 -> a1 (..., N, 2) over one step."""
+    return linear_min_distance(a0[..., :, None, :] - a0[..., None, :, :], a1[..., :, None, :] - a1[..., None, :, :])
 
 
 def pair_candidates(d0: np.ndarray, a0: np.ndarray, a1: np.ndarray, radius: float):
@@ -136,12 +139,7 @@ def pair_candidates(d0: np.ndarray, a0: np.ndarray, a1: np.ndarray, radius: floa
 def pair_min_distance(a0: np.ndarray, a1: np.ndarray, idx: tuple[np.ndarray, ...]) -> np.ndarray:
     """Exact minimum distance over one linear step of the pairs idx = (..., i, j) (pair_candidates)."""
     *lead, i, j = idx
-    p, q = a0[(*lead, i)], a0[(*lead, j)]
-    d0 = p - q
-    dd = (a1[(*lead, i)] - a1[(*lead, j)]) - d0
-    den = (dd ** 2).sum(-1)
-    tau = np.clip(-(d0 * dd).sum(-1) / np.maximum(den, 1e-30), 0.0, 1.0)
-    return norm(d0 + tau[..., None] * dd)
+    return linear_min_distance(a0[(*lead, i)] - a0[(*lead, j)], a1[(*lead, i)] - a1[(*lead, j)])
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,17 @@ def segment_clearance(scene: Scene, p0: np.ndarray, p1: np.ndarray) -> np.ndarra
     return np.minimum(obst, border)
 
 
+def check_start_clearance(starts: np.ndarray, clearance, radius: float, where: str) -> None:
+    """Raise ProblemError naming the first start (N, 2) whose clearance(starts) (N,) is below the radius."""
+    c = np.asarray(clearance(starts))
+    bad = np.flatnonzero(c < radius)
+    if len(bad):
+        i = int(bad[0])
+        p = starts[i]
+        raise ProblemError(f"start of robot {i} ({p[0]:.3f}, {p[1]:.3f}) {where} "
+                           f"(clearance {c[i]:.3f} < robot radius {radius})")
+
+
 def check_starts(problem: Problem, radius: float, d_safe: float) -> None:
     """Raise ProblemError naming the first bad start."""
     s = problem.starts
@@ -32,10 +43,8 @@ def check_starts(problem: Problem, radius: float, d_safe: float) -> None:
     for i, p in enumerate(s):
         if not np.all(np.isfinite(p)) or np.any(np.abs(p) > 1.0):
             raise ProblemError(f"start of robot {i} ({p[0]:.3f}, {p[1]:.3f}) is outside the workspace [-1, 1]^2")
-        c = float(problem.scene.clearance(p))
-        if problem.scene.has_geometry and c < radius:
-            raise ProblemError(f"start of robot {i} ({p[0]:.3f}, {p[1]:.3f}) is inside an obstacle or the border "
-                               f"(clearance {c:.3f} < robot radius {radius})")
+    if problem.scene.has_geometry:
+        check_start_clearance(s, problem.scene.clearance, radius, "is inside an obstacle or the border")
     if len(s) > 1:
         d = np.linalg.norm(s[:, None] - s[None], axis=-1)
         np.fill_diagonal(d, np.inf)
