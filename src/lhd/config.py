@@ -184,6 +184,8 @@ class TrainConfig:
     objective: str = "points"     # "points": DSM at positions drawn from u_t; "dense": every cell weighted by u_t
     points_per_level: int = 32    # positions per level and example ("points")
     uniform_share: float = 0.25   # share of positions drawn uniformly over the grid (off the heat's support)
+    distractor_share: float = 0.0  # share drawn from the heat of another object of the same layout: where the
+                                   # field must lead away (a sink there sends robots to the wrong object)
     obstacle_weight: float = 0.5  # weight of the auxiliary obstacle-segmentation loss
     goal_weight: float = 0.5      # weight of the auxiliary grounding loss (where the instructed object is)
     batch_size: int = 16
@@ -198,6 +200,7 @@ class TrainConfig:
     log_every: int = 10
     seed: int = 0
     max_minutes: float | None = None  # stop (and checkpoint) after this wall time
+    init_from: str | None = None  # start from this checkpoint's weights (fine-tuning; fresh optimizer, step 0)
 
     def validate(self) -> "TrainConfig":
         self.model.validate(), self.data.validate(), self.heat.validate(), self.robot.validate()
@@ -207,6 +210,8 @@ class TrainConfig:
             raise ConfigError("batch_size, steps and points_per_level must be >= 1")
         if not 0 <= self.uniform_share < 1:
             raise ConfigError(f"uniform_share must be in [0, 1), got {self.uniform_share}")
+        if not 0 <= self.distractor_share < 1 - self.uniform_share:
+            raise ConfigError(f"distractor_share must be in [0, 1 - uniform_share), got {self.distractor_share}")
         if not self.lr > 0:
             raise ConfigError(f"lr must be positive, got {self.lr}")
         for name in ("checkpoint_every", "validate_every", "log_every"):

@@ -4,7 +4,7 @@ import pytest
 from lhd.planning.fields import OracleFieldProvider, nearest_free_cell
 from lhd.planning.heat_planner import reachable_at
 from lhd.training.batches import photometric, sample_positions, symmetry, training_instructions
-from lhd.training.data import DataError, generate, load_split, make_layout, shard_path
+from lhd.training.data import DataError, generate, load_split, make_layout, shard_path, siblings
 from lhd.scenes.instructions import HELD_OUT_PARAPHRASES, parse_instruction
 from tests.conftest import tiny_train_config
 
@@ -95,6 +95,35 @@ def test_positions_follow_the_heat_and_the_uniform_share():
     inside = (np.abs(pos[0, 0, :, 0] - cell_x) <= 1 / 16) & (np.abs(pos[0, 0, :, 1] - cell_y) <= 1 / 16)
     assert inside[100:].all() and inside[:100].mean() < 0.2     # first 25% uniform, the rest from u_t
     assert np.abs(pos[0, 1].mean(axis=0)).max() < 0.1
+
+
+def test_distractor_positions_follow_the_other_objects_heat():
+    rng = np.random.default_rng(1)
+    w = np.zeros((2, 1, 16, 16))
+    w[:, 0, 4, 12] = 1.0                         # the instructed object's heat: one cell
+    d = np.zeros_like(w)
+    d[:, 0, 10, 2] = 1.0                         # another object's heat: another cell
+    pos = sample_positions(w, 40, 0.25, rng, d, 0.25)
+    col = np.floor((pos[..., 0] + 1) * 8).astype(int)
+    row = np.floor((1 - pos[..., 1]) * 8).astype(int)
+    at_other = (row == 10) & (col == 2)
+    at_goal = (row == 4) & (col == 12)
+    assert at_other[..., 10:20].all() and at_goal[..., 20:].all()   # uniform 0:10, distractor 10:20, u_t 20:
+    assert not at_other[..., 20:].any()
+    # without distractor weights (or share 0) the stream is the plain one
+    a = sample_positions(w, 40, 0.25, np.random.default_rng(2))
+    b = sample_positions(w, 40, 0.25, np.random.default_rng(2), d, 0.0)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_siblings_pair_examples_of_the_same_layout():
+    layout = np.array([3, 5, 3, 7, 5, 5])
+    sib = siblings(layout)
+    assert sib[3] == -1                                      # layout 7 has one example
+    for i, j in enumerate(sib):
+        if j >= 0:
+            assert j != i and layout[j] == layout[i]
+    assert sorted(sib[[1, 4, 5]]) == [1, 4, 5]                # a cycle through the group
 
 
 def test_photometric_augmentation_and_instructions():

@@ -80,6 +80,31 @@ def test_loss_formulas():
     assert pts["loss"].item() == pytest.approx(0.5 + cfg.obstacle_weight * np.log(2) + cfg.goal_weight * expect_goal,
                                                rel=1e-5)
     assert losses(Fake(target), batch, torch.ones(3), cfg)["field"].item() == pytest.approx(0.0, abs=1e-10)
+    # dense with a distractor share: the error where the other object's heat is counts with weight delta
+    err = torch.zeros(2, 3, 4, 4)
+    err[:, :, 0, 0] = 1.0                                    # wrong only in cell (0, 0)
+    dis = torch.zeros(2, 3, 4, 4)
+    dis[:, :, 0, 0] = 1.0                                    # ... where the distractor's heat is
+    batch2 = {**batch, "distractor": dis}
+    del batch2["pos"]
+    dc = replace(cfg, objective="dense", uniform_share=0.25, distractor_share=0.25)
+    pred2 = target + torch.sqrt(err / 2)[..., None]
+    expect = ((0.5 * w[:, :, 0, 0] + 0.25 / 16 + 0.25)).mean().item()
+    assert losses(Fake(pred2), batch2, torch.ones(3), dc)["field"].item() == pytest.approx(expect, rel=1e-5)
+
+
+def test_fine_tuning_starts_from_the_given_weights(tiny_run, tmp_path):
+    cfg, run = tiny_run
+    ft = replace(cfg, steps=1, init_from=str(run), lr=1e-12, warmup_steps=1, validation_cases=0, distractor_share=0.1)
+    train(ft, tmp_path / "ft", device="cpu", log=lambda *_: None)
+    a, b = load_checkpoint(run).model.state_dict(), load_checkpoint(tmp_path / "ft")
+    assert b.step == 1 and b.config.init_from == str(run)
+    for k, v in a.items():                                    # one step at lr ~ 0 from those weights
+        torch.testing.assert_close(v, b.model.state_dict()[k], rtol=1e-4, atol=1e-6)
+    from lhd.model.checkpoint import CheckpointError
+    other = replace(ft, model=replace(cfg.model, head_width=8))
+    with pytest.raises(CheckpointError, match="model settings differ"):
+        train(other, tmp_path / "bad", device="cpu", log=lambda *_: None)
 
 
 def test_learning_rate_warmup_and_decay(tmp_path):

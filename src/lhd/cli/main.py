@@ -291,6 +291,8 @@ def _train_config(args):
     cfg = TrainConfig.from_dict(d)
     if getattr(args, "seed", None) is not None:
         cfg = replace(cfg, seed=args.seed)
+    if getattr(args, "init", None):
+        cfg = replace(cfg, init_from=args.init)
     return cfg.validate()
 
 
@@ -369,6 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--out", help="run directory: checkpoints, history.jsonl")
     pt.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
     pt.add_argument("--seed", type=int, default=None, help="overrides the config's seed")
+    pt.add_argument("--init", metavar="CHECKPOINT", default=None,
+                    help="start from this checkpoint's weights (fine-tuning; overrides the config's init_from)")
     pt.add_argument("--device", default="auto", help="auto | cpu | cuda")
     pt.add_argument("--data-dir", help="overrides the config's data_dir")
     pt.set_defaults(func=cmd_train)

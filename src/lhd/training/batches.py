@@ -65,9 +65,23 @@ def training_instructions() -> tuple[list[str], np.ndarray]:
     return texts, np.array(kinds)
 
 
-def sample_positions(weights: np.ndarray, m: int, uniform_share: float, rng: np.random.Generator) -> np.ndarray:
+def sample_positions(weights: np.ndarray, m: int, uniform_share: float, rng: np.random.Generator,
+                     distractor: np.ndarray | None = None, distractor_share: float = 0.0) -> np.ndarray:
     """(B, L, m, 2) positions (x, y units): cells drawn by weights (B, L, H, W) (rows sum to 1),
-    uniform within the cell; round(m * uniform_share) of them uniform over [-1, 1]^2."""
+    uniform within the cell; round(m * uniform_share) of them uniform over [-1, 1]^2 and, with
+    `distractor` weights of the same shape, the next round(m * distractor_share) drawn by those."""
+    pos = _cells_by_weight(weights, m, rng)
+    n_u = int(round(m * uniform_share))
+    if n_u:
+        pos[:, :, :n_u] = rng.uniform(-1.0, 1.0, (pos.shape[0], pos.shape[1], n_u, 2))
+    n_d = int(round(m * distractor_share)) if distractor is not None else 0
+    if n_d:
+        pos[:, :, n_u:n_u + n_d] = _cells_by_weight(distractor, n_d, rng)
+    return pos.astype(np.float32)
+
+
+def _cells_by_weight(weights: np.ndarray, m: int, rng: np.random.Generator) -> np.ndarray:
+    """(B, L, m, 2) float64 positions: cells drawn by weights (B, L, H, W), uniform within the cell."""
     b, l_, h, w = weights.shape
     cum = np.cumsum(weights.reshape(b * l_, h * w).astype(np.float64), axis=1)
     cum /= cum[:, -1:]
@@ -78,8 +92,4 @@ def sample_positions(weights: np.ndarray, m: int, uniform_share: float, rng: np.
     r, c = cell // w, cell % w
     x = -1.0 + (c + rng.random(c.shape)) * (2.0 / w)
     y = 1.0 - (r + rng.random(r.shape)) * (2.0 / h)
-    pos = np.stack([x, y], axis=-1).reshape(b, l_, m, 2)
-    n_u = int(round(m * uniform_share))
-    if n_u:
-        pos[:, :, :n_u] = rng.uniform(-1.0, 1.0, (b, l_, n_u, 2))
-    return pos.astype(np.float32)
+    return np.stack([x, y], axis=-1).reshape(b, l_, m, 2)

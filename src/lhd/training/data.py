@@ -229,4 +229,21 @@ def load_split(cfg: TrainConfig, split: str, data_dir: str | Path | None = None)
                 parts.append({k: z[k] for k in z.files})
         except (OSError, ValueError, zlib.error, EOFError) as e:
             raise DataError(f"data shard {p} is corrupt ({e}); delete it and generate again") from None
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    data = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    data["sibling"] = siblings(data["layout"])
+    return data
+
+
+def siblings(layout: np.ndarray) -> np.ndarray:
+    """(n,) for each example the index of another example of the same layout (another object
+    kind on the same image), or -1 where the layout has a single example."""
+    out = np.full(len(layout), -1, dtype=np.int64)
+    order = np.argsort(layout, kind="stable")
+    sorted_layout = layout[order]
+    starts = np.flatnonzero(np.r_[True, sorted_layout[1:] != sorted_layout[:-1]])
+    ends = np.r_[starts[1:], len(layout)]
+    for a, b in zip(starts, ends):
+        if b - a > 1:
+            group = order[a:b]
+            out[group] = np.roll(group, -1)
+    return out

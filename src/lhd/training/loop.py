@@ -4,7 +4,10 @@ Loss per example and level, lambda(sigma) = sigma^2 (the paper), with the networ
 output F = sigma * s_theta:
 
     points: mean over positions x ~ u_t (a uniform_share uniform)  |F_theta(x) - sigma grad log u_t(x)|^2
-    dense:  sum over cells of ((1 - rho) u_t + rho / HW) |F_theta - sigma grad log u_t|^2
+    dense:  sum over cells of ((1 - rho - delta) u_t + rho / HW + delta u'_t) |F_theta - sigma grad log u_t|^2
+
+where rho = uniform_share and delta = distractor_share, u'_t the heat of another object on the
+same image (the places a field that ignores the instruction would wrongly lead to).
 
 plus obstacle_weight x the BCE of the auxiliary obstacle mask. Batches are a
 deterministic function of (seed, rank, step), so --resume continues the same
@@ -72,14 +75,19 @@ class Batcher:
 
     def __call__(self, rng: np.random.Generator, index: np.ndarray, augment: bool = True) -> dict[str, torch.Tensor]:
         cfg, d = self.cfg, self.data
-        imgs, obst, fields, wts = [], [], [], []
+        imgs, obst, fields, wts, dis = [], [], [], [], []
         for i in index:
             k = int(rng.integers(8)) if augment else 0
-            im, ob, f, w = symmetry(k, d["image"][i], d["obstacles"][i], d["field"][i], d["weights"][i])
-            imgs.append(im), obst.append(ob), fields.append(f), wts.append(w)
+            levels = len(d["weights"][i])
+            sib = int(d["sibling"][i])         # the heat of another object on this image: a distractor
+            w = d["weights"][i] if sib < 0 else np.concatenate([d["weights"][i], d["weights"][sib]])
+            im, ob, f, w = symmetry(k, d["image"][i], d["obstacles"][i], d["field"][i], w)
+            imgs.append(im), obst.append(ob), fields.append(f), wts.append(w[:levels])
+            dis.append(w[levels:] if sib >= 0 else np.full_like(w, 1.0 / w[0].size))
         imgs = np.stack(imgs)
         image = photometric(imgs, rng) if augment else imgs.astype(np.float32) / 255.0
         weights = np.stack(wts).astype(np.float32)
+        distractor = np.stack(dis).astype(np.float32)
         text_id = np.array([rng.choice(self.texts_of_kind[int(d["kind"][i])]) for i in index])
         out = {"image": torch.from_numpy(image).permute(0, 3, 1, 2),
                "obstacles": torch.from_numpy(np.stack(obst).astype(np.float32))[:, None],
@@ -89,7 +97,10 @@ class Batcher:
                "mask": torch.from_numpy(self.text.mask[text_id]),
                "pooled": torch.from_numpy(self.text.pooled[text_id])}
         if cfg.objective == "points":
-            out["pos"] = torch.from_numpy(sample_positions(weights, cfg.points_per_level, cfg.uniform_share, rng))
+            out["pos"] = torch.from_numpy(sample_positions(weights, cfg.points_per_level, cfg.uniform_share, rng,
+                                                           distractor, cfg.distractor_share))
+        elif cfg.distractor_share > 0:
+            out["distractor"] = torch.from_numpy(distractor)
         return out
 
 
@@ -103,7 +114,9 @@ def losses(net, batch: dict[str, torch.Tensor], sigma: torch.Tensor, cfg: TrainC
         field_loss = (pred - target).pow(2).sum(-1).mean()
     else:
         hw = pred.shape[2] * pred.shape[3]
-        w = (1 - cfg.uniform_share) * batch["weights"] + cfg.uniform_share / hw
+        w = (1 - cfg.uniform_share - cfg.distractor_share) * batch["weights"] + cfg.uniform_share / hw
+        if cfg.distractor_share > 0:
+            w = w + cfg.distractor_share * batch["distractor"]
         field_loss = (w * (pred - batch["field"]).pow(2).sum(-1)).sum((2, 3)).mean()
     obstacle_loss = F_.binary_cross_entropy_with_logits(logits, batch["obstacles"])
     goal_loss = F_.binary_cross_entropy_with_logits(goal, goal_mask(batch["weights"]), pos_weight=torch.tensor(GOAL_POS_WEIGHT))
@@ -208,6 +221,12 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, device: s
 
     model = ScoreNet(cfg.model)
     start = 0
+    if cfg.init_from and not resume:
+        init = load_checkpoint(cfg.init_from)
+        if init.config.model != cfg.model:
+            raise CheckpointError(f"cannot start from {cfg.init_from}: its model settings differ from the config")
+        model.load_state_dict(init.model.state_dict())
+        say(f"train: weights from {init.path} (step {init.step}); fresh optimizer from step 0")
     if resume:
         ck = load_checkpoint(out)
         if ck.config.model != cfg.model:
