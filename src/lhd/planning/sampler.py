@@ -27,6 +27,7 @@ plain version (see docs in README "Planner"):
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Callable
 
@@ -40,17 +41,24 @@ def bilinear_weights(pos: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarra
     (x, y); positions off the grid read the nearest border cells."""
     h, w = shape
     dx, dy = 2.0 / w, 2.0 / h
-    c = np.clip((pos[:, 0] + 1.0) / dx - 0.5, 0, w - 1)
-    r = np.clip((1.0 - pos[:, 1]) / dy - 0.5, 0, h - 1)
+    c = np.minimum(np.maximum((pos[:, 0] + 1.0) / dx - 0.5, 0), w - 1)
+    r = np.minimum(np.maximum((1.0 - pos[:, 1]) / dy - 0.5, 0), h - 1)
     c0 = np.minimum(c.astype(int), max(w - 2, 0))
     r0 = np.minimum(r.astype(int), max(h - 2, 0))
     fc, fr = c - c0, r - r0
-    base = (r0 * w + c0)[:, None]
-    idx = base + np.array([0, 1, w, w + 1])
-    wr = np.stack([1 - fr, fr], axis=1)                 # (N, 2) row weights
-    wc = np.stack([1 - fc, fc], axis=1)                 # (N, 2) column weights
-    wts = (wr[:, :, None] * wc[:, None, :]).reshape(-1, 4)
+    idx = (r0 * w + c0)[:, None] + _corner_offsets(w)
+    gc, gr = 1 - fc, 1 - fr
+    wts = np.empty((len(pos), 4))
+    wts[:, 0], wts[:, 1], wts[:, 2], wts[:, 3] = gr * gc, gr * fc, fr * gc, fr * fc
     return idx, wts
+
+
+@functools.lru_cache(maxsize=16)
+def _corner_offsets(w: int) -> np.ndarray:
+    """Flat offsets of the 4 cells of a bilinear read-out on a grid of width w (read-only)."""
+    a = np.array([0, 1, w, w + 1])
+    a.setflags(write=False)
+    return a
 
 
 def bilinear(field: np.ndarray, target: np.ndarray, pos: np.ndarray) -> np.ndarray:
@@ -96,14 +104,21 @@ def priority_rank(arrived: np.ndarray) -> np.ndarray:
     return rank
 
 
+def separations(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, N, 2) vectors from robot j to robot i and their lengths (N, N)."""
+    diff = x[:, None, :] - x[None, :, :]
+    return diff, norm(diff)
+
+
 def barrier_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain: float,
-                         yield_weight: float, swirl: float) -> tuple[np.ndarray, np.ndarray]:
+                         yield_weight: float, swirl: float,
+                         separation: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Displacements (N, 2) from -grad c_int, c_int = sum_{i<j} max(0, -log(|x_i - x_j| / d_margin)):
     the push along -grad c_int, and its `swirl` share turned to the right, so that two robots
-    that meet head-on circle past each other instead of stopping face to face."""
-    diff = x[:, None, :] - x[None, :, :]                         # (N, N, 2) from j to i
-    d = norm(diff)
-    near = (d < d_margin) & ~np.eye(len(x), dtype=bool)
+    that meet head-on circle past each other instead of stopping face to face.
+    `separation`: separations(x) when the caller has it already."""
+    diff, d = separations(x) if separation is None else separation
+    near = (d < d_margin) & _off_diagonal(len(x))
     if not near.any():
         return np.zeros_like(x), np.zeros_like(x)
     d = np.where(near, d, 1.0)
@@ -132,8 +147,23 @@ def pair_candidates(d0: np.ndarray, a0: np.ndarray, a1: np.ndarray, radius: floa
     since the distance falls by at most the sum of the two step lengths."""
     step = norm(a1 - a0)
     bound = d0 - step[..., :, None] - step[..., None, :]
-    n = a0.shape[-2]
-    return np.nonzero((bound < radius) & np.triu(np.ones((n, n), dtype=bool), 1))
+    return np.nonzero((bound < radius) & _upper(a0.shape[-2]))
+
+
+@functools.lru_cache(maxsize=16)
+def _off_diagonal(n: int) -> np.ndarray:
+    """(n, n) bool, False on the diagonal (read-only)."""
+    a = ~np.eye(n, dtype=bool)
+    a.setflags(write=False)
+    return a
+
+
+@functools.lru_cache(maxsize=16)
+def _upper(n: int) -> np.ndarray:
+    """(n, n) bool, True above the diagonal (the pairs i < j; read-only)."""
+    a = np.triu(np.ones((n, n), dtype=bool), 1)
+    a.setflags(write=False)
+    return a
 
 
 def pair_min_distance(a0: np.ndarray, a1: np.ndarray, idx: tuple[np.ndarray, ...]) -> np.ndarray:
@@ -187,7 +217,8 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
         s = read(flat[level], offset, idx, wts)
         drift = langevin_drift(s, alpha, cfg.max_step, np.where(arrived, 0.0, cfg.pursuit * cfg.max_step))
         rank = priority_rank(arrived)
-        push, turn = barrier_displacement(x, rank, d_margin, cfg.barrier_gain, cfg.yield_weight, cfg.swirl)
+        sep = separations(x)
+        push, turn = barrier_displacement(x, rank, d_margin, cfg.barrier_gain, cfg.yield_weight, cfg.swirl, sep)
         noise = min(cfg.noise_scale * alpha, cfg.noise_cap) * rng.standard_normal(x.shape)
         noise[arrived] = 0.0                      # no dithering on the goal: it only adds path length
         new = x + cap_norm(drift + push + turn + noise, 2.0 * cfg.max_step)
@@ -210,7 +241,7 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
         new[bad] = x[bad]
         held += int(bad.sum())
         # ... and robot pairs: the lower-priority robot of a violating pair waits
-        d_here = norm(x[:, None, :] - x[None, :, :])
+        d_here = sep[1]
         for _ in range(n):
             cand = pair_candidates(d_here, x, new, d_safe * 1.02)
             viol = pair_min_distance(x, new, cand) < d_safe * 1.02
