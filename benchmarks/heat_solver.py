@@ -75,11 +75,15 @@ def main() -> None:
 
     t0 = time.perf_counter()
     solver = SplitHeatSolver(ins, dx, dy)
-    ours = solver.solve(u0[None], times, cfg.substeps, cfg.first_substeps)[:, 0]
+
+    def solve(u):
+        return solver.solve(u, times, cfg.substeps, cfg.first_substeps, cfg.split_substeps)
+
+    ours = solve(u0[None])[:, 0]
     t_setup = time.perf_counter() - t0
-    t_ours = timed(lambda: solver.solve(u0[None], times, cfg.substeps, cfg.first_substeps), args.repeats)
+    t_ours = timed(lambda: solve(u0[None]), args.repeats)
     u9 = np.stack([u0] * 9)
-    t_ours9 = timed(lambda: solver.solve(u9, times, cfg.substeps, cfg.first_substeps), max(3, args.repeats // 4)) / 9
+    t_ours9 = timed(lambda: solve(u9), max(3, args.repeats // 4)) / 9
     t_expl = timed(lambda: explicit_euler(u0, ins, dx, times), 3)
     expl = explicit_euler(u0, ins, dx, times)
     t0 = time.perf_counter()

@@ -47,7 +47,8 @@ class HeatConfig:
     num_levels: int = 20          # L noise levels (paper: 20)
     sigma_min: float = 0.02       # smallest sigma (units)
     sigma_max: float = 1.0        # largest sigma (units)
-    substeps: int = 3             # time steps between consecutive levels
+    substeps: int = 1             # backward-Euler steps between consecutive levels (small and large sigma)
+    split_substeps: int = 2       # Strang steps between consecutive middle levels (exact 1-D kernels)
     first_substeps: int = 2       # steps from t = 0 to the first level
 
     def validate(self) -> "HeatConfig":
@@ -55,8 +56,8 @@ class HeatConfig:
             raise ConfigError(f"num_levels must be >= 1, got {self.num_levels}")
         if not 0 < self.sigma_min <= self.sigma_max:
             raise ConfigError(f"need 0 < sigma_min <= sigma_max, got {self.sigma_min}, {self.sigma_max}")
-        if self.substeps < 1 or self.first_substeps < 1:
-            raise ConfigError("substeps and first_substeps must be >= 1")
+        if min(self.substeps, self.split_substeps, self.first_substeps) < 1:
+            raise ConfigError("substeps, split_substeps and first_substeps must be >= 1")
         return self
 
 

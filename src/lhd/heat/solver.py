@@ -76,6 +76,18 @@ def _runs(free_lines: np.ndarray, flat_index: np.ndarray) -> dict[int, np.ndarra
     return {n: np.stack(v) for n, v in groups.items()}
 
 
+def _segment_order(runs: dict[int, np.ndarray]) -> tuple[np.ndarray, list[tuple[int, int, int]]]:
+    """Flat cell order of all runs, grouped by run length n and position-major within a group
+    (cell p of every run of the group, then p + 1, ...), with each group's (n, start, end) rows:
+    rows start..end of v[order] reshape to (n, count * S) without a copy."""
+    order, groups, at = [], [], 0
+    for n, idx in sorted(runs.items()):
+        order.append(idx.T.ravel())
+        groups.append((n, at, at + idx.size))
+        at += idx.size
+    return (np.concatenate(order) if order else np.zeros(0, dtype=int)), groups
+
+
 def conducting_faces(insulated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Boolean faces: gx (H, W-1) between (i,j),(i,j+1); gy (H-1, W) between (i,j),(i+1,j)."""
     free = ~np.asarray(insulated, dtype=bool)
@@ -116,7 +128,7 @@ class SplitHeatSolver:
         flat = np.arange(h * w).reshape(h, w)
         free = ~self.insulated
         self._free_index = flat[free]
-        self._segments = (_runs(free, flat), _runs(free.T, flat.T))
+        self._segments = tuple(_segment_order(r) for r in (_runs(free, flat), _runs(free.T, flat.T)))
         self._laplacian = laplacian(self.insulated, self.dx, self.dy)
 
     # -- steps ---------------------------------------------------------------------------
@@ -136,11 +148,13 @@ class SplitHeatSolver:
         """exp(-h L_axis) along axis 0 = x (rows) or 1 = y (columns) for v (H*W, S)."""
         spacing = self.dx if axis == 0 else self.dy
         tau = float(h / spacing ** 2)
-        out = v.copy()
+        order, groups = self._segments[axis]
+        g = v[order]                                   # one gather: runs of equal length, position-major
         s = v.shape[1]
-        for n, idx in self._segments[axis].items():
-            g = v[idx].transpose(1, 0, 2).reshape(n, -1)          # (n, count*S)
-            out[idx] = (segment_kernel(n, tau) @ g).reshape(n, -1, s).transpose(1, 0, 2)
+        for n, a, b in groups:                         # (n, count*S) blocks, contiguous
+            g[a:b] = (segment_kernel(n, tau) @ g[a:b].reshape(n, -1)).reshape(-1, s)
+        out = v.copy()
+        out[order] = g
         return out
 
     def strang_sweeps(self, dt: float, m: int, level: int) -> list[tuple[int, float]]:
@@ -160,12 +174,14 @@ class SplitHeatSolver:
         return int(above[0]) if len(above) else len(times)
 
     # -- all levels ----------------------------------------------------------------------
-    def solve(self, u0: np.ndarray, times: np.ndarray, substeps: int = 3, first_substeps: int = 2) -> np.ndarray:
+    def solve(self, u0: np.ndarray, times: np.ndarray, substeps: int = 1, first_substeps: int = 2,
+              split_substeps: int = 2) -> np.ndarray:
         """Heat at every level time.
 
         u0: (S, H, W) initial heat per source set (zero on insulators); times: (L,) strictly
-        increasing heat times (units^2). first_substeps steps reach the first level, `substeps`
-        steps each later level. Returns u: (L, S, H, W) float64, u[l, s].sum() == u0[s].sum().
+        increasing heat times (units^2). first_substeps steps reach the first level; each later
+        level takes `substeps` backward-Euler steps (small and large sigma) or `split_substeps`
+        Strang steps (middle levels). Returns u: (L, S, H, W) float64, u[l, s].sum() == u0[s].sum().
         """
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times[0] <= 0 or np.any(np.diff(times) <= 0):
@@ -177,11 +193,12 @@ class SplitHeatSolver:
         switch = self.switch_level(times)
         t_prev = 0.0
         for level, t in enumerate(times):
-            m = first_substeps if level == 0 else substeps
             if level < switch or np.sqrt(2.0 * t) >= self.smooth_from_sigma:
+                m = first_substeps if level == 0 else substeps
                 for _ in range(m):
                     v = self.implicit_step(v, (t - t_prev) / m)
             else:
+                m = first_substeps if level == 0 else split_substeps
                 for axis, h in self.strang_sweeps(t - t_prev, m, level):
                     v = self.exact_sweep(v, axis, h)
             out[level] = v.T.reshape(n_src, hh, ww)
