@@ -1,8 +1,10 @@
-"""Points DSM (positions drawn from u_t, the paper) vs the dense variant (every cell weighted by u_t).
+"""Points DSM (positions drawn from u_t, the paper) vs the dense variant (every cell weighted by u_t),
+and the dense variant with a distractor share (weight on another object's heat).
 
 Trains the same small network with each objective for the same number of steps on
 the same data and batches, side by side in one run, and prints wall time per step
-and the held-out field error / direction agreement of both (lhd.training.loop.field_metrics).
+and the held-out field error / direction agreement / grounding IoU of each
+(lhd.training.loop.field_metrics).
 Runs are kept under --out and resume if interrupted.
 
     python benchmarks/dsm_objectives.py --steps 300
@@ -34,8 +36,9 @@ def main() -> None:
                    batch_size=args.batch_size, warmup_steps=min(50, args.steps // 4), validate_every=args.steps,
                    checkpoint_every=max(1, args.steps // 4), validation_cases=0, max_minutes=None)
     rows = []
-    for objective in ("points", "dense"):
-        cfg = replace(base, objective=objective)
+    variants = (("points", "points", 0.0), ("dense", "dense", 0.0), ("dense-distractor", "dense", 0.15))
+    for objective, kind, share in variants:
+        cfg = replace(base, objective=kind, distractor_share=share)
         run = Path(args.out) / objective
         t0 = time.time()
         resume = (run / "config.json").exists()
@@ -45,11 +48,13 @@ def main() -> None:
         m = load_checkpoint(run).metrics
         rows.append((objective, wall / cfg.steps if not resume else float("nan"), m))
     lines = [f"small ScoreNet {base.model.channels}, batch {base.batch_size}, {base.steps} steps each, same data",
-             "| objective | s / step | held-out field error E_u|F - F*|^2 | cosine (all levels) | cosine (lower half) |",
-             "|---|---|---|---|---|"]
+             "| objective | s / step | held-out field error E_u|F - F*|^2 | cosine (all levels) | cosine (lower half) "
+             "| grounding IoU |",
+             "|---|---|---|---|---|---|"]
     for name, sps, m in rows:
         lines.append(f"| {name} | {sps:.2f} | {m.get('val_field_error', float('nan')):.4f} | "
-                     f"{m.get('val_cosine', float('nan')):.3f} | {m.get('val_cosine_low_levels', float('nan')):.3f} |")
+                     f"{m.get('val_cosine', float('nan')):.3f} | {m.get('val_cosine_low_levels', float('nan')):.3f} | "
+                     f"{m.get('val_goal_iou', float('nan')):.3f} |")
     text = "\n".join(lines)
     print(text)
     atomic_write_text(Path(args.out) / "dsm_objectives.md", text + "\n")
