@@ -74,6 +74,15 @@ def test_grid_clearance_matches_the_exact_clearance_within_a_cell():
     assert np.abs(err).max() < 2.0 / 64 * 1.01
     a, b = p[:-1], p[1:] * 0.0 + p[:-1] + 0.02
     assert np.all(gc.segment(a, b) <= np.minimum(gc.point(a), gc.point(b)) + 1e-12)
+    # a margin comes off the obstacle distance, not off the (exact) border distance
+    wide = GridClearance(scene.mask, margin=0.01)
+    from lhd.scenes.geometry import border_distance, boxes_array, distance_to_boxes
+    to_boxes = distance_to_boxes(p, boxes_array(scene.boxes))
+    inner = to_boxes < border_distance(p) - 0.05
+    np.testing.assert_allclose(wide.point(p[inner]), gc.point(p[inner]) - 0.01, atol=1e-12)
+    by_border = border_distance(p) < to_boxes - 0.05         # nearer the border than any obstacle
+    assert by_border.any()
+    np.testing.assert_array_equal(wide.point(p[by_border]), gc.point(p[by_border]))
 
 
 def test_shield_lets_a_robot_leave_an_estimated_obstacle():

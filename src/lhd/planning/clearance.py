@@ -11,9 +11,11 @@ from lhd.scenes.geometry import border_distance, cell_size
 class GridClearance:
     """Obstacle clearance (units) from an occupancy grid (H, W) bool: distance from a point to
     the nearest obstacle cell's edge (Euclidean distance transform, less half a cell) or the border;
-    negative inside an obstacle (minus the depth), so that a step out of it increases the clearance."""
+    negative inside an obstacle (minus the depth), so that a step out of it increases the clearance.
+    `margin` (units) is taken off the obstacle distance (not the border's, which is exact): a
+    grid knows an obstacle's edge only to within a cell."""
 
-    def __init__(self, obstacles: np.ndarray):
+    def __init__(self, obstacles: np.ndarray, margin: float = 0.0):
         h, w = obstacles.shape
         dx, dy = cell_size((h, w))
         half = 0.5 * max(dx, dy)
@@ -23,7 +25,7 @@ class GridClearance:
             d = np.where(obstacles, -inside, outside)      # signed: negative inside, deeper = more negative
         else:
             d = np.full((h, w), -1.0 if obstacles.all() else 4.0)
-        self.distance = d
+        self.distance = d - margin
         self.shape = (h, w)
 
     def point(self, p: np.ndarray) -> np.ndarray:

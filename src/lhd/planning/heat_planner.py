@@ -13,7 +13,7 @@ from lhd.planning.sampler import annealed_langevin
 from lhd.planning.trajectory import time_stamps
 from lhd.planning.validation import (check_start_clearance, check_starts, nearest_goal, obstacle_violations,
                                      pair_violations, segment_clearance)
-from lhd.scenes.geometry import world_to_grid
+from lhd.scenes.geometry import cell_size, world_to_grid
 
 
 def reachable_at(reachable: np.ndarray, nearest: tuple[np.ndarray, np.ndarray], points: np.ndarray) -> np.ndarray:
@@ -41,8 +41,9 @@ class HeatDiffusionPlanner:
         fields = self.provider.fields(scene, problem.tasks)
         t1 = time.perf_counter()
         if fields.obstacles is not None:
-            # learned: the shield sees what the network sees in the image, not the true geometry
-            shield = GridClearance(fields.obstacles)
+            # learned: the shield sees what the network sees in the image, not the true geometry, and keeps
+            # half a cell more: the predicted mask places an edge only to within a cell
+            shield = GridClearance(fields.obstacles, margin=0.5 * max(cell_size(fields.obstacles.shape)))
             point_clearance, seg_clearance = shield.point, shield.segment
             if not scene.has_geometry:          # with geometry, check_starts has used the true obstacles
                 check_start_clearance(problem.starts, shield.point, robot.radius, "lies on an obstacle seen in the image")
