@@ -75,20 +75,23 @@ class SamplerConfig:
     yield_weight: float = 0.35    # share of a pair's repulsion taken by the higher-priority robot
     swirl: float = 0.6            # tangential (right-hand) share of repulsion that breaks head-on symmetry
     arrive_tol: float | None = None  # a robot counts as arrived within this distance; None -> goal_eps / 2
+    stall_steps: int = 10         # two travelling robots face to face, both still this many steps: a deadlock
+    retreat_steps: int = 15       # ... the lower-priority one backs away along -s this many steps (0: never)
     goal_eps: float = 0.05        # success: final distance to goal <= goal_eps
     max_speed: float = 0.5        # units/s, for time stamps of the waypoints
 
     def validate(self) -> "SamplerConfig":
         positive = ("step_scale", "max_step", "barrier_gain", "goal_eps", "max_speed")
-        non_negative = ("settle_steps", "noise_scale", "noise_cap", "swirl", "pursuit")
+        non_negative = ("settle_steps", "noise_scale", "noise_cap", "swirl", "pursuit", "retreat_steps")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
         for name in non_negative:
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
-        if self.steps_per_level < 1:
-            raise ConfigError(f"steps_per_level must be >= 1, got {self.steps_per_level}")
+        if self.steps_per_level < 1 or self.stall_steps < 1:
+            raise ConfigError(f"steps_per_level and stall_steps must be >= 1, got {self.steps_per_level}, "
+                              f"{self.stall_steps}")
         if not 0 <= self.yield_weight <= 1:
             raise ConfigError(f"yield_weight must be in [0, 1], got {self.yield_weight}")
         if self.arrive_tol is not None and not self.arrive_tol > 0:

@@ -16,12 +16,16 @@ plain version (see docs in README "Planner"):
 * safety shield: a step whose segment would bring a robot within r of an
   obstacle (and does not increase its clearance: a learned planner's estimated map
   may place a robot inside an obstacle, and it must be able to leave) is retried
-  as the pure score step, else the robot waits; of a pair
+  as the pure score step, then as that step slid along the obstacle (its part
+  into the obstacle removed), else the robot waits; of a pair
   that would come within d_safe, the lower-priority robot waits; so every
   waypoint and segment is collision-free by construction;
 * pursuit floor: a robot not yet at its goal moves at least pursuit * max_step
   along the score direction (the score's magnitude is not informative in the
   far tail at small sigma, its direction is);
+* deadlock retreat: of two travelling robots that stand face to face (within d_margin)
+  for stall_steps, the lower-priority one backs away along -s for retreat_steps, so
+  the other can pass through the door or lane they share;
 * settling: after the last level, steps at sigma_min continue while any robot is
   not yet at its field's minimum (|s| sigma^2 < arrive_tol), up to settle_steps.
 """
@@ -128,6 +132,39 @@ def barrier_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain:
     return push, swirl * np.stack([push[:, 1], -push[:, 0]], axis=-1)
 
 
+def slide_along_obstacle(x: np.ndarray, step: np.ndarray, point_clearance: Callable[[np.ndarray], np.ndarray],
+                         h: float) -> np.ndarray:
+    """Steps (M, 2) at x (M, 2) with their component along -grad(clearance) removed where it
+    points into the obstacle (central differences of half-width h units): a robot whose field
+    leads into a wall (a learned field near a door, say) slides along it instead of waiting."""
+    m = len(x)
+    probes = np.concatenate([x + [h, 0.0], x - [h, 0.0], x + [0.0, h], x - [0.0, h]])
+    c = point_clearance(probes)
+    grad = np.stack([c[:m] - c[m:2 * m], c[2 * m:3 * m] - c[3 * m:]], axis=-1)
+    normal = grad / np.maximum(norm(grad, keepdims=True), 1e-12)
+    into = np.minimum((step * normal).sum(-1), 0.0)
+    return step - into[:, None] * normal
+
+
+def deadlock_retreat(x: np.ndarray, new: np.ndarray, arrived: np.ndarray, rank: np.ndarray, d: np.ndarray,
+                     d_margin: float, stall: np.ndarray, retreat: np.ndarray, stall_steps: int,
+                     retreat_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Updated (stall, retreat) counters (N,). Two travelling robots within d_margin (distances d
+    (N, N)) that have both stood still for stall_steps face each other in a passage: the one of
+    lower priority (rank) backs away along its field for retreat_steps, and the other passes."""
+    moved = np.any(new != x, axis=1)
+    stall = np.where(moved | arrived, 0, stall + 1)
+    retreat = np.maximum(retreat - 1, 0)
+    stuck = stall >= stall_steps
+    if stuck.sum() >= 2:
+        i, j = np.nonzero(np.triu(d < d_margin, 1) & stuck[:, None] & stuck[None, :])
+        if len(i):
+            back = np.where(rank[i] > rank[j], i, j)
+            retreat[back] = retreat_steps
+            stall[i] = stall[j] = 0
+    return stall, retreat
+
+
 def linear_min_distance(d0: np.ndarray, d1: np.ndarray) -> np.ndarray:
     """(...,) minimum of |d(tau)| over tau in [0, 1] for the separation d(tau) = d0 + tau (d1 - d0) (..., 2)."""
     dd = d1 - d0
@@ -201,6 +238,8 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
     n_lvl, k_t, h, w, _ = score.shape
     flat = score.reshape(n_lvl, k_t * h * w, 2)
     offset = np.asarray(target) * (h * w)
+    stall = np.zeros(n, dtype=int)             # consecutive steps a travelling robot has not moved
+    retreat = np.zeros(n, dtype=int)           # steps left that a robot backs away along -s
 
     def arrived_at(idx, wts):
         return norm(read(flat[0], offset, idx, wts)) * sigma[0] ** 2 < arrive_tol
@@ -215,6 +254,7 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
             break
         alpha = cfg.step_scale * sigma[level]
         s = read(flat[level], offset, idx, wts)
+        s = np.where((retreat > 0)[:, None], -s, s)
         drift = langevin_drift(s, alpha, cfg.max_step, np.where(arrived, 0.0, cfg.pursuit * cfg.max_step))
         rank = priority_rank(arrived)
         sep = separations(x)
@@ -238,6 +278,11 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
             still = np.zeros(n, dtype=bool)
             still[bad] = blocked(bad, new[bad])
             bad = still
+        if bad.any():                             # slide: the score step without its part into the obstacle
+            new[bad] = x[bad] + slide_along_obstacle(x[bad], drift[bad], point_clearance, 0.5 * min(2.0 / w, 2.0 / h))
+            still = np.zeros(n, dtype=bool)
+            still[bad] = blocked(bad, new[bad])
+            bad = still
         new[bad] = x[bad]
         held += int(bad.sum())
         # ... and robot pairs: the lower-priority robot of a violating pair waits
@@ -253,6 +298,9 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
             wait = np.where(moving[wait], wait, np.where(wait == i, j, i))
             new[wait] = x[wait]
             held += len(np.unique(wait))
+        if cfg.retreat_steps:
+            stall, retreat = deadlock_retreat(x, new, arrived, rank, d_here, d_margin, stall, retreat,
+                                              cfg.stall_steps, cfg.retreat_steps)
         x = new
         states.append(x.copy())
         levels.append(level if k < main_steps else -1)
