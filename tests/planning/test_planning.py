@@ -188,3 +188,53 @@ def test_source_sets_with_the_same_coordinates_in_other_pairs_are_different_fiel
     sa, _ = provider.solve_sources(make_scene([]), [a])
     sb, _ = provider.solve_sources(make_scene([]), [b])
     assert not np.allclose(sa, sb)
+
+
+def test_deadlock_retreat_backs_the_lower_priority_robot_away():
+    from lhd.planning.sampler import deadlock_retreat
+    x = np.array([[0.0, 0.0], [0.1, 0.0], [0.5, 0.5]])
+    d = np.linalg.norm(x[:, None] - x[None], axis=-1)
+    arrived = np.array([False, False, False])
+    rank = np.array([0, 1, 2])
+    stall, retreat = np.array([9, 9, 30]), np.zeros(3, dtype=int)
+    # all stand still: robots 0 and 1 reach 10 steps face to face; robot 1 (lower priority) backs away
+    stall, retreat = deadlock_retreat(x, x.copy(), arrived, rank, d, 0.135, stall, retreat, 10, 15)
+    assert retreat.tolist() == [0, 15, 0] and stall[:2].tolist() == [0, 0]
+    assert stall[2] == 31                                  # alone: no partner to yield to, it just waits
+    # a robot that moves, or has arrived, is not stalled; retreat counts down
+    new = x.copy()
+    new[0] += 0.01
+    stall, retreat = deadlock_retreat(x, new, np.array([False, False, True]), rank, d, 0.135, stall, retreat, 10, 15)
+    assert stall.tolist() == [0, 1, 0] and retreat.tolist() == [0, 14, 0]
+
+
+def test_two_robots_pass_each_other_through_a_one_robot_door():
+    """Head-on in a door one robot wide, each field straight through it: without the retreat
+    they stand face to face in the door for good; with it robot 1 (lower priority) backs out
+    and robot 0 gets through to its goal."""
+    from dataclasses import replace
+    from lhd.planning.sampler import annealed_langevin
+    from lhd.scenes.geometry import boxes_array, distance_to_boxes
+    from lhd.scenes.geometry import border_distance
+    walls = boxes_array([Box(0.0, 0.54, 0.2, 0.92), Box(0.0, -0.54, 0.2, 0.92)])   # a door |y| < 0.08
+    clearance = lambda p: np.minimum(distance_to_boxes(p, walls), border_distance(p))
+
+    def seg_clearance(a, b):
+        t = np.linspace(0, 1, 5)[:, None, None]
+        return clearance(a[None] + t * (b - a)[None]).min(axis=0)
+
+    sigma = np.array([0.02, 0.05])
+    goals = np.array([[0.6, 0.0], [-0.6, 0.0]])                     # robot 0 to +x, robot 1 to -x
+    c = cell_centres((32, 32))
+    score = -(c[None, None] - goals[None, :, None, None]) / sigma[:, None, None, None, None] ** 2
+    starts = np.array([[-0.4, 0.0], [0.4, 0.0]])
+    cfg = SamplerConfig(steps_per_level=100, settle_steps=0)
+
+    def run(sampler):
+        return annealed_langevin(starts, score, sigma, np.array([0, 1]), sampler, RobotConfig(),
+                                 clearance, seg_clearance, np.random.default_rng(0)).states[-1]
+
+    end = run(cfg)
+    assert np.linalg.norm(end[0] - goals[0]) < 0.05, end
+    stuck = run(replace(cfg, retreat_steps=0))
+    assert np.abs(stuck[:, 0]).max() < 0.2, stuck
