@@ -14,8 +14,9 @@ plain version (see docs in README "Planner"):
   symmetry, and the robot of lower priority (arrived robots lowest, then index)
   takes the larger share, so one of two robots in a door yields;
 * safety shield: a step whose segment would bring a robot within r of an
-  obstacle (and does not increase its clearance: a learned planner's estimated map
-  may place a robot inside an obstacle, and it must be able to leave) is retried
+  obstacle (or, for a robot already that close, closer than it is: a learned
+  planner's estimated map may place a robot inside an obstacle, and it must be
+  able to leave) is retried
   as the pure score step, then as that step slid along the obstacle (its part
   into the obstacle removed), else the robot waits; of a pair
   that would come within d_safe, the lower-priority robot waits; so every
@@ -268,8 +269,8 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
         near = here < r_shield + norm(new - x)   # the others cannot touch anything
         bad = np.zeros(n, dtype=bool)
 
-        def blocked(idx, to):        # would come within r, and not a move out of an (estimated) obstacle
-            return (segment_clearance(x[idx], to) < r_shield) & (point_clearance(to) < here[idx])
+        def blocked(idx, to):        # would come within r, or closer than it is (inside an estimated obstacle)
+            return segment_clearance(x[idx], to) < np.minimum(r_shield, here[idx]) - 1e-12
 
         if near.any():
             bad[near] = blocked(near, new[near])
