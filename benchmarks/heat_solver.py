@@ -77,7 +77,7 @@ def main() -> None:
     solver = SplitHeatSolver(ins, dx, dy)
 
     def solve(u):
-        return solver.solve(u, times, cfg.substeps, cfg.first_substeps, cfg.split_substeps)
+        return solver.solve_config(u, times, cfg)
 
     ours = solve(u0[None])[:, 0]
     t_setup = time.perf_counter() - t0

@@ -174,6 +174,10 @@ class SplitHeatSolver:
         return int(above[0]) if len(above) else len(times)
 
     # -- all levels ----------------------------------------------------------------------
+    def solve_config(self, u0: np.ndarray, times: np.ndarray, heat) -> np.ndarray:
+        """solve() with the step counts of a lhd.config.HeatConfig."""
+        return self.solve(u0, times, heat.substeps, heat.first_substeps, heat.split_substeps)
+
     def solve(self, u0: np.ndarray, times: np.ndarray, substeps: int = 1, first_substeps: int = 2,
               split_substeps: int = 2) -> np.ndarray:
         """Heat at every level time.

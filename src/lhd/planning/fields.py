@@ -125,8 +125,7 @@ class OracleFieldProvider:
         free = np.argwhere(~solver.insulated)[0]
         u0 = np.zeros((1,) + solver.insulated.shape)
         u0[0, free[0], free[1]] = 1.0
-        solver.solve(u0, self.schedule.times, self.heat.substeps, self.heat.first_substeps,
-                     self.heat.split_substeps)
+        solver.solve_config(u0, self.schedule.times, self.heat)
 
     def insulated(self, scene: Scene) -> np.ndarray:
         return self._solver(scene).insulated
@@ -148,8 +147,7 @@ class OracleFieldProvider:
         """Uncached (u (L, K, H, W), score (L, K, H, W, 2), reachable (K, H, W)) for K source sets."""
         solver = self._solver(scene)
         u0 = np.stack([splat_sources(src, solver.insulated) for src in source_sets])
-        u = solver.solve(u0, self.schedule.times, self.heat.substeps, self.heat.first_substeps,
-                     self.heat.split_substeps)
+        u = solver.solve_config(u0, self.schedule.times, self.heat)
         reach = reachable_from(u0, solver.insulated)
         return u, score_field(u, solver.insulated, reach, self.schedule.sigma, solver.dx, solver.dy), reach
 

@@ -158,7 +158,7 @@ def deadlock_retreat(x: np.ndarray, new: np.ndarray, arrived: np.ndarray, rank: 
     retreat = np.maximum(retreat - 1, 0)
     stuck = stall >= stall_steps
     if stuck.sum() >= 2:
-        i, j = np.nonzero(np.triu(d < d_margin, 1) & stuck[:, None] & stuck[None, :])
+        i, j = np.nonzero((d < d_margin) & _upper(len(x)) & stuck[:, None] & stuck[None, :])
         if len(i):
             back = np.where(rank[i] > rank[j], i, j)
             retreat[back] = retreat_steps
@@ -239,6 +239,7 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
     n_lvl, k_t, h, w, _ = score.shape
     flat = score.reshape(n_lvl, k_t * h * w, 2)
     offset = np.asarray(target) * (h * w)
+    half_cell = 0.5 * min(2.0 / w, 2.0 / h)    # units: the slide's finite-difference half-width
     stall = np.zeros(n, dtype=int)             # consecutive steps a travelling robot has not moved
     retreat = np.zeros(n, dtype=int)           # steps left that a robot backs away along -s
 
@@ -274,13 +275,11 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
 
         if near.any():
             bad[near] = blocked(near, new[near])
-        if bad.any():
-            new[bad] = x[bad] + drift[bad]
-            still = np.zeros(n, dtype=bool)
-            still[bad] = blocked(bad, new[bad])
-            bad = still
-        if bad.any():                             # slide: the score step without its part into the obstacle
-            new[bad] = x[bad] + slide_along_obstacle(x[bad], drift[bad], point_clearance, 0.5 * min(2.0 / w, 2.0 / h))
+        for fallback in (lambda i: drift[i],     # the pure score step, then that step slid along the obstacle
+                         lambda i: slide_along_obstacle(x[i], drift[i], point_clearance, half_cell)):
+            if not bad.any():
+                break
+            new[bad] = x[bad] + fallback(bad)
             still = np.zeros(n, dtype=bool)
             still[bad] = blocked(bad, new[bad])
             bad = still

@@ -79,15 +79,17 @@ class Batcher:
         for i in index:
             k = int(rng.integers(8)) if augment else 0
             levels = len(d["weights"][i])
-            sib = int(d["sibling"][i])         # the heat of another object on this image: a distractor
+            # the heat of another object on this image (a distractor), transformed with the example
+            sib = int(d["sibling"][i]) if cfg.distractor_share > 0 else -1
             w = d["weights"][i] if sib < 0 else np.concatenate([d["weights"][i], d["weights"][sib]])
             im, ob, f, w = symmetry(k, d["image"][i], d["obstacles"][i], d["field"][i], w)
             imgs.append(im), obst.append(ob), fields.append(f), wts.append(w[:levels])
-            dis.append(w[levels:] if sib >= 0 else np.full_like(w, 1.0 / w[0].size))
+            if cfg.distractor_share > 0:
+                dis.append(w[levels:] if sib >= 0 else np.full_like(w, 1.0 / w[0].size))
         imgs = np.stack(imgs)
         image = photometric(imgs, rng) if augment else imgs.astype(np.float32) / 255.0
         weights = np.stack(wts).astype(np.float32)
-        distractor = np.stack(dis).astype(np.float32)
+        distractor = np.stack(dis).astype(np.float32) if dis else None
         text_id = np.array([rng.choice(self.texts_of_kind[int(d["kind"][i])]) for i in index])
         out = {"image": torch.from_numpy(image).permute(0, 3, 1, 2),
                "obstacles": torch.from_numpy(np.stack(obst).astype(np.float32))[:, None],
@@ -221,18 +223,19 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, device: s
 
     model = ScoreNet(cfg.model)
     start = 0
+
+    def load_weights(path, what: str):
+        ck = load_checkpoint(path)
+        if ck.config.model != cfg.model:
+            raise CheckpointError(f"cannot {what} {path}: its model settings differ from the config")
+        model.load_state_dict(ck.model.state_dict())
+        return ck
+
     if cfg.init_from and not resume:
-        init = load_checkpoint(cfg.init_from)
-        if init.config.model != cfg.model:
-            raise CheckpointError(f"cannot start from {cfg.init_from}: its model settings differ from the config")
-        model.load_state_dict(init.model.state_dict())
+        init = load_weights(cfg.init_from, "start from")
         say(f"train: weights from {init.path} (step {init.step}); fresh optimizer from step 0")
     if resume:
-        ck = load_checkpoint(out)
-        if ck.config.model != cfg.model:
-            raise CheckpointError(f"cannot resume {out}: its model settings differ from the config")
-        model.load_state_dict(ck.model.state_dict())
-        start = ck.step
+        start = load_weights(out, "resume").step
     model.to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     if resume:
