@@ -1,10 +1,14 @@
-"""Re-plan the failed cases of a planner_success run under changed sampler settings.
+"""Re-plan the failed cases of a benchmark run under changed sampler settings.
 
 Prints how many previously failing cases a setting fixes and how many of a sample of
 previous successes it breaks, the quick check used to try coordination changes before a
 full benchmark run.
 
     python benchmarks/failure_cases.py --set steps_per_level=14 --set max_step=0.022
+    python benchmarks/failure_cases.py --field learned --results benchmarks/results/learned.jsonl --robots 9
+
+Reads the oracle's planner_success.jsonl, or the held-out section of learned_planner.py's
+learned.jsonl (rows of the chosen field only).
 """
 from __future__ import annotations
 
@@ -16,6 +20,7 @@ from pathlib import Path
 
 from lhd.config import PlannerConfig, SamplerConfig
 from lhd.planning.heat_planner import HeatDiffusionPlanner
+from lhd.planning.learned import LearnedFieldProvider
 from lhd.planning.problems import sample_case
 
 
@@ -33,13 +38,17 @@ def main() -> None:
     p.add_argument("--robots", type=int, nargs="+", default=[3, 6, 9])
     p.add_argument("--sample-every", type=int, default=12, help="re-plan every k-th previous success")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="SamplerConfig override")
+    p.add_argument("--field", choices=["oracle", "learned"], default="oracle")
+    p.add_argument("--checkpoint", default=None, help="learned field: default the shipped checkpoint")
     args = p.parse_args()
     rows = [json.loads(line) for line in Path(args.results).read_text().splitlines() if line.strip()]
-    rows = [r for r in rows if r["robots"] in args.robots]
+    rows = [r for r in rows if r["robots"] in args.robots and r.get("section", "heldout") == "heldout"
+            and r.get("planner", f"lhd-{args.field}") == f"lhd-{args.field}"]
     failed = [r for r in rows if not r["success"]]
     passed = [r for r in rows if r["success"]][::args.sample_every]
     overrides = dict(parse_setting(s) for s in args.set)
-    planner = HeatDiffusionPlanner(config=PlannerConfig(sampler=SamplerConfig(**overrides)))
+    provider = LearnedFieldProvider(args.checkpoint) if args.field == "learned" else None
+    planner = HeatDiffusionPlanner(provider, PlannerConfig(sampler=SamplerConfig(**overrides)))
 
     def ok(r):
         return planner.plan(sample_case(r["family"], r["variant"], r["robots"], r["case"]), seed=r["case"]).success
