@@ -26,7 +26,7 @@ def test_fields_once_per_image_and_distinct_instruction(provider, monkeypatch):
     calls = {"encode": 0, "decode": []}
     enc, dec = provider.model.encode, provider.model.decode
     monkeypatch.setattr(provider.model, "encode", lambda *a: calls.__setitem__("encode", calls["encode"] + 1) or enc(*a))
-    monkeypatch.setattr(provider.model, "decode", lambda f, t, m, p: calls["decode"].append(len(t)) or dec(f, t, m, p))
+    monkeypatch.setattr(provider.model, "decode", lambda f, t, *a: calls["decode"].append(len(t)) or dec(f, t, *a))
     tasks = [Task(instruction="go to the apple"), Task(instruction="go to the pear"), Task(instruction="go to the apple")]
     f = provider.fields(scene, tasks)
     assert f.score.shape == (6, 2, 32, 32, 2) and list(f.target_of_robot) == [0, 1, 0]

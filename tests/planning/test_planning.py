@@ -238,3 +238,24 @@ def test_two_robots_pass_each_other_through_a_one_robot_door():
     assert np.linalg.norm(end[0] - goals[0]) < 0.05, end
     stuck = run(replace(cfg, retreat_steps=0))
     assert np.abs(stuck[:, 0]).max() < 0.2, stuck
+
+
+def test_arrival_needs_the_goal_region_when_the_provider_gives_one():
+    """A robot standing at its field's minimum counts as arrived without goal regions, and with
+    them only if the minimum lies in its target's region (a learned field's sink in a door is
+    not a goal): outside it, it stays a travelling robot, with a travelling robot's priority."""
+    from lhd.planning.sampler import annealed_langevin
+    sigma = np.array([0.02, 0.05])
+    sink = np.array([0.3, 0.0])
+    c = cell_centres((32, 32))
+    score = (-(c[None] - sink) / sigma[:, None, None, None] ** 2)[:, None]
+    far = lambda p: np.full(len(p), 1.0)
+    cfg = SamplerConfig(steps_per_level=2, settle_steps=0)
+
+    def arrived(region):
+        return annealed_langevin(sink[None], score, sigma, np.array([0]), cfg, RobotConfig(), far,
+                                 lambda a, b: far(a), np.random.default_rng(0), region).arrived[0]
+
+    here = np.linalg.norm(c - sink, axis=-1) < 0.1
+    assert arrived(None) and arrived(here[None])
+    assert not arrived(~here[None])

@@ -35,6 +35,8 @@ class ScoreFields:
     reachable: np.ndarray | None
     insulated: np.ndarray | None
     obstacles: np.ndarray | None = None      # (H, W) predicted obstacle mask (learned); None: the scene's own
+    goal_regions: np.ndarray | None = None   # (K, H, W) bool: where target k's robots may count as arrived
+                                             # (learned: the grounding head's map); None: anywhere
 
     @property
     def shape(self) -> tuple[int, int]:

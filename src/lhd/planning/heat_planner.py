@@ -51,7 +51,7 @@ class HeatDiffusionPlanner:
             point_clearance, seg_clearance = scene.clearance, (lambda a, b: segment_clearance(scene, a, b))
         rng = np.random.default_rng(seed)
         result = annealed_langevin(problem.starts, fields.score, fields.sigma, fields.target_of_robot, cfg, robot,
-                                   point_clearance, seg_clearance, rng)
+                                   point_clearance, seg_clearance, rng, fields.goal_regions)
         t2 = time.perf_counter()
         times, states = time_stamps(result.states, cfg.max_speed)
         n = problem.num_robots

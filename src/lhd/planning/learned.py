@@ -4,7 +4,8 @@ Per plan call the network runs once per image (encoder, cached by image) and onc
 per distinct instruction (decoder + read-out of every level in one pass), never per
 Langevin step. The scene's mask and goal positions, when it has them, are not read
 here: they only validate the plan afterwards. The network's own obstacle prediction
-serves the sampler's safety shield and the start check.
+serves the sampler's safety shield and the start check, and its grounding map decides
+where a robot may count as arrived.
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from typing import Sequence
 
 import numpy as np
 import torch
+import torch.nn.functional as F_
 
 from lhd.config import TrainConfig
 from lhd.model.checkpoint import load_checkpoint
@@ -31,22 +33,31 @@ SHIPPED_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "m
 
 
 class LearnedFieldProvider:
-    """Score fields from the ScoreNet: score = F / sigma at the training levels."""
+    """Score fields from the ScoreNet: score = F / sigma at the training levels.
+
+    goal_gate: a robot counts as arrived only on the grounding head's goal map of its
+    instruction (ScoreFields.goal_regions), not wherever the field is small: the learned
+    field also has small values in doors and at aisle ends, where a robot taken for
+    arrived stops, yields to every other robot and blocks the passage.
+    """
     name = "learned"
 
-    def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", cache_size: int = 8):
+    def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", cache_size: int = 8,
+                 goal_gate: bool = True):
         ck = load_checkpoint(checkpoint or SHIPPED_CHECKPOINT, device=device)
-        self._setup(ck.model, ck.config, device, cache_size)
+        self._setup(ck.model, ck.config, device, cache_size, goal_gate)
         self.checkpoint = ck.path
 
     @classmethod
-    def from_model(cls, model: ScoreNet, config: TrainConfig, device="cpu", cache_size: int = 8) -> "LearnedFieldProvider":
+    def from_model(cls, model: ScoreNet, config: TrainConfig, device="cpu", cache_size: int = 8,
+                   goal_gate: bool = True) -> "LearnedFieldProvider":
         self = cls.__new__(cls)
-        self._setup(model, config, device, cache_size)
+        self._setup(model, config, device, cache_size, goal_gate)
         self.checkpoint = None
         return self
 
-    def _setup(self, model, config: TrainConfig, device, cache_size):
+    def _setup(self, model, config: TrainConfig, device, cache_size, goal_gate):
+        self.goal_gate = goal_gate
         self.model, self.config = model.eval(), config
         self.device = torch.device(device)
         self.encoder = load_encoder(config.model.text_encoder, config.model.max_tokens)
@@ -83,6 +94,13 @@ class LearnedFieldProvider:
 
     def predict(self, image: np.ndarray, instructions: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
         """(F (L, K, H, W, 2) = sigma * score, obstacle mask (H, W)) for K instructions."""
+        f, obstacles, _ = self.predict_with_goals(image, instructions)
+        return f, obstacles
+
+    def predict_with_goals(self, image: np.ndarray,
+                           instructions: Sequence[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """predict() plus the grounding head's goal map (K, H, W) bool: cells the network places an
+        instance of the instructed object on (goal logit > 0), grown by one cell."""
         t0 = time.perf_counter()
         feats, obstacles, _ = self._image_features(image)
         t1 = time.perf_counter()
@@ -92,11 +110,14 @@ class LearnedFieldProvider:
         mask = torch.from_numpy(text.mask).to(self.device)
         pooled = torch.from_numpy(text.pooled).to(self.device)
         with torch.no_grad():
-            basis = self.model.decode(feats.expand(torch.zeros(len(tok), dtype=torch.long)), tok, mask, pooled)
+            per_text = feats.expand(torch.zeros(len(tok), dtype=torch.long))
+            goal_logits = self.model.ground(per_text, pooled)            # (K, 1, H, W)
+            basis = self.model.decode(per_text, tok, mask, pooled, goal_logits)
             f = self.model.field(basis, self._sigma_t)                    # (K, L, H, W, 2)
+            goals = F_.max_pool2d((goal_logits > 0).float(), 3, stride=1, padding=1)[:, 0] > 0
         out = f.permute(1, 0, 2, 3, 4).cpu().numpy()
         self.last_timings = {"image_encoder": t1 - t0, "text": t2 - t1, "network": time.perf_counter() - t2 + t1 - t0}
-        return out, obstacles
+        return out, obstacles, goals.cpu().numpy()
 
     def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
         labels: dict[str, int] = {}
@@ -110,10 +131,11 @@ class LearnedFieldProvider:
                 labels[t.instruction] = len(texts)
                 texts.append(t.instruction)
             target.append(labels[t.instruction])
-        f, obstacles = self.predict(scene.image, texts)
+        f, obstacles, goals = self.predict_with_goals(scene.image, texts)
         score = f / self.sigma.astype(np.float32)[:, None, None, None, None]
         sources = tuple(self._goal_candidates(scene, Task(instruction=t)) for t in texts)
-        return ScoreFields(self.sigma, score, np.array(target), sources, None, None, obstacles)
+        return ScoreFields(self.sigma, score, np.array(target), sources, None, None, obstacles,
+                           goals if self.goal_gate else None)
 
     @staticmethod
     def _goal_candidates(scene: Scene, task: Task) -> np.ndarray:

@@ -28,7 +28,8 @@ plain version (see docs in README "Planner"):
   for stall_steps, the lower-priority one backs away along -s for retreat_steps, so
   the other can pass through the door or lane they share;
 * settling: after the last level, steps at sigma_min continue while any robot is
-  not yet at its field's minimum (|s| sigma^2 < arrive_tol), up to settle_steps.
+  not yet at its field's minimum (|s| sigma^2 < arrive_tol and, where the provider
+  gives goal regions, on one of them), up to settle_steps.
 """
 from __future__ import annotations
 
@@ -222,12 +223,14 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
                       cfg: SamplerConfig, robot: RobotConfig,
                       point_clearance: Callable[[np.ndarray], np.ndarray],
                       segment_clearance: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                      rng: np.random.Generator) -> SampleResult:
+                      rng: np.random.Generator, goal_region: np.ndarray | None = None) -> SampleResult:
     """Sample trajectories from the score fields.
 
     starts (N, 2); score (L, K, H, W, 2); sigma (L,) ascending; target (N,) field per robot;
     point_clearance(p) -> (N,) obstacle/border distance of points; segment_clearance(p0, p1) -> (N,)
-    its minimum along each segment (exact; only called for robots near an obstacle).
+    its minimum along each segment (exact; only called for robots near an obstacle);
+    goal_region (K, H, W) bool or None: a robot of target k counts as arrived only where one of
+    the 4 cells of its read-out is in region k (None: wherever its field is at a minimum).
     """
     x = np.array(starts, dtype=float)
     n = len(x)
@@ -243,8 +246,13 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
     stall = np.zeros(n, dtype=int)             # consecutive steps a travelling robot has not moved
     retreat = np.zeros(n, dtype=int)           # steps left that a robot backs away along -s
 
+    region = None if goal_region is None else np.asarray(goal_region, dtype=bool).reshape(-1)
+
     def arrived_at(idx, wts):
-        return norm(read(flat[0], offset, idx, wts)) * sigma[0] ** 2 < arrive_tol
+        at_minimum = norm(read(flat[0], offset, idx, wts)) * sigma[0] ** 2 < arrive_tol
+        if region is None:
+            return at_minimum
+        return at_minimum & region[idx + offset[:, None]].any(axis=1)
 
     schedule = [lvl for lvl in range(len(sigma) - 1, -1, -1) for _ in range(cfg.steps_per_level)]
     schedule += [0] * cfg.settle_steps
