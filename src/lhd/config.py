@@ -75,6 +75,7 @@ class SamplerConfig:
     yield_weight: float = 0.35    # share of a pair's repulsion taken by the higher-priority robot
     swirl: float = 0.6            # tangential (right-hand) share of repulsion that breaks head-on symmetry
     arrive_tol: float | None = None  # a robot counts as arrived within this distance; None -> goal_eps / 2
+    settle_tol: float | None = None  # settling goes on until every robot is within this; None -> goal_eps / 5
     stall_steps: int = 10         # two travelling robots face to face, both still this many steps: a deadlock
     retreat_steps: int = 15       # ... the lower-priority one backs away along -s this many steps (0: never)
     goal_eps: float = 0.05        # success: final distance to goal <= goal_eps
@@ -94,8 +95,9 @@ class SamplerConfig:
                               f"{self.stall_steps}")
         if not 0 <= self.yield_weight <= 1:
             raise ConfigError(f"yield_weight must be in [0, 1], got {self.yield_weight}")
-        if self.arrive_tol is not None and not self.arrive_tol > 0:
-            raise ConfigError(f"arrive_tol must be positive, got {self.arrive_tol}")
+        for name in ("arrive_tol", "settle_tol"):
+            if getattr(self, name) is not None and not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
         if self.d_margin_factor < 1.0:
             raise ConfigError("d_margin_factor must be >= 1 (d_margin slightly larger than d_safe)")
         return self

@@ -259,3 +259,29 @@ def test_arrival_needs_the_goal_region_when_the_provider_gives_one():
     here = np.linalg.norm(c - sink, axis=-1) < 0.1
     assert arrived(None) and arrived(here[None])
     assert not arrived(~here[None])
+
+
+def test_settling_closes_in_on_the_goal_after_arrival():
+    """A robot 0.02 from its field's minimum has arrived (arrive_tol 0.025); settling stops at
+    once when settle_tol is as loose, and goes on until it is within settle_tol (0.01 by
+    default) otherwise."""
+    from dataclasses import replace
+    from lhd.planning.sampler import annealed_langevin
+    sigma = np.array([0.02, 0.05])
+    sink = np.array([0.3, 0.0])
+    c = cell_centres((64, 64))
+    score = (-(c[None] - sink) / sigma[:, None, None, None] ** 2)[:, None]
+    far = lambda p: np.full(len(p), 1.0)
+    cfg = SamplerConfig(steps_per_level=1, noise_scale=0.0)
+
+    def end(sampler):
+        r = annealed_langevin(np.array([[0.28, 0.0]]), score, sigma, np.array([0]), sampler, RobotConfig(), far,
+                              lambda a, b: far(a), np.random.default_rng(0))
+        return np.linalg.norm(r.states[-1, 0] - sink), len(r.states)
+
+    loose, steps_loose = end(replace(cfg, settle_tol=0.025))
+    tight, steps_tight = end(cfg)
+    assert steps_loose == 3 and loose > 0.015
+    assert tight < 0.0105 and steps_tight > steps_loose
+    with pytest.raises(Exception, match="settle_tol"):
+        SamplerConfig(settle_tol=-1.0).validate()

@@ -29,7 +29,10 @@ plain version (see docs in README "Planner"):
   the other can pass through the door or lane they share;
 * settling: after the last level, steps at sigma_min continue while any robot is
   not yet at its field's minimum (|s| sigma^2 < arrive_tol and, where the provider
-  gives goal regions, on one of them), up to settle_steps.
+  gives goal regions, on one of them) or not yet within settle_tol of it, up to
+  settle_steps. The distance estimate sigma_min^2 |s| reads low a few cells out (the
+  implicit solver's tail, learned alike: 0.025 at about 0.045), so a robot that has just
+  "arrived" may stand at nearly goal_eps; the tighter settle_tol lets it close in.
 """
 from __future__ import annotations
 
@@ -237,6 +240,7 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
     d_safe = robot.safe_distance
     d_margin = cfg.d_margin_factor * d_safe
     arrive_tol = cfg.goal_eps / 2 if cfg.arrive_tol is None else cfg.arrive_tol
+    settle_tol = cfg.goal_eps / 5 if cfg.settle_tol is None else cfg.settle_tol
     states, levels = [x.copy()], []
     held = 0
     n_lvl, k_t, h, w, _ = score.shape
@@ -248,8 +252,8 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
 
     region = None if goal_region is None else np.asarray(goal_region, dtype=bool).reshape(-1)
 
-    def arrived_at(idx, wts):
-        at_minimum = norm(read(flat[0], offset, idx, wts)) * sigma[0] ** 2 < arrive_tol
+    def arrived_at(idx, wts, tol=arrive_tol):
+        at_minimum = norm(read(flat[0], offset, idx, wts)) * sigma[0] ** 2 < tol
         if region is None:
             return at_minimum
         return at_minimum & region[idx + offset[:, None]].any(axis=1)
@@ -260,7 +264,7 @@ def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, 
     for k, level in enumerate(schedule):
         idx, wts = bilinear_weights(x, (h, w))
         arrived = arrived_at(idx, wts)
-        if k >= main_steps and arrived.all():
+        if k >= main_steps and arrived.all() and (settle_tol >= arrive_tol or arrived_at(idx, wts, settle_tol).all()):
             break
         alpha = cfg.step_scale * sigma[level]
         s = read(flat[level], offset, idx, wts)
