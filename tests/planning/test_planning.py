@@ -240,25 +240,30 @@ def test_two_robots_pass_each_other_through_a_one_robot_door():
     assert np.abs(stuck[:, 0]).max() < 0.2, stuck
 
 
+def _one_robot_to_a_sink(shape, sink):
+    """run(start, cfg, region=None) -> SampleResult of one robot on Gaussian fields (sigma 0.02, 0.05)
+    toward `sink` in open space (H, W = shape)."""
+    from lhd.planning.sampler import annealed_langevin
+    sigma = np.array([0.02, 0.05])
+    score = (-(cell_centres(shape)[None] - sink) / sigma[:, None, None, None] ** 2)[:, None]
+    far = lambda p: np.full(len(p), 1.0)
+
+    def run(start, cfg, region=None):
+        return annealed_langevin(np.array([start]), score, sigma, np.array([0]), cfg, RobotConfig(), far,
+                                 lambda a, b: far(a), np.random.default_rng(0), region)
+    return run
+
+
 def test_arrival_needs_the_goal_region_when_the_provider_gives_one():
     """A robot standing at its field's minimum counts as arrived without goal regions, and with
     them only if the minimum lies in its target's region (a learned field's sink in a door is
     not a goal): outside it, it stays a travelling robot, with a travelling robot's priority."""
-    from lhd.planning.sampler import annealed_langevin
-    sigma = np.array([0.02, 0.05])
     sink = np.array([0.3, 0.0])
-    c = cell_centres((32, 32))
-    score = (-(c[None] - sink) / sigma[:, None, None, None] ** 2)[:, None]
-    far = lambda p: np.full(len(p), 1.0)
+    run = _one_robot_to_a_sink((32, 32), sink)
     cfg = SamplerConfig(steps_per_level=2, settle_steps=0)
-
-    def arrived(region):
-        return annealed_langevin(sink[None], score, sigma, np.array([0]), cfg, RobotConfig(), far,
-                                 lambda a, b: far(a), np.random.default_rng(0), region).arrived[0]
-
-    here = np.linalg.norm(c - sink, axis=-1) < 0.1
-    assert arrived(None) and arrived(here[None])
-    assert not arrived(~here[None])
+    here = np.linalg.norm(cell_centres((32, 32)) - sink, axis=-1) < 0.1
+    assert run(sink, cfg).arrived[0] and run(sink, cfg, here[None]).arrived[0]
+    assert not run(sink, cfg, ~here[None]).arrived[0]
 
 
 def test_settling_closes_in_on_the_goal_after_arrival():
@@ -266,22 +271,11 @@ def test_settling_closes_in_on_the_goal_after_arrival():
     once when settle_tol is as loose, and goes on until it is within settle_tol (0.01 by
     default) otherwise."""
     from dataclasses import replace
-    from lhd.planning.sampler import annealed_langevin
-    sigma = np.array([0.02, 0.05])
     sink = np.array([0.3, 0.0])
-    c = cell_centres((64, 64))
-    score = (-(c[None] - sink) / sigma[:, None, None, None] ** 2)[:, None]
-    far = lambda p: np.full(len(p), 1.0)
+    run = _one_robot_to_a_sink((64, 64), sink)
     cfg = SamplerConfig(steps_per_level=1, noise_scale=0.0)
-
-    def end(sampler):
-        r = annealed_langevin(np.array([[0.28, 0.0]]), score, sigma, np.array([0]), sampler, RobotConfig(), far,
-                              lambda a, b: far(a), np.random.default_rng(0))
-        return np.linalg.norm(r.states[-1, 0] - sink), len(r.states)
-
-    loose, steps_loose = end(replace(cfg, settle_tol=0.025))
-    tight, steps_tight = end(cfg)
-    assert steps_loose == 3 and loose > 0.015
-    assert tight < 0.0105 and steps_tight > steps_loose
+    loose, tight = run([0.28, 0.0], replace(cfg, settle_tol=0.025)).states, run([0.28, 0.0], cfg).states
+    assert len(loose) == 3 and np.linalg.norm(loose[-1, 0] - sink) > 0.015
+    assert np.linalg.norm(tight[-1, 0] - sink) < 0.0105 and len(tight) > len(loose)
     with pytest.raises(Exception, match="settle_tol"):
         SamplerConfig(settle_tol=-1.0).validate()
