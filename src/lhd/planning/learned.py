@@ -92,15 +92,10 @@ class LearnedFieldProvider:
     def clearance(self, scene: Scene) -> GridClearance:
         return self._image_features(scene.image)[2]
 
-    def predict(self, image: np.ndarray, instructions: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
-        """(F (L, K, H, W, 2) = sigma * score, obstacle mask (H, W)) for K instructions."""
-        f, obstacles, _ = self.predict_with_goals(image, instructions)
-        return f, obstacles
-
-    def predict_with_goals(self, image: np.ndarray,
-                           instructions: Sequence[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """predict() plus the grounding head's goal map (K, H, W) bool: cells the network places an
-        instance of the instructed object on (goal logit > 0), grown by one cell."""
+    def predict(self, image: np.ndarray, instructions: Sequence[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For K instructions: F (L, K, H, W, 2) = sigma * score, the obstacle mask (H, W), and the
+        grounding head's goal map (K, H, W) bool (cells the network places an instance of the
+        instructed object on, goal logit > 0, grown by one cell)."""
         t0 = time.perf_counter()
         feats, obstacles, _ = self._image_features(image)
         t1 = time.perf_counter()
@@ -131,7 +126,7 @@ class LearnedFieldProvider:
                 labels[t.instruction] = len(texts)
                 texts.append(t.instruction)
             target.append(labels[t.instruction])
-        f, obstacles, goals = self.predict_with_goals(scene.image, texts)
+        f, obstacles, goals = self.predict(scene.image, texts)
         score = f / self.sigma.astype(np.float32)[:, None, None, None, None]
         sources = tuple(self._goal_candidates(scene, Task(instruction=t)) for t in texts)
         return ScoreFields(self.sigma, score, np.array(target), sources, None, None, obstacles,
