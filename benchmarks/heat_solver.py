@@ -63,7 +63,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--family", default="room")
     p.add_argument("--variant", type=int, default=3)
-    p.add_argument("--repeats", type=int, default=20)
+    p.add_argument("--repeats", type=int, default=20, help="timed solves of ours per round")
+    p.add_argument("--rounds", type=int, default=7, help="interleaved rounds (explicit once, ours --repeats times)")
     args = p.parse_args()
     scene = benchmark_scene(args.family, args.variant)
     cfg = HeatConfig()
@@ -74,17 +75,25 @@ def main() -> None:
     u0 = splat_sources(np.array([o.position for o in scene.instances("apple")]), ins)
 
     t0 = time.perf_counter()
-    solver = SplitHeatSolver(ins, dx, dy)
+    solver = SplitHeatSolver(ins, dx, dy, cfg)
 
     def solve(u):
-        return solver.solve_config(u, times, cfg)
+        return solver.solve(u, times)
 
     ours = solve(u0[None])[:, 0]
     t_setup = time.perf_counter() - t0
-    t_ours = timed(lambda: solve(u0[None]), args.repeats)
     u9 = np.stack([u0] * 9)
-    t_ours9 = timed(lambda: solve(u9), max(3, args.repeats // 4)) / 9
-    t_expl = timed(lambda: explicit_euler(u0, ins, dx, times), 3)
+    # interleaved rounds: this machine's speed drifts over seconds, so each round times both
+    # solvers back to back and the speed-up is the median of the per-round ratios
+    rounds = []
+    for _ in range(args.rounds):
+        t_e = timed(lambda: explicit_euler(u0, ins, dx, times), 1)
+        t_o = timed(lambda: solve(u0[None]), args.repeats)
+        t_o9 = timed(lambda: solve(u9), max(3, args.repeats // 4)) / 9
+        rounds.append((t_e, t_o, t_o9))
+    t_expl, t_ours, t_ours9 = (float(np.median(c)) for c in zip(*rounds))
+    ratios = np.array([e / o for e, o, _ in rounds])
+    ratios9 = np.array([e / o9 for e, _, o9 in rounds])
     expl = explicit_euler(u0, ins, dx, times)
     t0 = time.perf_counter()
     ref = reference(u0, ins, dx, dy, times)
@@ -96,14 +105,16 @@ def main() -> None:
           f"one source set ('go to the apple'), fine reference: expm_multiply ({t_ref:.1f} s)")
     print("| solver | time per source set ms | speed-up | max rel. L1 error of u | mean weighted score error | min u>0 in free cells |")
     print("|---|---|---|---|---|---|")
-    for name, t, e, u in (("explicit Euler, dt = dx^2/4, from t=0 per level", t_expl, e_expl, expl),
-                          ("lhd split solver (warm)", t_ours, e_ours, ours)):
+    spread = lambda r: f"{np.median(r):.1f}x (rounds {r.min():.0f}-{r.max():.0f}x)"
+    for name, t, sp, e, u in (("explicit Euler, dt = dx^2/4, from t=0 per level", t_expl, "1.0x", e_expl, expl),
+                              ("lhd split solver (warm)", t_ours, spread(ratios), e_ours, ours)):
         pos = u[:, ~ins]
-        print(f"| {name} | {t * 1e3:.1f} | {t_expl / t:.1f}x | {e[0]:.4f} | {e[1]:.4f} | "
+        print(f"| {name} | {t * 1e3:.2f} | {sp} | {e[0]:.4f} | {e[1]:.4f} | "
               f"{(pos > 0).mean() * 100:.1f}% of cells, min {pos[pos > 0].min():.1e} |")
-    print(f"| lhd split solver, 9 source sets batched | {t_ours9 * 1e3:.1f} | {t_expl / t_ours9:.1f}x | | | |")
-    print(f"explicit steps: {n_steps}; lhd one-off setup per map (LU factorisations, kernels): {t_setup * 1e3:.0f} ms")
-    ratio = t_expl / t_ours
+    print(f"| lhd split solver, 9 source sets batched | {t_ours9 * 1e3:.2f} | {spread(ratios9)} | | | |")
+    print(f"explicit steps: {n_steps}; lhd one-off setup per map (LU factorisations, kernels): {t_setup * 1e3:.0f} ms; "
+          f"{args.rounds} interleaved rounds, times are medians")
+    ratio = float(np.median(ratios))
     print(f"target >= 100x at equal or better accuracy: {ratio:.1f}x "
           f"({'met' if ratio >= 100 else 'MISSED'}), accuracy "
           f"{'better' if e_ours[0] <= e_expl[0] and e_ours[1] <= e_expl[1] else 'NOT better'}; "

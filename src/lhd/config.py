@@ -47,17 +47,26 @@ class HeatConfig:
     num_levels: int = 20          # L noise levels (paper: 20)
     sigma_min: float = 0.02       # smallest sigma (units)
     sigma_max: float = 1.0        # largest sigma (units)
-    substeps: int = 1             # backward-Euler steps between consecutive levels (small and large sigma)
-    split_substeps: int = 2       # Strang steps between consecutive middle levels (exact 1-D kernels)
-    first_substeps: int = 2       # steps from t = 0 to the first level
+    # time stepping of lhd.heat.solver.SplitHeatSolver (its docstring says why each method where)
+    first_substeps: int = 2       # backward-Euler steps from t = 0 to the first level
+    exact_from_cells: float = 0.7 # later levels with sigma >= this many cells: exact 1-D steps in Strang splitting
+    smooth_from_sigma: float = 0.33  # levels with sigma >= this (units): backward Euler again
+    substeps: int = 1             # backward-Euler steps per level after the first
+    split_substeps: int = 2       # Strang steps per split level of sigma in [band_from_cells, band_to_cells)
+    split_substeps_outside: int = 1  # Strang steps per split level outside that band
+    band_from_cells: float = 2.5
+    band_to_cells: float = 4.5
 
     def validate(self) -> "HeatConfig":
         if self.num_levels < 1:
             raise ConfigError(f"num_levels must be >= 1, got {self.num_levels}")
         if not 0 < self.sigma_min <= self.sigma_max:
             raise ConfigError(f"need 0 < sigma_min <= sigma_max, got {self.sigma_min}, {self.sigma_max}")
-        if min(self.substeps, self.split_substeps, self.first_substeps) < 1:
-            raise ConfigError("substeps, split_substeps and first_substeps must be >= 1")
+        if min(self.substeps, self.split_substeps, self.split_substeps_outside, self.first_substeps) < 1:
+            raise ConfigError("substeps, split_substeps, split_substeps_outside and first_substeps must be >= 1")
+        if not (self.exact_from_cells >= 0 and self.smooth_from_sigma > 0 and 0 <= self.band_from_cells <= self.band_to_cells):
+            raise ConfigError("need exact_from_cells >= 0, smooth_from_sigma > 0 and 0 <= band_from_cells <= band_to_cells, got "
+                              f"{self.exact_from_cells}, {self.smooth_from_sigma}, {self.band_from_cells}, {self.band_to_cells}")
         return self
 
 

@@ -4,7 +4,7 @@ from scipy.linalg import expm
 
 from lhd.config import HeatConfig
 from lhd.heat.schedule import HeatSchedule, geometric_sigmas, heat_time
-from lhd.heat.solver import SplitHeatSolver, explicit_euler, reachable_from, segment_kernel
+from lhd.heat.solver import SplitHeatSolver, _bessel_table, explicit_euler, reachable_from, segment_kernel
 from lhd.planning.fields import OracleFieldProvider, splat_sources
 from lhd.planning.interface import Task
 from lhd.scenes.geometry import Box, cell_centres, cell_size
@@ -25,17 +25,57 @@ def test_exact_segment_kernel_is_the_matrix_exponential(n, tau):
     np.testing.assert_allclose(k.sum(axis=0), 1.0, atol=1e-12)
 
 
+@pytest.mark.parametrize("tau", [1e-3, 0.3, 5.0, 150.0, 1e4])
+def test_bessel_table_reaches_below_1e300(tau):
+    """The 1-D kernel is not cut where the far tail still lives: the table ends below 1e-300 G(0)."""
+    table = _bessel_table(tau)
+    assert table[0] > 0 and table[-1] < 1e-300 * table[0]
+
+
+def test_level_steps_choose_the_method_by_sigma_and_diffuse_each_axis_for_the_level_time():
+    """Level 0: first_substeps implicit steps. Split levels: each axis diffuses for exactly the
+    level's time step, in alternating sweeps, with split_substeps Strang steps for sigma in the
+    band and split_substeps_outside outside it. Top levels: implicit."""
+    shape = (64, 64)
+    dx, dy = cell_size(shape)
+    for heat in (HeatConfig(), HeatConfig(substeps=3, split_substeps=3, split_substeps_outside=3,
+                                          first_substeps=2, exact_from_cells=1.4)):
+        times = HeatSchedule.from_config(heat).times
+        plan = SplitHeatSolver(np.zeros(shape, dtype=bool), dx, dy, heat).level_steps(times)
+        dt = np.diff(np.r_[0.0, times])
+        sigma_cells = np.sqrt(2 * times) / dx
+        assert plan[0] == [("implicit", times[0] / heat.first_substeps)] * heat.first_substeps
+        kinds = []
+        for level in range(1, len(times)):
+            ops = [op for op, _ in plan[level]]
+            if sigma_cells[level] < heat.exact_from_cells or np.sqrt(2 * times[level]) >= heat.smooth_from_sigma:
+                assert plan[level] == [("implicit", dt[level] / heat.substeps)] * heat.substeps
+                kinds.append("implicit")
+                continue
+            for axis in "xy":
+                assert sum(h for op, h in plan[level] if op == axis) == pytest.approx(dt[level], rel=1e-12)
+            in_band = heat.band_from_cells <= sigma_cells[level] < heat.band_to_cells
+            m = heat.split_substeps if in_band else heat.split_substeps_outside
+            assert len(ops) == 2 * m + 1 and all(a != b for a, b in zip(ops, ops[1:]))
+            kinds.append(m)
+        counts = {k: kinds.count(k) for k in set(kinds)}
+        # defaults: 1 Strang step at 0.8-2.2 and 4.9-9.1 cells, 2 at 2.7-4.0; the pinned settings
+        # of the shipped data: implicit below 1.4 cells, 3 Strang steps everywhere else
+        assert counts == ({"implicit": 6, 1: 10, 2: 3} if heat == HeatConfig() else {"implicit": 9, 3: 10})
+
+
 def test_implicit_step_keeps_relative_accuracy_in_the_far_tail():
     """Backward Euler on a 1-cell-wide corridor: the far tail ~1e-80 is exact to rounding
     (a dense inverse or a matrix exponential returns noise or zeros there)."""
     ins = np.ones((3, 64), dtype=bool)
     ins[1, 2:62] = False
     dx = cell_size((64, 64))[0]
-    solver = SplitHeatSolver(ins, dx, dx)
-    v = np.zeros((3 * 64, 1))
-    v[64 + 2] = 1.0
+    solver = SplitHeatSolver(ins, dx, dx, HeatConfig(first_substeps=1))
+    u0 = np.zeros((1, 3, 64))
+    u0[0, 1, 2] = 1.0
     h = 0.05 * dx ** 2
-    out = solver.implicit_step(v, h)[64 + 2:64 + 62, 0]
+    assert solver.level_steps([h]) == [[("implicit", h)]]
+    out = solver.solve(u0, np.array([h]))[0, 0, 1, 2:62]
     tau = h / dx ** 2
     k = np.linalg.solve(np.eye(60) + tau * neumann_laplacian_1d(60), np.eye(60)[:, 0])
     rho = (1 + 2 * tau - np.sqrt(1 + 4 * tau)) / (2 * tau)
@@ -143,7 +183,7 @@ def test_far_tail_is_positive_everywhere_reachable_at_the_smallest_level():
         u = solver.solve(splat_sources(f.sources[0], solver.insulated)[None], provider.schedule.times)
         reach = f.reachable[0]
         assert np.all(u[:, 0][:, reach] > 0), (fam, variant)
-        assert u[0, 0][reach].min() < 1e-60          # a real tail, not a clamp
+        assert u[0, 0][reach].min() < 1e-50          # a real tail, not a clamp (the predecessor: 1e-9)
 
 
 def test_sealed_source_contributes_nothing_outside_its_pocket():

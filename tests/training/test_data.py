@@ -58,10 +58,13 @@ def test_symmetries_match_the_heat_field_of_the_transformed_scene():
     from lhd.scenes.geometry import Box
     from lhd.scenes.objects import ObjectInstance
     from lhd.scenes.scene import make_scene
-    from lhd.config import HeatConfig
+    import json
+    from pathlib import Path
+    from lhd.config import TrainConfig
     # the shipped data's heat settings: 3 split steps per level keep the splitting error (which
     # depends on the axis order, so on the transpose) well under the tolerance
-    provider = OracleFieldProvider(HeatConfig(substeps=3, split_substeps=3))
+    shipped = json.loads((Path(__file__).resolve().parents[2] / "configs" / "shipped.json").read_text())
+    provider = OracleFieldProvider(TrainConfig.from_dict(shipped).heat)
     boxes, g = [Box(0.3, 0.2, 0.2, 0.5), Box(-0.4, -0.3, 0.5, 0.1)], (0.5, -0.4)
 
     def t(k, p):

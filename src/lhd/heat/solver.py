@@ -5,26 +5,33 @@ conducts; faces touching an insulator or the map border carry zero flux.
 
 Time, chained from t = 0 through the level times:
 
-* small levels (sigma below `exact_from_cells` cells): unsplit 2-D backward
-  Euler, (I + h L) u_new = u_old, with a sparse LU factorised once per step size
-  and cached. I + h L is a diagonally dominant M-matrix: its inverse is positive
-  and the LU sweeps only add positive terms, so the far tail keeps full relative
+* the first level: unsplit 2-D backward Euler from the point sources,
+  (I + h L) u_new = u_old, with a sparse LU factorised once per step size and
+  cached. I + h L is a diagonally dominant M-matrix: its inverse is positive and
+  the LU sweeps only add positive terms, so the far tail keeps full relative
   accuracy (about 1e-100 at 100+ cells geodesic distance on 64x64, never a
   clamp, no checkerboard, no exact zeros) and its log-gradient follows the
-  geodesic. An exact kernel would underflow to 0 there at these sigma.
-* middle levels (up to sigma = `smooth_from_sigma`): exact 1-D steps exp(-tau L_1d) in Strang splitting
-  a(h/2) b(h) a(h/2). Each acts on every run ("segment") of free cells of a row
-  or column with a dense kernel in closed form, the lattice heat kernel
-  G(d) = exp(-2 tau) I_d(2 tau) folded by the method of images (reflecting ends
-  = zero flux), tau = h / dx^2. In open space the axes commute, so these steps
+  geodesic. An exact kernel from a point would underflow to 0 there at this sigma;
+  every later step only moves a tail that is already there.
+* middle levels (up to sigma = `smooth_from_sigma`): exact 1-D steps exp(-tau L_1d)
+  in Strang splitting a(h/2) b(h) a(h/2). Each acts on every run ("segment") of
+  free cells of a row or column with a dense kernel in closed form, the lattice heat
+  kernel G(d) = exp(-2 tau) I_d(2 tau) folded by the method of images (reflecting
+  ends = zero flux), tau = h / dx^2. In open space the axes commute, so these steps
   have no time error at all: the field is the lattice heat kernel, Gaussian to
-  lattice accuracy; splitting error appears only at obstacle corners.
-
+  lattice accuracy; splitting error appears only at obstacle corners. Two Strang
+  steps per level for sigma in [2.5, 4.5) cells, one elsewhere: with one there,
+  the navigation test fails on shelf aisles (sigma 2.7-4 cells); below 2.5 cells a
+  level's step is about a cell long and one suffices; above 4.5 cells (the upper
+  half of the levels) one gives the oracle planner the same team success at 9
+  robots and a better one at 30 than two (benchmarks/planner_success.py).
 * large levels: unsplit backward Euler again. There the field is smooth and the
   split steps would be long (tau of tens of cells^2), and their splitting error at
   obstacle corners grows with tau (measured against the exact matrix exponential:
   30-90% score error at the top levels with split steps, about 10% with three
   implicit steps per level; benchmarks/heat_solver.py prints the errors).
+
+Step counts and the thresholds between the three methods are lhd.config.HeatConfig's.
 
 Every kernel entry is positive and column-stochastic, so heat is conserved
 exactly and positivity is preserved. Kernels depend only on (segment length,
@@ -39,12 +46,15 @@ import numpy as np
 from scipy import ndimage, sparse, special
 from scipy.sparse.linalg import splu
 
+from lhd.config import HeatConfig
+
 
 # -- exact 1-D kernels --------------------------------------------------------------------
 @lru_cache(maxsize=512)
 def _bessel_table(tau: float) -> np.ndarray:
-    """G(d) = exp(-2 tau) I_d(2 tau) for d = 0 .. D, past D it is negligible (< 1e-300 G(0))."""
-    return special.ive(np.arange(int(12.0 * np.sqrt(tau) + 40.0) + 1), 2.0 * tau)
+    """G(d) = exp(-2 tau) I_d(2 tau) for d = 0 .. D = 53 sqrt(tau) + 200; past D,
+    G(d) < 1e-300 G(0) (tested for tau from 1e-3 to 1e4), so the far tail is not cut."""
+    return special.ive(np.arange(int(53.0 * np.sqrt(tau) + 200.0) + 1), 2.0 * tau)
 
 
 @lru_cache(maxsize=4096)
@@ -112,102 +122,168 @@ def laplacian(insulated: np.ndarray, dx: float, dy: float) -> sparse.csc_matrix:
     return (sparse.diags(-np.asarray(off.sum(axis=1)).ravel()) + off).tocsc()
 
 
+def _implicit_op(lu, gather: np.ndarray | None):
+    """Backward Euler (I + h L) v_new = v, v taken to the free-cell order first."""
+    if gather is None:
+        return lu.solve
+    return lambda v: lu.solve(np.take(v, gather, axis=0))
+
+
+def _sweep_op(gather: np.ndarray, buffers: tuple, blocks: list):
+    """Exact 1-D kernels on every run: v gathered into buffers[0] in the axis's order, each
+    (kernel, source view, target view) block multiplied into buffers[1]."""
+    def sweep(v):
+        np.take(v, gather, axis=0, out=buffers[0])
+        for kernel, src, dst in blocks:
+            np.matmul(kernel, src, out=dst)
+        return buffers[1]
+    return sweep
+
+
 @dataclass
 class SplitHeatSolver:
-    """Heat solver for one insulator mask (H, W) on a grid of cell size (dx, dy) units."""
+    """Heat solver for one insulator mask (H, W) on a grid of cell size (dx, dy) units.
+
+    The state is a (F, S) array over the F free cells, held in one of three orders: "free"
+    (row-major, the LU's), "x" (runs along rows, grouped by length) or "y" (runs along columns);
+    each step gathers it into the order it needs, so a sweep is a few dense matmuls in place.
+    A solver caches its factorisations, kernels and step programs (with their work buffers):
+    use one solver per thread."""
     insulated: np.ndarray
     dx: float
     dy: float
-    exact_from_cells: float = 1.4   # levels with sigma >= this many cells use exact split steps
-    smooth_from_sigma: float = 0.33 # levels with sigma >= this (units) use unsplit implicit steps again
+    heat: HeatConfig = field(default_factory=HeatConfig)   # step counts and method thresholds
     _lu: dict = field(default_factory=dict, repr=False)
+    _kernels: dict = field(default_factory=dict, repr=False)
+    _programs: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
+        self.heat.validate()
         self.insulated = np.asarray(self.insulated, dtype=bool)
         h, w = self.insulated.shape
         flat = np.arange(h * w).reshape(h, w)
         free = ~self.insulated
-        self._free_index = flat[free]
-        self._segments = tuple(_segment_order(r) for r in (_runs(free, flat), _runs(free.T, flat.T)))
+        (x_order, x_groups), (y_order, y_groups) = (_segment_order(_runs(free, flat)),
+                                                    _segment_order(_runs(free.T, flat.T)))
+        self._order = {"free": flat[free], "x": x_order, "y": y_order}
+        self._groups = {"x": x_groups, "y": y_groups}
+        self._spacing = {"x": self.dx, "y": self.dy}
+        position = {}
+        for name, order in self._order.items():
+            position[name] = np.empty(h * w, dtype=int)
+            position[name][order] = np.arange(len(order))
+        self._gather = {(a, b): position[a][self._order[b]] for a in self._order for b in self._order if a != b}
         self._laplacian = laplacian(self.insulated, self.dx, self.dy)
 
-    # -- steps ---------------------------------------------------------------------------
-    def implicit_step(self, v: np.ndarray, h: float) -> np.ndarray:
-        """Backward Euler (I + h L) v_new = v for v (H*W, S); LU cached per h."""
+    # -- steps on (F, S) states ----------------------------------------------------------
+    def _factor(self, h: float):
+        """Sparse LU of I + h L, cached per step size h."""
         key = float(h)
         if key not in self._lu:
             n = self._laplacian.shape[0]
             self._lu[key] = splu((sparse.identity(n, format="csc") + h * self._laplacian).tocsc(),
                                  permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                                  options={"SymmetricMode": True})
-        out = v.copy()
-        out[self._free_index] = self._lu[key].solve(np.ascontiguousarray(v[self._free_index]))
-        return out
+        return self._lu[key]
 
-    def exact_sweep(self, v: np.ndarray, axis: int, h: float) -> np.ndarray:
-        """exp(-h L_axis) along axis 0 = x (rows) or 1 = y (columns) for v (H*W, S)."""
-        spacing = self.dx if axis == 0 else self.dy
-        tau = float(h / spacing ** 2)
-        order, groups = self._segments[axis]
-        g = v[order]                                   # one gather: runs of equal length, position-major
-        s = v.shape[1]
-        for n, a, b in groups:                         # (n, count*S) blocks, contiguous
-            g[a:b] = (segment_kernel(n, tau) @ g[a:b].reshape(n, -1)).reshape(-1, s)
-        out = v.copy()
-        out[order] = g
-        return out
+    def _segment_kernels(self, axis: str, h: float) -> tuple[np.ndarray, ...]:
+        """exp(-h L_1d) of every run length along axis, in the order of its groups."""
+        key = (axis, float(h))
+        if key not in self._kernels:
+            if len(self._kernels) >= 256:
+                self._kernels.clear()
+            tau = float(h / self._spacing[axis] ** 2)
+            self._kernels[key] = tuple(segment_kernel(n, tau) for n, _, _ in self._groups[axis])
+        return self._kernels[key]
 
-    def strang_sweeps(self, dt: float, m: int, level: int) -> list[tuple[int, float]]:
-        """(axis, h) sweeps for m Strang steps a(h/2) b(h) a(h/2) over dt, inner half steps
-        merged; the first axis alternates per level."""
-        h = dt / m
-        a, b = (0, 1) if level % 2 == 0 else (1, 0)
-        out = [(a, h / 2)]
-        for k in range(m):
-            out += [(b, h), (a, h if k < m - 1 else h / 2)]
-        return out
+    def _program(self, plan: list, n_sources: int) -> list[tuple[list, str]]:
+        """The plan as operations bound to their factors, kernels, gathers and two (F, S)
+        buffers, so that running it allocates and looks up nothing: per level, the list of
+        operations (each state -> state) and the order the level's state ends in."""
+        n_free = len(self._order["free"])
+        buffers = (np.empty((n_free, n_sources)), np.empty((n_free, n_sources)))
+        views = [{axis: [buf[a:e].reshape(n, -1) for n, a, e in g] for axis, g in self._groups.items()}
+                 for buf in buffers]
+        program, at = [], "free"
+        for steps in plan:
+            ops = []
+            for op, h in steps:
+                order = "free" if op == "implicit" else op
+                gather = None if at == order else self._gather[at, order]
+                if op == "implicit":
+                    ops.append(_implicit_op(self._factor(h), gather))
+                else:                                   # a sweep reads buffers[0]: gather into it
+                    gather = np.arange(n_free) if gather is None else gather
+                    ops.append(_sweep_op(gather, buffers, list(zip(self._segment_kernels(op, h),
+                                                                   views[0][op], views[1][op]))))
+                at = order
+            program.append((ops, at))
+        return program
 
+    # -- the schedule of steps -----------------------------------------------------------
     def switch_level(self, times: np.ndarray) -> int:
-        """First level whose sigma is at least exact_from_cells cells (len(times) if none)."""
+        """First level solved with split steps: level 0 always takes implicit steps from the
+        point sources (only they give the far tail), later levels from sigma >= exact_from_cells
+        cells on (len(times) if none)."""
         sigma_cells = np.sqrt(2.0 * np.asarray(times)) / min(self.dx, self.dy)
-        above = np.flatnonzero(sigma_cells >= self.exact_from_cells)
-        return int(above[0]) if len(above) else len(times)
+        above = np.flatnonzero(sigma_cells >= self.heat.exact_from_cells)
+        return max(1, int(above[0])) if len(above) else len(times)
+
+    def level_steps(self, times: np.ndarray) -> list[list[tuple[str, float]]]:
+        """Per level, the (op, h) steps from the previous level's time to its own: op "implicit"
+        is backward Euler (I + h L) v_new = v, op "x" or "y" the exact 1-D kernel exp(-h L_axis)
+        on every run of free cells along that axis (h in units^2). Counts and thresholds: self.heat.
+
+        Implicit levels take first_substeps (level 0) or substeps equal steps. Split levels take
+        m Strang steps a(h/2) b(h) a(h/2) with the inner half steps merged: m = split_substeps
+        for sigma in [band_from_cells, band_to_cells) cells, else split_substeps_outside; the
+        first axis alternates per level."""
+        cfg = self.heat
+        times = np.asarray(times, dtype=float)
+        switch = self.switch_level(times)
+        cell = min(self.dx, self.dy)
+        plan, t_prev = [], 0.0
+        for level, t in enumerate(times):
+            sigma = np.sqrt(2.0 * t)
+            dt = t - t_prev
+            if level < switch or sigma >= cfg.smooth_from_sigma:
+                m = cfg.first_substeps if level == 0 else cfg.substeps
+                plan.append([("implicit", dt / m)] * m)
+            else:
+                in_band = cfg.band_from_cells * cell <= sigma < cfg.band_to_cells * cell
+                m = cfg.split_substeps if in_band else cfg.split_substeps_outside
+                a, b = ("x", "y") if level % 2 == 0 else ("y", "x")
+                steps = [(a, dt / m / 2)]
+                for k in range(m):
+                    steps += [(b, dt / m), (a, dt / m if k < m - 1 else dt / m / 2)]
+                plan.append(steps)
+            t_prev = t
+        return plan
 
     # -- all levels ----------------------------------------------------------------------
-    def solve_config(self, u0: np.ndarray, times: np.ndarray, heat) -> np.ndarray:
-        """solve() with the step counts of a lhd.config.HeatConfig."""
-        return self.solve(u0, times, heat.substeps, heat.first_substeps, heat.split_substeps)
-
-    def solve(self, u0: np.ndarray, times: np.ndarray, substeps: int = 1, first_substeps: int = 2,
-              split_substeps: int = 2) -> np.ndarray:
+    def solve(self, u0: np.ndarray, times: np.ndarray) -> np.ndarray:
         """Heat at every level time.
 
         u0: (S, H, W) initial heat per source set (zero on insulators); times: (L,) strictly
-        increasing heat times (units^2). first_substeps steps reach the first level; each later
-        level takes `substeps` backward-Euler steps (small and large sigma) or `split_substeps`
-        Strang steps (middle levels). Returns u: (L, S, H, W) float64, u[l, s].sum() == u0[s].sum().
-        """
+        increasing heat times (units^2); steps as in level_steps().
+        Returns u: (L, S, H, W) float64, u[l, s].sum() == u0[s].sum()."""
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times[0] <= 0 or np.any(np.diff(times) <= 0):
             raise ValueError("heat times must be positive and strictly increasing")
         u0 = np.asarray(u0, dtype=float)
         n_src, hh, ww = u0.shape
-        v = np.ascontiguousarray(u0.reshape(n_src, hh * ww).T)   # (H*W, S)
-        out = np.empty((len(times), n_src, hh, ww))
-        switch = self.switch_level(times)
-        t_prev = 0.0
-        for level, t in enumerate(times):
-            if level < switch or np.sqrt(2.0 * t) >= self.smooth_from_sigma:
-                m = first_substeps if level == 0 else substeps
-                for _ in range(m):
-                    v = self.implicit_step(v, (t - t_prev) / m)
-            else:
-                m = first_substeps if level == 0 else split_substeps
-                for axis, h in self.strang_sweeps(t - t_prev, m, level):
-                    v = self.exact_sweep(v, axis, h)
-            out[level] = v.T.reshape(n_src, hh, ww)
-            t_prev = t
-        return out
+        out = np.zeros((len(times), n_src, hh * ww))
+        key = (tuple(times.tolist()), n_src)
+        if key not in self._programs:
+            if len(self._programs) >= 64:
+                self._programs.clear()
+            self._programs[key] = self._program(self.level_steps(times), n_src)
+        v = np.ascontiguousarray(u0.reshape(n_src, hh * ww)[:, self._order["free"]].T)
+        for level, (ops, at) in enumerate(self._programs[key]):
+            for op in ops:
+                v = op(v)
+            out[level][:, self._order[at]] = v.T
+        return out.reshape(len(times), n_src, hh, ww)
 
 
 def reachable_from(sources: np.ndarray, insulated: np.ndarray) -> np.ndarray:

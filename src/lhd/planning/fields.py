@@ -127,7 +127,7 @@ class OracleFieldProvider:
         free = np.argwhere(~solver.insulated)[0]
         u0 = np.zeros((1,) + solver.insulated.shape)
         u0[0, free[0], free[1]] = 1.0
-        solver.solve_config(u0, self.schedule.times, self.heat)
+        solver.solve(u0, self.schedule.times)
 
     def insulated(self, scene: Scene) -> np.ndarray:
         return self._solver(scene).insulated
@@ -140,7 +140,7 @@ class OracleFieldProvider:
             if ins.all():
                 raise ProblemError(f"robot radius {self.robot.radius} leaves no free space on this map")
             dx, dy = cell_size(scene.shape)
-            self._solvers[key] = SplitHeatSolver(ins, dx, dy)
+            self._solvers[key] = SplitHeatSolver(ins, dx, dy, self.heat)
             while len(self._solvers) > 16:
                 self._solvers.popitem(last=False)
         return self._solvers[key]
@@ -149,7 +149,7 @@ class OracleFieldProvider:
         """Uncached (u (L, K, H, W), score (L, K, H, W, 2), reachable (K, H, W)) for K source sets."""
         solver = self._solver(scene)
         u0 = np.stack([splat_sources(src, solver.insulated) for src in source_sets])
-        u = solver.solve_config(u0, self.schedule.times, self.heat)
+        u = solver.solve(u0, self.schedule.times)
         reach = reachable_from(u0, solver.insulated)
         return u, score_field(u, solver.insulated, reach, self.schedule.sigma, solver.dx, solver.dy), reach
 
