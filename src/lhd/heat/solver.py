@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from scipy import ndimage, sparse, special
+from scipy import linalg, ndimage, sparse, special
 from scipy.sparse.linalg import splu
 
 from lhd.config import HeatConfig
@@ -96,6 +96,35 @@ def _segment_order(runs: dict[int, np.ndarray]) -> tuple[np.ndarray, list[tuple[
         groups.append((n, at, at + idx.size))
         at += idx.size
     return (np.concatenate(order) if order else np.zeros(0, dtype=int)), groups
+
+
+def _blocks(groups: list[tuple[int, int, int]], max_cells: int = 128) -> list[tuple[int, int, tuple]]:
+    """Consecutive run-length groups bundled while their cells total at most max_cells, so that
+    small groups share one matrix product: [(start, end, ((n, count), ...)), ...]."""
+    blocks: list[list] = []
+    for n, a, e in groups:
+        if blocks and e - blocks[-1][0] <= max_cells:
+            blocks[-1][1] = e
+            blocks[-1][2].append((n, (e - a) // n))
+        else:
+            blocks.append([a, e, [(n, (e - a) // n)]])
+    return [(a, e, tuple(g)) for a, e, g in blocks]
+
+
+def _block_kernel(block: tuple, tau: float) -> np.ndarray:
+    """exp(-tau L_1d) on every run of a block: K_n for one group (applied to its (n, count * S)
+    view), else the block diagonal of K_n (x) I_count (the groups are position-major)."""
+    groups = block[2]
+    if len(groups) == 1:
+        return segment_kernel(groups[0][0], tau)
+    out = linalg.block_diag(*(np.kron(segment_kernel(n, tau), np.eye(count)) for n, count in groups))
+    out.setflags(write=False)
+    return out
+
+
+def _block_view(buffer: np.ndarray, block: tuple) -> np.ndarray:
+    a, e, groups = block
+    return buffer[a:e].reshape(groups[0][0], -1) if len(groups) == 1 else buffer[a:e]
 
 
 def conducting_faces(insulated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -166,7 +195,7 @@ class SplitHeatSolver:
         (x_order, x_groups), (y_order, y_groups) = (_segment_order(_runs(free, flat)),
                                                     _segment_order(_runs(free.T, flat.T)))
         self._order = {"free": flat[free], "x": x_order, "y": y_order}
-        self._groups = {"x": x_groups, "y": y_groups}
+        self._blocks = {"x": _blocks(x_groups), "y": _blocks(y_groups)}
         self._spacing = {"x": self.dx, "y": self.dy}
         position = {}
         for name, order in self._order.items():
@@ -187,13 +216,13 @@ class SplitHeatSolver:
         return self._lu[key]
 
     def _segment_kernels(self, axis: str, h: float) -> tuple[np.ndarray, ...]:
-        """exp(-h L_1d) of every run length along axis, in the order of its groups."""
+        """exp(-h L_1d) of every block of runs along axis, in order."""
         key = (axis, float(h))
         if key not in self._kernels:
             if len(self._kernels) >= 256:
                 self._kernels.clear()
             tau = float(h / self._spacing[axis] ** 2)
-            self._kernels[key] = tuple(segment_kernel(n, tau) for n, _, _ in self._groups[axis])
+            self._kernels[key] = tuple(_block_kernel(b, tau) for b in self._blocks[axis])
         return self._kernels[key]
 
     def _program(self, plan: list, n_sources: int) -> list[tuple[list, str]]:
@@ -202,7 +231,7 @@ class SplitHeatSolver:
         operations (each state -> state) and the order the level's state ends in."""
         n_free = len(self._order["free"])
         buffers = (np.empty((n_free, n_sources)), np.empty((n_free, n_sources)))
-        views = [{axis: [buf[a:e].reshape(n, -1) for n, a, e in g] for axis, g in self._groups.items()}
+        views = [{axis: [_block_view(buf, b) for b in blocks] for axis, blocks in self._blocks.items()}
                  for buf in buffers]
         program, at = [], "free"
         for steps in plan:
