@@ -40,6 +40,7 @@ def main() -> None:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="SamplerConfig override")
     p.add_argument("--field", choices=["oracle", "learned"], default="oracle")
     p.add_argument("--checkpoint", default=None, help="learned field: default the shipped checkpoint")
+    p.add_argument("--views", type=int, default=1, help="learned field: test-time symmetric views (1, 2, 4, 8)")
     args = p.parse_args()
     rows = [json.loads(line) for line in Path(args.results).read_text().splitlines() if line.strip()]
     rows = [r for r in rows if r["robots"] in args.robots and r.get("section", "heldout") == "heldout"
@@ -47,7 +48,7 @@ def main() -> None:
     failed = [r for r in rows if not r["success"]]
     passed = [r for r in rows if r["success"]][::args.sample_every]
     overrides = dict(parse_setting(s) for s in args.set)
-    provider = LearnedFieldProvider(args.checkpoint) if args.field == "learned" else None
+    provider = LearnedFieldProvider(args.checkpoint, views=args.views) if args.field == "learned" else None
     planner = HeatDiffusionPlanner(provider, PlannerConfig(sampler=SamplerConfig(**overrides)))
 
     def ok(r):

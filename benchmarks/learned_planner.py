@@ -107,45 +107,52 @@ def main() -> None:
     p.add_argument("--latency-cases", type=int, default=20)
     p.add_argument("--planners", nargs="+", default=["learned", "oracle"], choices=["learned", "oracle"],
                    help="which planners run (the report shows whatever is stored)")
+    p.add_argument("--views", type=int, default=None,
+                   help="learned field: test-time symmetric views (default: the provider's)")
     p.add_argument("--out", default="benchmarks/results")
     args = p.parse_args()
     out = Path(args.out)
     res = Results(out / "learned.jsonl")
-    learned = HeatDiffusionPlanner(LearnedFieldProvider(args.checkpoint))
+    kw = {} if args.views is None else {"views": args.views}
+    learned = HeatDiffusionPlanner(LearnedFieldProvider(args.checkpoint, **kw))
     oracle = HeatDiffusionPlanner(OracleFieldProvider())
-    tag = str(learned.provider.checkpoint)
+    # rows are keyed by what produced them: the learned planner's by checkpoint and views, the
+    # oracle's by the checkpoint whose cases it shares
+    otag = str(learned.provider.checkpoint)
+    ltag = otag if learned.provider.views == 1 else f"{otag} views={learned.provider.views}"
+    tags = {learned.name: ltag, oracle.name: otag}
     both = [pl for pl, name in ((learned, "learned"), (oracle, "oracle")) if name in args.planners]
     only_learned = [learned] if "learned" in args.planners else []
-    lines = [f"checkpoint: {tag}", ""]
+    lines = [f"checkpoint: {otag}, views: {learned.provider.views}", ""]
     try:
         if "heldout" in args.sections:
             for planner in both:
-                run_cases(planner, [(f"heldout|{planner.name}|{tag}|{f}|{n}|{v}|{c}",
-                                     {"section": "heldout", "ck": tag, "family": f, "robots": n, "variant": v, "case": c},
+                run_cases(planner, [(f"heldout|{planner.name}|{tags[planner.name]}|{f}|{n}|{v}|{c}",
+                                     {"section": "heldout", "ck": tags[planner.name], "family": f, "robots": n, "variant": v, "case": c},
                                      (lambda f=f, n=n, v=v, c=c: (sample_case(f, v, n, c), c)))
                                     for n in args.robots for f in FAMILIES for v in range(NUM_VARIANTS)
                                     for c in range(args.cases)], res, f"heldout {planner.name}")
         if "unseen" in args.sections:
             for planner in both:
-                run_cases(planner, [(f"unseen|{planner.name}|{tag}|{f}|{i}",
-                                     {"section": "unseen", "ck": tag, "family": f, "robots": 6, "layout": i},
+                run_cases(planner, [(f"unseen|{planner.name}|{tags[planner.name]}|{f}|{i}",
+                                     {"section": "unseen", "ck": tags[planner.name], "family": f, "robots": 6, "layout": i},
                                      (lambda f=f, i=i: (unseen_case(f, i, 6), i)))
                                     for f in FAMILIES for i in range(args.unseen)], res, f"unseen {planner.name}")
         if "reachability" in args.sections:
             for planner in both:
-                run_cases(planner, [(f"reach|{planner.name}|{tag}|{n}|{t}",
-                                     {"section": "reachability", "ck": tag, "robots": n, "trial": t,
+                run_cases(planner, [(f"reach|{planner.name}|{tags[planner.name]}|{n}|{t}",
+                                     {"section": "reachability", "ck": tags[planner.name], "robots": n, "trial": t,
                                       "family": FAMILIES[t % 4]},
                                      (lambda n=n, t=t: (reachability_case(FAMILIES[t % 4], n, t), t)))
                                     for n in (3, 6, 9) for t in range(args.trials)], res, f"reachability {planner.name}")
         if "paraphrases" in args.sections and only_learned:
-            run_cases(learned, [(f"para|{learned.name}|{tag}|{f}|{v}|{c}",
-                                 {"section": "paraphrases", "ck": tag, "family": f, "robots": 6, "variant": v, "case": c},
+            run_cases(learned, [(f"para|{learned.name}|{ltag}|{f}|{v}|{c}",
+                                 {"section": "paraphrases", "ck": ltag, "family": f, "robots": 6, "variant": v, "case": c},
                                  (lambda f=f, v=v, c=c: (paraphrased(sample_case(f, v, 6, c), c), c)))
                                 for f in FAMILIES for v in range(NUM_VARIANTS) for c in range(3)], res, "paraphrases")
         if "shifts" in args.sections and only_learned:
-            run_cases(learned, [(f"shift|{learned.name}|{tag}|{st}|{f}|{v}",
-                                 {"section": "shifts", "ck": tag, "style": st, "family": f, "robots": 6, "variant": v,
+            run_cases(learned, [(f"shift|{learned.name}|{ltag}|{st}|{f}|{v}",
+                                 {"section": "shifts", "ck": ltag, "style": st, "family": f, "robots": 6, "variant": v,
                                   "case": 0},
                                  (lambda st=st, f=f, v=v: (restyled(sample_case(f, v, 6, 0), st, 0), 0)))
                                 for st in STYLES for f in FAMILIES for v in range(NUM_VARIANTS)], res, "shifts")
@@ -154,13 +161,13 @@ def main() -> None:
                 warm = latency_case(n, 0)
                 learned.provider.encoder.encode([t.instruction for t in warm.tasks])
                 learned.plan(warm, seed=0)                                    # warm-up: first call
-                run_cases(learned, [(f"latency|{learned.name}|{tag}|{n}|{c}",
-                                     {"section": "latency", "ck": tag, "robots": n, "case": c},
+                run_cases(learned, [(f"latency|{learned.name}|{ltag}|{n}|{c}",
+                                     {"section": "latency", "ck": ltag, "robots": n, "case": c},
                                      (lambda n=n, c=c: _cached(learned, latency_case(n, c), c)))
                                     for c in range(args.latency_cases)], res, f"latency n={n}")
     except KeyboardInterrupt:
         print("\ninterrupted: results so far are kept; run the same command again to resume", file=sys.stderr)
-    rows = [r for r in res.rows.values() if r.get("ck") == tag]
+    rows = [r for r in res.rows.values() if r.get("ck") == tags.get(r.get("planner"))]
     lines += report(rows, learned.name, oracle.name)
     text = "\n".join(lines)
     print(text)

@@ -172,6 +172,8 @@ def test_plan_from_an_image_alone_with_a_checkpoint(tmp_path, capsys, tiny_run):
     (["plan", "--family", "room", "--checkpoint", "/nonexistent/ck"], "no checkpoint directory"),
     (["plan", "--family", "room", "--field", "oracle", "--checkpoint", "/x"], "--checkpoint applies to --field learned"),
     (["plan", "--family", "room", "--field", "magic"], "unknown field 'magic'"),
+    (["plan", "--family", "room", "--field", "oracle", "--views", "2"], "--views applies to --field learned"),
+    (["plan", "--family", "room", "--field", "learned", "--views", "3"], "views must be 1, 2, 4 or 8"),
     (["train", "--resume", "/nonexistent/run"], "no checkpoint directory"),
     (["train"], "--out DIR is required"),
 ])

@@ -97,3 +97,21 @@ def test_shield_lets_a_robot_leave_an_estimated_obstacle():
                             SamplerConfig(settle_steps=0, steps_per_level=8), RobotConfig(), gc.point, gc.segment,
                             np.random.default_rng(0))
     assert res.states[-1, 0, 0] > 0.2
+
+
+def test_views_average_the_field_mapped_back_from_the_turned_image(tiny_run):
+    """views=2: the mean of the prediction on the image and the prediction on the image turned by
+    180 degrees, mapped back (flipped grids, negated vectors). A wrong map back would not match."""
+    from lhd.scenes.geometry import symmetry
+    one, two = LearnedFieldProvider(tiny_run[1]), LearnedFieldProvider(tiny_run[1], views=2)
+    image, texts = _scene().image, ["go to the apple", "go to the pear"]
+    f1, _, _ = one.predict(image, texts)
+    f_turned, _, _ = one.predict(symmetry(3, image, np.zeros((32, 32)), np.zeros((0, 1, 32, 32, 2)),
+                                          np.zeros((32, 32)))[0], texts)
+    back = -f_turned[:, :, ::-1, ::-1, :]                       # 180 degrees: both axes, both components
+    f2, _, goals = two.predict(image, texts)
+    np.testing.assert_allclose(f2, 0.5 * (f1 + back), rtol=1e-5, atol=1e-6)
+    assert goals.shape == (2, 32, 32) and goals.dtype == bool
+    assert not np.allclose(f1, back, atol=1e-3)                 # the tiny model is not symmetric by itself
+    with pytest.raises(ProblemError, match="views must be 1, 2, 4 or 8"):
+        LearnedFieldProvider(tiny_run[1], views=3)

@@ -162,3 +162,15 @@ def test_movingai_map_and_scenario():
     np.testing.assert_allclose(starts[0], [-1 + 21.5 / 16, 1 - 14.5 / 16])
     np.testing.assert_allclose(goals[0], [-1 + 9.5 / 16, 1 - 0.5 / 16])
     assert not m[14, 21] and not m[0, 9]
+
+
+def test_symmetry_inverse_undoes_every_symmetry_of_the_square():
+    from lhd.scenes.geometry import symmetry, symmetry_inverse
+    rng = np.random.default_rng(0)
+    image, obstacles = rng.random((8, 8, 3)), rng.random((8, 8)) > 0.5
+    field, weights = rng.normal(size=(2, 8, 8, 2)), rng.random((2, 8, 8))
+    for k in range(8):
+        moved = symmetry(k, image, obstacles, field, weights)
+        assert k == 0 or not np.array_equal(moved[2], field)
+        for a, b in zip(symmetry_inverse(k, *moved), (image, obstacles, field, weights)):
+            np.testing.assert_array_equal(a, b)

@@ -3,7 +3,8 @@ import pytest
 
 from lhd.planning.fields import OracleFieldProvider, nearest_free_cell
 from lhd.planning.heat_planner import reachable_at
-from lhd.training.batches import photometric, sample_positions, symmetry, training_instructions
+from lhd.scenes.geometry import symmetry
+from lhd.training.batches import photometric, sample_positions, training_instructions
 from lhd.training.data import DataError, generate, load_split, make_layout, shard_path, siblings
 from lhd.scenes.instructions import HELD_OUT_PARAPHRASES, parse_instruction
 from tests.conftest import tiny_train_config

@@ -177,13 +177,14 @@ FIELDS = ("learned", "oracle")
 DEFAULT_FIELD = "oracle"
 
 
-def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None, device: str = "auto"):
+def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None, device: str = "auto",
+                  views: int | None = None):
     """The field provider named on the command line (errors as UsageError)."""
     if field not in FIELDS:
         raise UsageError(f"unknown field {field!r}; available: {', '.join(FIELDS)}")
     if field == "oracle":
-        if checkpoint:
-            raise UsageError("--checkpoint applies to --field learned")
+        if checkpoint or views is not None:
+            raise UsageError(f"{'--checkpoint' if checkpoint else '--views'} applies to --field learned")
         from lhd.planning.fields import OracleFieldProvider
         return OracleFieldProvider(cfg.heat, cfg.robot)
     from lhd.model.checkpoint import CheckpointError
@@ -191,8 +192,9 @@ def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None,
     from lhd.text.encoders import EncoderError
     from lhd.training.loop import resolve_device
     try:
-        return LearnedFieldProvider(checkpoint, device=str(resolve_device(device)))
-    except (CheckpointError, EncoderError, ValueError) as e:
+        kw = {} if views is None else {"views": views}
+        return LearnedFieldProvider(checkpoint, device=str(resolve_device(device)), **kw)
+    except (CheckpointError, EncoderError, ProblemError, ValueError) as e:
         raise UsageError(str(e)) from None
 
 
@@ -211,7 +213,7 @@ def choose_field(field: str | None, checkpoint: str | None, scene, tasks) -> str
 def _make_planner(args, cfg, problem: Problem):
     from lhd.planning.heat_planner import HeatDiffusionPlanner
     field = choose_field(args.field, args.checkpoint, problem.scene, problem.tasks)
-    provider = make_provider(field, cfg, args.checkpoint, args.device)
+    provider = make_provider(field, cfg, args.checkpoint, args.device, args.views)
     return HeatDiffusionPlanner(provider, config=cfg)
 
 
@@ -240,7 +242,8 @@ def cmd_fields(args) -> int:
         task = Task(goal=_xy(args.goal_xy, "--goal-xy"))
     else:
         task = Task(instruction=args.instruction or "go to the apple")
-    provider = make_provider(choose_field(args.field, args.checkpoint, scene, [task]), cfg, args.checkpoint, "auto")
+    provider = make_provider(choose_field(args.field, args.checkpoint, scene, [task]), cfg, args.checkpoint, "auto",
+                             args.views)
     try:
         f = provider.fields(scene, [task])
     except ProblemError as e:
@@ -270,7 +273,7 @@ def cmd_demo(args) -> int:
     problem = Problem.from_instructions(scene, d["starts"], d["instructions"])
     cfg = PlannerConfig()
     field = choose_field(args.field, args.checkpoint, scene, problem.tasks)
-    planner = HeatDiffusionPlanner(make_provider(field, cfg, args.checkpoint, "auto"), cfg)
+    planner = HeatDiffusionPlanner(make_provider(field, cfg, args.checkpoint, "auto", args.views), cfg)
     plan = planner.plan(problem, seed=0)
     out = Path(args.out)
     write_plan_outputs(problem, plan, out, planner.config.robot.radius)
@@ -348,6 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
                     f"{DEFAULT_FIELD}; learned for an image alone or with --checkpoint, oracle for goal coordinates")
     pp.add_argument("--checkpoint", help="network checkpoint directory for --field learned (default: the shipped one)")
     pp.add_argument("--device", default="auto", help="auto | cpu | cuda (the network's device)")
+    pp.add_argument("--views", type=int, default=None, help="learned field: test-time views of the image (1, 2, 4 or 8 symmetries, averaged; default: the provider's)")
     pp.add_argument("--seed", type=int, default=0)
     pp.add_argument("--out", default="lhd-plan", help="output directory")
     pp.add_argument("--strict", action="store_true", help="exit with status 3 if the team fails")
@@ -363,6 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
     pf.add_argument("--field", default=None, help=f"oracle or learned (default {DEFAULT_FIELD}; learned with --checkpoint "
                     "or an image alone, oracle for --goal-xy)")
     pf.add_argument("--checkpoint", help="network checkpoint for --field learned")
+    pf.add_argument("--views", type=int, default=None, help="learned field: test-time views of the image (1, 2, 4 or 8 symmetries, averaged; default: the provider's)")
     pf.add_argument("--npz", help="also save sigma, score, mask, inflated, sources, extent")
     pf.set_defaults(func=cmd_fields, seed=0)
 
@@ -388,6 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     pd.add_argument("--out", default="lhd-demo")
     pd.add_argument("--field", default=None, help=f"learned or oracle (default {DEFAULT_FIELD}; learned with --checkpoint)")
     pd.add_argument("--checkpoint", help="network checkpoint for --field learned")
+    pd.add_argument("--views", type=int, default=None, help="learned field: test-time views of the image (1, 2, 4 or 8 symmetries, averaged; default: the provider's)")
     pd.set_defaults(func=cmd_demo)
     return p
 

@@ -25,11 +25,13 @@ from lhd.model.unet import ScoreNet
 from lhd.planning.clearance import GridClearance
 from lhd.planning.fields import ScoreFields, task_sources
 from lhd.planning.interface import ProblemError, Task
+from lhd.scenes.geometry import symmetry, symmetry_inverse
 from lhd.scenes.instructions import InstructionError, parse_instruction
 from lhd.scenes.scene import Scene
 from lhd.text.encoders import load_encoder
 
 SHIPPED_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "minilm-64"
+VIEW_SYMMETRIES = (0, 3, 5, 6, 1, 2, 4, 7)   # lhd.training.batches.symmetry codes; the first 2 and 4 are groups
 
 
 class LearnedFieldProvider:
@@ -39,25 +41,32 @@ class LearnedFieldProvider:
     instruction (ScoreFields.goal_regions), not wherever the field is small: the learned
     field also has small values in doors and at aisle ends, where a robot taken for
     arrived stops, yields to every other robot and blocks the passage.
+
+    views: test-time augmentation. The network, trained on all 8 symmetries of the square,
+    also runs on the image turned by 180 degrees (views=2) or by every quarter turn
+    (views=4, 8 adds the mirror images); fields and goal logits are mapped back and averaged.
+    Costs one network pass per view and instruction.
     """
     name = "learned"
 
     def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", cache_size: int = 8,
-                 goal_gate: bool = True):
+                 goal_gate: bool = True, views: int = 1):
         ck = load_checkpoint(checkpoint or SHIPPED_CHECKPOINT, device=device)
-        self._setup(ck.model, ck.config, device, cache_size, goal_gate)
+        self._setup(ck.model, ck.config, device, cache_size, goal_gate, views)
         self.checkpoint = ck.path
 
     @classmethod
     def from_model(cls, model: ScoreNet, config: TrainConfig, device="cpu", cache_size: int = 8,
-                   goal_gate: bool = True) -> "LearnedFieldProvider":
+                   goal_gate: bool = True, views: int = 1) -> "LearnedFieldProvider":
         self = cls.__new__(cls)
-        self._setup(model, config, device, cache_size, goal_gate)
+        self._setup(model, config, device, cache_size, goal_gate, views)
         self.checkpoint = None
         return self
 
-    def _setup(self, model, config: TrainConfig, device, cache_size, goal_gate):
-        self.goal_gate = goal_gate
+    def _setup(self, model, config: TrainConfig, device, cache_size, goal_gate, views):
+        if views not in (1, 2, 4, 8):
+            raise ProblemError(f"views must be 1, 2, 4 or 8 (symmetries of the square), got {views}")
+        self.goal_gate, self.views = goal_gate, views
         self.model, self.config = model.eval(), config
         self.device = torch.device(device)
         self.encoder = load_encoder(config.model.text_encoder, config.model.max_tokens)
@@ -95,24 +104,33 @@ class LearnedFieldProvider:
     def predict(self, image: np.ndarray, instructions: Sequence[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For K instructions: F (L, K, H, W, 2) = sigma * score, the obstacle mask (H, W), and the
         grounding head's goal map (K, H, W) bool (cells the network places an instance of the
-        instructed object on, goal logit > 0, grown by one cell)."""
+        instructed object on, goal logit > 0, grown by one cell). F and the goal logits are the
+        mean over the provider's views, each mapped back to the image's frame."""
         t0 = time.perf_counter()
-        feats, obstacles, _ = self._image_features(image)
+        _, obstacles, _ = self._image_features(image)
         t1 = time.perf_counter()
         text = self.encoder.encode(list(instructions))
         t2 = time.perf_counter()
         tok = torch.from_numpy(text.tokens).to(self.device)
         mask = torch.from_numpy(text.mask).to(self.device)
         pooled = torch.from_numpy(text.pooled).to(self.device)
-        with torch.no_grad():
-            per_text = feats.expand(torch.zeros(len(tok), dtype=torch.long))
-            goal_logits = self.model.ground(per_text, pooled)            # (K, 1, H, W)
-            basis = self.model.decode(per_text, tok, mask, pooled, goal_logits)
-            f = self.model.field(basis, self._sigma_t)                    # (K, L, H, W, 2)
-            goals = F_.max_pool2d((goal_logits > 0).float(), 3, stride=1, padding=1)[:, 0] > 0
-        out = f.permute(1, 0, 2, 3, 4).cpu().numpy()
+        h, w = image.shape[:2]
+        none_h_w, none_l_h_w_2 = np.zeros((h, w)), np.zeros((0, 1, h, w, 2))
+        f_sum, logit_sum = 0.0, 0.0
+        for k in VIEW_SYMMETRIES[:self.views]:
+            view = symmetry(k, image, none_h_w, none_l_h_w_2, none_h_w)[0]
+            feats = self._image_features(view)[0]
+            with torch.no_grad():
+                per_text = feats.expand(torch.zeros(len(tok), dtype=torch.long))
+                goal_logits = self.model.ground(per_text, pooled)            # (K, 1, H, W)
+                basis = self.model.decode(per_text, tok, mask, pooled, goal_logits)
+                f = self.model.field(basis, self._sigma_t)                    # (K, L, H, W, 2)
+            _, _, f, logits = symmetry_inverse(k, image, none_h_w, f.cpu().numpy(), goal_logits[:, 0].cpu().numpy())
+            f_sum, logit_sum = f_sum + f, logit_sum + logits
+        goals = F_.max_pool2d(torch.from_numpy(logit_sum > 0).float()[:, None], 3, stride=1, padding=1)[:, 0] > 0
+        out = np.ascontiguousarray((f_sum / self.views).transpose(1, 0, 2, 3, 4), dtype=np.float32)
         self.last_timings = {"image_encoder": t1 - t0, "text": t2 - t1, "network": time.perf_counter() - t2 + t1 - t0}
-        return out, obstacles, goals.cpu().numpy()
+        return out, obstacles, goals.numpy()
 
     def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
         labels: dict[str, int] = {}

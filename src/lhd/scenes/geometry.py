@@ -177,3 +177,33 @@ def border_distance(p: np.ndarray) -> np.ndarray:
     """Distance (units) from points inside the workspace to its border (negative outside)."""
     p = np.asarray(p, dtype=float)
     return np.minimum(HI - np.abs(p[..., 0]), HI - np.abs(p[..., 1]))
+
+
+# -- the 8 symmetries of the square, on image-oriented grids -------------------------------
+def symmetry(k: int, image: np.ndarray, obstacles: np.ndarray, field: np.ndarray, weights: np.ndarray):
+    """Apply symmetry k in 0..7 (bit 0: x -> -x, bit 1: y -> -y, bit 2: (x, y) -> (-y, -x)).
+
+    image (H, W, 3), obstacles (H, W), field (L, H, W, 2) (x, y), weights (L, H, W); grids are
+    image-oriented (row 0 at y = +1, column 0 at x = -1).
+    """
+    field = field.copy()
+    if k & 1:                                     # columns reversed: x -> -x
+        image, obstacles, weights = image[:, ::-1], obstacles[:, ::-1], weights[..., :, ::-1]
+        field = field[..., :, ::-1, :] * np.array([-1, 1], dtype=field.dtype)
+    if k & 2:                                     # rows reversed: y -> -y
+        image, obstacles, weights = image[::-1], obstacles[::-1], weights[..., ::-1, :]
+        field = field[..., ::-1, :, :] * np.array([1, -1], dtype=field.dtype)
+    if k & 4:                                     # transpose: cell (r, c) <- (c, r), i.e. (x, y) -> (-y, -x)
+        image, obstacles = image.transpose(1, 0, 2), obstacles.T
+        weights = np.swapaxes(weights, -1, -2)
+        field = -np.swapaxes(field, -2, -3)[..., ::-1]
+    return (np.ascontiguousarray(image), np.ascontiguousarray(obstacles), np.ascontiguousarray(field),
+            np.ascontiguousarray(weights))
+
+
+def symmetry_inverse(k: int, image: np.ndarray, obstacles: np.ndarray, field: np.ndarray, weights: np.ndarray):
+    """The inverse of symmetry(k), same arguments: its maps in reverse order (each undoes itself)."""
+    for bit in (4, 2, 1):
+        if k & bit:
+            image, obstacles, field, weights = symmetry(bit, image, obstacles, field, weights)
+    return image, obstacles, field, weights

@@ -2,9 +2,9 @@
 
 Pure functions on numpy arrays (the loop turns them into tensors):
 
-* the 8 symmetries of the square (flips and transpose) act on the image, the
-  obstacle mask, the heat weights and the field; the field's vectors are mapped
-  with the same linear map (x, y) -> (-x, y), (x, -y) or (-y, -x);
+* the 8 symmetries of the square (lhd.scenes.geometry.symmetry: flips and transpose)
+  act on the image, the obstacle mask, the heat weights and the field; the field's
+  vectors are mapped with the same linear map (x, y) -> (-x, y), (x, -y) or (-y, -x);
 * photometric augmentation as in the paper: brightness, contrast, Gaussian
   noise, occasional grayscale or inversion;
 * positions for denoising score matching drawn from u_t (cell by its heat
@@ -16,27 +16,6 @@ import numpy as np
 
 from lhd.scenes.instructions import TEMPLATES
 from lhd.scenes.objects import CATALOGUE
-
-
-def symmetry(k: int, image: np.ndarray, obstacles: np.ndarray, field: np.ndarray, weights: np.ndarray):
-    """Apply symmetry k in 0..7 (bit 0: x -> -x, bit 1: y -> -y, bit 2: (x, y) -> (-y, -x)).
-
-    image (H, W, 3), obstacles (H, W), field (L, H, W, 2) (x, y), weights (L, H, W); grids are
-    image-oriented (row 0 at y = +1, column 0 at x = -1).
-    """
-    field = field.copy()
-    if k & 1:                                     # columns reversed: x -> -x
-        image, obstacles, weights = image[:, ::-1], obstacles[:, ::-1], weights[..., :, ::-1]
-        field = field[..., :, ::-1, :] * np.array([-1, 1], dtype=field.dtype)
-    if k & 2:                                     # rows reversed: y -> -y
-        image, obstacles, weights = image[::-1], obstacles[::-1], weights[..., ::-1, :]
-        field = field[..., ::-1, :, :] * np.array([1, -1], dtype=field.dtype)
-    if k & 4:                                     # transpose: cell (r, c) <- (c, r), i.e. (x, y) -> (-y, -x)
-        image, obstacles = image.transpose(1, 0, 2), obstacles.T
-        weights = np.swapaxes(weights, -1, -2)
-        field = -np.swapaxes(field, -2, -3)[..., ::-1]
-    return (np.ascontiguousarray(image), np.ascontiguousarray(obstacles), np.ascontiguousarray(field),
-            np.ascontiguousarray(weights))
 
 
 def photometric(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -34,8 +34,9 @@ from lhd.config import TrainConfig
 from lhd.io import atomic_write_text
 from lhd.model.checkpoint import CheckpointError, load_checkpoint, load_optimizer_state, save_checkpoint
 from lhd.model.unet import ScoreNet, count_parameters
+from lhd.scenes.geometry import symmetry
 from lhd.text.encoders import load_encoder
-from lhd.training.batches import photometric, sample_positions, symmetry, training_instructions
+from lhd.training.batches import photometric, sample_positions, training_instructions
 from lhd.training.data import generate, load_split
 
 
