@@ -34,7 +34,7 @@ from common import Results, run_cases  # noqa: E402
 
 from lhd.io import atomic_write_bytes, atomic_write_text  # noqa: E402
 from lhd.planning.fields import OracleFieldProvider  # noqa: E402
-from lhd.planning.heat_planner import HeatDiffusionPlanner  # noqa: E402
+from lhd.planning.heat_planner import HeatDiffusionPlanner, connected_robots  # noqa: E402
 from lhd.planning.interface import Problem, Task  # noqa: E402
 from lhd.planning.learned import LearnedFieldProvider  # noqa: E402
 from lhd.planning.problems import CLEARANCE, EXTENT, SEPARATION, sample_case, unseen_case  # noqa: E402
@@ -51,17 +51,26 @@ STYLES = ("light", "dark", "texture", "clutter")
 
 def reachability_case(family: str, n: int, trial: int) -> Problem:
     """Variant trial % 12 of `family` with a pocket holding one apple, a second apple outside, and
-    N - 1 other objects; robot 0: 'go to the apple', the others one distinct object each."""
+    N - 1 other objects; robot 0: 'go to the apple', the others one distinct object each. A draw
+    in which a robot's start is cut off from its goal (the pocket can close an aisle) is drawn
+    again: the test is whether robots choose the reachable apple, on problems that have one."""
     rng = np.random.default_rng([7, zlib.crc32(family.encode()), n, trial])
     kinds = [k.name for k in CATALOGUE if k.name != "apple"]
-    others = [kinds[i] for i in rng.permutation(len(kinds))[: n - 1]]
-    boxes, objects = sealed_layout(variant_boxes(family, trial % NUM_VARIANTS), "apple", others, rng)
-    scene = make_scene(boxes, (64, 64), objects, f"{family}-{trial % NUM_VARIANTS}-pocket", seed=trial)
-    goals = np.array([o.position for o in objects[1:]])
-    starts = sample_free_points(boxes, n, rng, CLEARANCE, SEPARATION, EXTENT, avoid=goals,
-                                region=lambda p: np.max(np.abs(p - objects[0].position)) > 0.3)
-    tasks = [Task(instruction="go to the apple")] + [Task(instruction=f"go to the {k}") for k in others]
-    return Problem(scene, starts, tuple(tasks))
+    for _ in range(20):
+        others = [kinds[i] for i in rng.permutation(len(kinds))[: n - 1]]
+        boxes, objects = sealed_layout(variant_boxes(family, trial % NUM_VARIANTS), "apple", others, rng)
+        scene = make_scene(boxes, (64, 64), objects, f"{family}-{trial % NUM_VARIANTS}-pocket", seed=trial)
+        goals = np.array([o.position for o in objects[1:]])
+        starts = sample_free_points(boxes, n, rng, CLEARANCE, SEPARATION, EXTENT, avoid=goals,
+                                    region=lambda p: np.max(np.abs(p - objects[0].position)) > 0.3)
+        tasks = [Task(instruction="go to the apple")] + [Task(instruction=f"go to the {k}") for k in others]
+        problem = Problem(scene, starts, tuple(tasks))
+        if connected_robots(problem, _ORACLE.fields(scene, problem.tasks)).all():
+            return problem
+    raise RuntimeError(f"no connected reachability case for {family} trial {trial} in 20 draws")
+
+
+_ORACLE = OracleFieldProvider()
 
 
 def paraphrased(problem: Problem, offset: int) -> Problem:

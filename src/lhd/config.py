@@ -55,7 +55,7 @@ class HeatConfig:
     split_substeps: int = 2       # Strang steps per split level of sigma in [band_from_cells, band_to_cells)
     split_substeps_outside: int = 1  # Strang steps per split level outside that band
     band_from_cells: float = 2.5
-    band_to_cells: float = 4.5
+    band_to_cells: float = 8.0
 
     def validate(self) -> "HeatConfig":
         if self.num_levels < 1:

@@ -59,9 +59,9 @@ def test_level_steps_choose_the_method_by_sigma_and_diffuse_each_axis_for_the_le
             assert len(ops) == 2 * m + 1 and all(a != b for a, b in zip(ops, ops[1:]))
             kinds.append(m)
         counts = {k: kinds.count(k) for k in set(kinds)}
-        # defaults: 1 Strang step at 0.8-2.2 and 4.9-9.1 cells, 2 at 2.7-4.0; the pinned settings
+        # defaults: 1 Strang step at 0.8-2.2 and 9.1 cells, 2 at 2.7-7.4; the pinned settings
         # of the shipped data: implicit below 1.4 cells, 3 Strang steps everywhere else
-        assert counts == ({"implicit": 6, 1: 10, 2: 3} if heat == HeatConfig() else {"implicit": 9, 3: 10})
+        assert counts == ({"implicit": 6, 1: 7, 2: 6} if heat == HeatConfig() else {"implicit": 9, 3: 10})
 
 
 def test_implicit_step_keeps_relative_accuracy_in_the_far_tail():

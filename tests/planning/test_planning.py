@@ -3,7 +3,7 @@ import pytest
 
 from lhd.config import PlannerConfig, RobotConfig, SamplerConfig
 from lhd.planning.fields import OracleFieldProvider
-from lhd.planning.heat_planner import HeatDiffusionPlanner
+from lhd.planning.heat_planner import HeatDiffusionPlanner, connected_robots
 from lhd.planning.interface import Problem, ProblemError, Task
 from lhd.planning.problems import sample_case
 from lhd.planning.sampler import barrier_displacement, bilinear, priority_rank, segment_pair_min_distance
@@ -279,3 +279,16 @@ def test_settling_closes_in_on_the_goal_after_arrival():
     assert np.linalg.norm(tight[-1, 0] - sink) < 0.0105 and len(tight) > len(loose)
     with pytest.raises(Exception, match="settle_tol"):
         SamplerConfig(settle_tol=-1.0).validate()
+
+
+def test_connected_robots_tells_a_start_cut_off_from_its_goal():
+    """A wall across the map: a robot whose apple lies on the other side is not connected; with a
+    second apple on its own side it is (any reachable instance will do)."""
+    wall = Box(0.0, 0.0, 2.0, 0.1)
+    one = make_scene([wall], (64, 64), [ObjectInstance("apple", 0.5, 0.5), ObjectInstance("pear", -0.5, 0.5)])
+    prob = Problem.from_instructions(one, [[0.0, -0.5], [0.0, 0.5]], ["go to the apple", "go to the pear"])
+    assert list(connected_robots(prob, OracleFieldProvider().fields(one, prob.tasks))) == [False, True]
+    two = make_scene([wall], (64, 64), [ObjectInstance("apple", 0.5, 0.5), ObjectInstance("apple", 0.5, -0.5),
+                                        ObjectInstance("pear", -0.5, 0.5)])
+    prob2 = Problem.from_instructions(two, prob.starts, ["go to the apple", "go to the pear"])
+    assert connected_robots(prob2, OracleFieldProvider().fields(two, prob2.tasks)).all()

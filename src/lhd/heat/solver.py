@@ -20,11 +20,11 @@ Time, chained from t = 0 through the level times:
   ends = zero flux), tau = h / dx^2. In open space the axes commute, so these steps
   have no time error at all: the field is the lattice heat kernel, Gaussian to
   lattice accuracy; splitting error appears only at obstacle corners. Two Strang
-  steps per level for sigma in [2.5, 4.5) cells, one elsewhere: with one there,
-  the navigation test fails on shelf aisles (sigma 2.7-4 cells); below 2.5 cells a
-  level's step is about a cell long and one suffices; above 4.5 cells (the upper
-  half of the levels) one gives the oracle planner the same team success at 9
-  robots and a better one at 30 than two (benchmarks/planner_success.py).
+  steps per level for sigma in [2.5, 8) cells, one elsewhere (HeatConfig's band):
+  with one at 2.7-4 cells the navigation test fails on shelf aisles, with one from
+  4.5 cells on the oracle planner's 9-robot shelf success falls 0.983 -> 0.975
+  (benchmarks/planner_success.py); below 2.5 cells a level's step is about a cell
+  long and one suffices.
 * large levels: unsplit backward Euler again. There the field is smooth and the
   split steps would be long (tau of tens of cells^2), and their splitting error at
   obstacle corners grows with tau (measured against the exact matrix exponential:
@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from scipy import linalg, ndimage, sparse, special
+from scipy import ndimage, sparse, special
 from scipy.sparse.linalg import splu
 
 from lhd.config import HeatConfig
@@ -98,35 +98,6 @@ def _segment_order(runs: dict[int, np.ndarray]) -> tuple[np.ndarray, list[tuple[
     return (np.concatenate(order) if order else np.zeros(0, dtype=int)), groups
 
 
-def _blocks(groups: list[tuple[int, int, int]], max_cells: int = 128) -> list[tuple[int, int, tuple]]:
-    """Consecutive run-length groups bundled while their cells total at most max_cells, so that
-    small groups share one matrix product: [(start, end, ((n, count), ...)), ...]."""
-    blocks: list[list] = []
-    for n, a, e in groups:
-        if blocks and e - blocks[-1][0] <= max_cells:
-            blocks[-1][1] = e
-            blocks[-1][2].append((n, (e - a) // n))
-        else:
-            blocks.append([a, e, [(n, (e - a) // n)]])
-    return [(a, e, tuple(g)) for a, e, g in blocks]
-
-
-def _block_kernel(block: tuple, tau: float) -> np.ndarray:
-    """exp(-tau L_1d) on every run of a block: K_n for one group (applied to its (n, count * S)
-    view), else the block diagonal of K_n (x) I_count (the groups are position-major)."""
-    groups = block[2]
-    if len(groups) == 1:
-        return segment_kernel(groups[0][0], tau)
-    out = linalg.block_diag(*(np.kron(segment_kernel(n, tau), np.eye(count)) for n, count in groups))
-    out.setflags(write=False)
-    return out
-
-
-def _block_view(buffer: np.ndarray, block: tuple) -> np.ndarray:
-    a, e, groups = block
-    return buffer[a:e].reshape(groups[0][0], -1) if len(groups) == 1 else buffer[a:e]
-
-
 def conducting_faces(insulated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Boolean faces: gx (H, W-1) between (i,j),(i,j+1); gy (H-1, W) between (i,j),(i+1,j)."""
     free = ~np.asarray(insulated, dtype=bool)
@@ -155,14 +126,14 @@ def _implicit_op(lu, gather: np.ndarray | None):
     """Backward Euler (I + h L) v_new = v, v taken to the free-cell order first."""
     if gather is None:
         return lu.solve
-    return lambda v: lu.solve(np.take(v, gather, axis=0))
+    return lambda v: lu.solve(np.take(v, gather, axis=0, mode="clip"))   # indices valid by construction
 
 
 def _sweep_op(gather: np.ndarray, buffers: tuple, blocks: list):
     """Exact 1-D kernels on every run: v gathered into buffers[0] in the axis's order, each
     (kernel, source view, target view) block multiplied into buffers[1]."""
     def sweep(v):
-        np.take(v, gather, axis=0, out=buffers[0])
+        np.take(v, gather, axis=0, out=buffers[0], mode="clip")   # indices valid by construction
         for kernel, src, dst in blocks:
             np.matmul(kernel, src, out=dst)
         return buffers[1]
@@ -175,7 +146,8 @@ class SplitHeatSolver:
 
     The state is a (F, S) array over the F free cells, held in one of three orders: "free"
     (row-major, the LU's), "x" (runs along rows, grouped by length) or "y" (runs along columns);
-    each step gathers it into the order it needs, so a sweep is a few dense matmuls in place.
+    each step gathers it into the order it needs, so a sweep is one gather and a few dense
+    matmuls between two reused buffers.
     A solver caches its factorisations, kernels and step programs (with their work buffers):
     use one solver per thread."""
     insulated: np.ndarray
@@ -195,7 +167,7 @@ class SplitHeatSolver:
         (x_order, x_groups), (y_order, y_groups) = (_segment_order(_runs(free, flat)),
                                                     _segment_order(_runs(free.T, flat.T)))
         self._order = {"free": flat[free], "x": x_order, "y": y_order}
-        self._blocks = {"x": _blocks(x_groups), "y": _blocks(y_groups)}
+        self._groups = {"x": x_groups, "y": y_groups}
         self._spacing = {"x": self.dx, "y": self.dy}
         position = {}
         for name, order in self._order.items():
@@ -216,13 +188,13 @@ class SplitHeatSolver:
         return self._lu[key]
 
     def _segment_kernels(self, axis: str, h: float) -> tuple[np.ndarray, ...]:
-        """exp(-h L_1d) of every block of runs along axis, in order."""
+        """exp(-h L_1d) of every run length along axis, in the order of its groups."""
         key = (axis, float(h))
         if key not in self._kernels:
             if len(self._kernels) >= 256:
                 self._kernels.clear()
             tau = float(h / self._spacing[axis] ** 2)
-            self._kernels[key] = tuple(_block_kernel(b, tau) for b in self._blocks[axis])
+            self._kernels[key] = tuple(segment_kernel(n, tau) for n, _, _ in self._groups[axis])
         return self._kernels[key]
 
     def _program(self, plan: list, n_sources: int) -> list[tuple[list, str]]:
@@ -231,7 +203,7 @@ class SplitHeatSolver:
         operations (each state -> state) and the order the level's state ends in."""
         n_free = len(self._order["free"])
         buffers = (np.empty((n_free, n_sources)), np.empty((n_free, n_sources)))
-        views = [{axis: [_block_view(buf, b) for b in blocks] for axis, blocks in self._blocks.items()}
+        views = [{axis: [buf[a:e].reshape(n, -1) for n, a, e in g] for axis, g in self._groups.items()}
                  for buf in buffers]
         program, at = [], "free"
         for steps in plan:
@@ -311,7 +283,9 @@ class SplitHeatSolver:
         for level, (ops, at) in enumerate(self._programs[key]):
             for op in ops:
                 v = op(v)
-            out[level][:, self._order[at]] = v.T
+            order = self._order[at]
+            for s in range(n_src):
+                out[level, s][order] = v[:, s]
         return out.reshape(len(times), n_src, hh, ww)
 
 

@@ -25,6 +25,21 @@ def reachable_at(reachable: np.ndarray, nearest: tuple[np.ndarray, np.ndarray], 
     return reachable[ii[rc[:, 0], rc[:, 1]], jj[rc[:, 0], rc[:, 1]]]
 
 
+def goal_connection(fields, nearest, robot: int, start: np.ndarray) -> tuple[np.ndarray, bool]:
+    """For one robot, from fields with reachable marks (the oracle's): which of its goal
+    candidates (k,) the reachable heat domain serves, and whether its start (2,) is served too."""
+    reach = fields.reachable[fields.target_of_robot[robot]]
+    ok = reachable_at(reach, nearest, fields.sources[fields.target_of_robot[robot]])
+    return ok, bool(ok.any() and reachable_at(reach, nearest, np.asarray(start)[None])[0])
+
+
+def connected_robots(problem: Problem, fields) -> np.ndarray:
+    """(n,) whether each robot's start is connected to a reachable instance of its goal, for a
+    robot of the fields' radius (fields with reachable marks: the oracle's)."""
+    nearest = nearest_free_cell(fields.insulated)
+    return np.array([goal_connection(fields, nearest, i, problem.starts[i])[1] for i in range(problem.num_robots)])
+
+
 class HeatDiffusionPlanner:
     """Plans for a team from score fields; `provider` decides where the fields come from."""
 
@@ -63,11 +78,10 @@ class HeatDiffusionPlanner:
             reasons = obst[i] + pair[i]
             cands = fields.sources[fields.target_of_robot[i]]
             if fields.reachable is not None:
-                reach = fields.reachable[fields.target_of_robot[i]]
-                ok = reachable_at(reach, nearest, cands)
+                ok, connected = goal_connection(fields, nearest, i, problem.starts[i])
                 if not ok.any():
                     reasons.append("no goal instance is reachable for a robot of this radius")
-                elif not reachable_at(reach, nearest, problem.starts[i:i + 1])[0]:
+                elif not connected:
                     reasons.append("start is not connected to any goal instance")
                 cands = cands[ok] if ok.any() else cands
             if len(cands):
