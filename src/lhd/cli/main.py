@@ -173,7 +173,8 @@ def write_plan_outputs(problem: Problem, plan, out: Path, radius: float, gif: bo
 
 FIELDS = ("learned", "oracle")
 # The learned field becomes the default once the shipped checkpoint meets the targets of the
-# held-out benchmark (team success >= 0.95 at 3, 6, 9 robots); it does not yet (README, Benchmarks).
+# held-out benchmark (team success >= 0.95 and within 0.03 of the oracle at 3, 6 and 9 robots); at
+# 9 robots it is 0.038 below the oracle (README, Benchmarks).
 DEFAULT_FIELD = "oracle"
 
 
