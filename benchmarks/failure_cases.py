@@ -43,12 +43,13 @@ def main() -> None:
     p.add_argument("--views", type=int, default=1, help="learned field: test-time symmetric views (1, 2, 4, 8)")
     args = p.parse_args()
     rows = [json.loads(line) for line in Path(args.results).read_text().splitlines() if line.strip()]
+    provider = LearnedFieldProvider(args.checkpoint, views=args.views) if args.field == "learned" else None
     rows = [r for r in rows if r["robots"] in args.robots and r.get("section", "heldout") == "heldout"
-            and r.get("planner", f"lhd-{args.field}") == f"lhd-{args.field}"]
+            and r.get("planner", f"lhd-{args.field}") == f"lhd-{args.field}"
+            and (provider is None or r.get("ck") == provider.tag)]      # the rows of this checkpoint and views
     failed = [r for r in rows if not r["success"]]
     passed = [r for r in rows if r["success"]][::args.sample_every]
     overrides = dict(parse_setting(s) for s in args.set)
-    provider = LearnedFieldProvider(args.checkpoint, views=args.views) if args.field == "learned" else None
     planner = HeatDiffusionPlanner(provider, PlannerConfig(sampler=SamplerConfig(**overrides)))
 
     def ok(r):

@@ -127,8 +127,7 @@ def main() -> None:
     oracle = HeatDiffusionPlanner(OracleFieldProvider())
     # rows are keyed by what produced them: the learned planner's by checkpoint and views, the
     # oracle's by the checkpoint whose cases it shares
-    otag = str(learned.provider.checkpoint)
-    ltag = otag if learned.provider.views == 1 else f"{otag} views={learned.provider.views}"
+    otag, ltag = str(learned.provider.checkpoint), learned.provider.tag
     tags = {learned.name: ltag, oracle.name: otag}
     both = [pl for pl, name in ((learned, "learned"), (oracle, "oracle")) if name in args.planners]
     only_learned = [learned] if "learned" in args.planners else []

@@ -89,10 +89,11 @@ class SamplerConfig:
     retreat_steps: int = 15       # ... the lower-priority one backs away along -s this many steps (0: never)
     goal_eps: float = 0.05        # success: final distance to goal <= goal_eps
     max_speed: float = 0.5        # units/s, for time stamps of the waypoints
+    restarts: int = 1             # a pass that leaves a robot not arrived is run again (new noise), up to this many times
 
     def validate(self) -> "SamplerConfig":
         positive = ("step_scale", "max_step", "barrier_gain", "goal_eps", "max_speed")
-        non_negative = ("settle_steps", "noise_scale", "noise_cap", "swirl", "pursuit", "retreat_steps")
+        non_negative = ("settle_steps", "noise_scale", "noise_cap", "swirl", "pursuit", "retreat_steps", "restarts")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")

@@ -292,3 +292,32 @@ def test_connected_robots_tells_a_start_cut_off_from_its_goal():
                                         ObjectInstance("pear", -0.5, 0.5)])
     prob2 = Problem.from_instructions(two, prob.starts, ["go to the apple", "go to the pear"])
     assert connected_robots(prob2, OracleFieldProvider().fields(two, prob2.tasks)).all()
+
+
+def test_a_pass_with_a_robot_not_arrived_is_run_again_and_the_better_pass_kept(monkeypatch):
+    """restarts = 1: a second sampling pass (new noise from the same seeded stream) when the first
+    leaves a robot not arrived; the pass with more robots arrived is the plan. Never a second pass
+    after a full arrival, none with restarts = 0."""
+    import lhd.planning.heat_planner as hp
+    from lhd.planning.sampler import SampleResult
+    prob = sample_case("room", 0, 2, 0)
+    passes = []
+
+    def fake(starts, *a, **k):
+        arrived = [np.array([False, False]), np.array([True, False])][min(len(passes), 1)]
+        passes.append(k)
+        states = np.stack([starts, starts + 0.01 * (len(passes))])
+        return SampleResult(states, np.array([0]), arrived, 0)
+
+    monkeypatch.setattr(hp, "annealed_langevin", fake)
+    plan = HeatDiffusionPlanner().plan(prob, seed=3)
+    assert len(passes) == 2 and plan.info["sampling_passes"] == 2
+    np.testing.assert_allclose(plan.robots[0].waypoints[-1, 1:], prob.starts[0] + 0.02)   # the second pass
+    passes.clear()
+    HeatDiffusionPlanner(config=PlannerConfig(sampler=SamplerConfig(restarts=0))).plan(prob, seed=3)
+    assert len(passes) == 1
+    passes.clear()
+    monkeypatch.setattr(hp, "annealed_langevin", lambda starts, *a, **k: passes.append(k) or SampleResult(
+        np.stack([starts, starts]), np.array([0]), np.array([True, True]), 0))
+    HeatDiffusionPlanner().plan(prob, seed=3)
+    assert len(passes) == 1                     # every robot arrived: no second pass

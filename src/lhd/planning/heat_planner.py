@@ -65,8 +65,16 @@ class HeatDiffusionPlanner:
         else:
             point_clearance, seg_clearance = scene.clearance, (lambda a, b: segment_clearance(scene, a, b))
         rng = np.random.default_rng(seed)
-        result = annealed_langevin(problem.starts, fields.score, fields.sigma, fields.target_of_robot, cfg, robot,
-                                   point_clearance, seg_clearance, rng, fields.goal_regions)
+        result, passes = None, 0
+        while passes <= cfg.restarts and (result is None or not result.arrived.all()):
+            # a pass that leaves a robot short of its field's goal is run again with new noise (the
+            # team's dynamics are chaotic: a door jam or a stop at a spurious sink rarely repeats);
+            # the pass with the most robots arrived is kept, the first on a tie
+            again = annealed_langevin(problem.starts, fields.score, fields.sigma, fields.target_of_robot, cfg, robot,
+                                      point_clearance, seg_clearance, rng, fields.goal_regions)
+            if result is None or again.arrived.sum() > result.arrived.sum():
+                result = again
+            passes += 1
         t2 = time.perf_counter()
         times, states = time_stamps(result.states, cfg.max_speed)
         n = problem.num_robots
@@ -101,6 +109,7 @@ class HeatDiffusionPlanner:
         checked = ["robot pairs"] + (["obstacles"] if scene.has_geometry else []) + \
             (["goals"] if all(len(s) for s in fields.sources) else [])
         info = {"steps": int(len(result.states) - 1), "settle_steps": int((result.level_of_step < 0).sum()),
+                "sampling_passes": passes,
                 "shield_holds": result.held, "seed": seed, "field": self.provider.name, "validated": checked,
                 "levels": int(len(fields.sigma)), "config": self.config.to_dict()}
         if hasattr(self.provider, "last_timings"):

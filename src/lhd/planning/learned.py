@@ -77,6 +77,11 @@ class LearnedFieldProvider:
         self.cache_size = cache_size
         self.last_timings: dict[str, float] = {}
 
+    @property
+    def tag(self) -> str:
+        """What produced a result: the checkpoint, and the views when more than one."""
+        return str(self.checkpoint) + (f" views={self.views}" if self.views > 1 else "")
+
     def _image_features(self, image: np.ndarray):
         key = hashlib.sha1(image.tobytes() + str(image.shape).encode()).hexdigest()
         if key not in self._images:
