@@ -90,10 +90,12 @@ class SamplerConfig:
     goal_eps: float = 0.05        # success: final distance to goal <= goal_eps
     max_speed: float = 0.5        # units/s, for time stamps of the waypoints
     restarts: int = 1             # a pass that leaves a robot not arrived is run again (new noise), up to this many times
+    restart_max_robots: int = 16  # ... for teams of at most this many (a second pass costs a whole one: 0.13 s at 30)
 
     def validate(self) -> "SamplerConfig":
         positive = ("step_scale", "max_step", "barrier_gain", "goal_eps", "max_speed")
-        non_negative = ("settle_steps", "noise_scale", "noise_cap", "swirl", "pursuit", "retreat_steps", "restarts")
+        non_negative = ("settle_steps", "noise_scale", "noise_cap", "swirl", "pursuit", "retreat_steps", "restarts",
+                        "restart_max_robots")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")

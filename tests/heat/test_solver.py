@@ -183,7 +183,7 @@ def test_far_tail_is_positive_everywhere_reachable_at_the_smallest_level():
         u = solver.solve(splat_sources(f.sources[0], solver.insulated)[None], provider.schedule.times)
         reach = f.reachable[0]
         assert np.all(u[:, 0][:, reach] > 0), (fam, variant)
-        assert u[0, 0][reach].min() < 1e-50          # a real tail, not a clamp (the predecessor: 1e-9)
+        assert u[0, 0][reach].min() < 1e-60          # a real tail, not a clamp (the predecessor: 1e-9)
 
 
 def test_sealed_source_contributes_nothing_outside_its_pocket():

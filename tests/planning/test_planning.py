@@ -316,6 +316,9 @@ def test_a_pass_with_a_robot_not_arrived_is_run_again_and_the_better_pass_kept(m
     passes.clear()
     HeatDiffusionPlanner(config=PlannerConfig(sampler=SamplerConfig(restarts=0))).plan(prob, seed=3)
     assert len(passes) == 1
+    passes.clear()                              # teams above restart_max_robots: one pass
+    HeatDiffusionPlanner(config=PlannerConfig(sampler=SamplerConfig(restart_max_robots=1))).plan(prob, seed=3)
+    assert len(passes) == 1
     passes.clear()
     monkeypatch.setattr(hp, "annealed_langevin", lambda starts, *a, **k: passes.append(k) or SampleResult(
         np.stack([starts, starts]), np.array([0]), np.array([True, True]), 0))

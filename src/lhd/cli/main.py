@@ -172,10 +172,10 @@ def write_plan_outputs(problem: Problem, plan, out: Path, radius: float, gif: bo
 
 
 FIELDS = ("learned", "oracle")
-# The learned field becomes the default once the shipped checkpoint meets the targets of the
-# held-out benchmark (team success >= 0.95 and within 0.03 of the oracle at 3, 6 and 9 robots); at
-# 9 robots it is 0.038 below the oracle (README, Benchmarks).
-DEFAULT_FIELD = "oracle"
+# The learned field is the default: the shipped checkpoint meets the targets of the held-out
+# benchmark (team success >= 0.95 and within 0.03 of the oracle at 3, 6 and 9 robots; README, Benchmarks).
+DEFAULT_FIELD = "learned"
+VIEWS_HELP = "learned field: test-time views of the image (1, 2, 4 or 8 symmetries, averaged; default 1)"
 
 
 def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None, device: str = "auto",
@@ -199,16 +199,16 @@ def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None,
         raise UsageError(str(e)) from None
 
 
-def choose_field(field: str | None, checkpoint: str | None, scene, tasks) -> str:
+def choose_field(field: str | None, checkpoint: str | None, scene, tasks, default: str = DEFAULT_FIELD) -> str:
     """The field given, else: oracle for goal coordinates (the network follows instructions), learned
-    for an image alone or with a checkpoint, DEFAULT_FIELD otherwise."""
+    for an image alone or with a checkpoint, `default` otherwise."""
     if field is not None:
         return field
     if any(t.goal is not None for t in tasks):
         return "oracle"
     if not scene.has_geometry or checkpoint:
         return "learned"
-    return DEFAULT_FIELD
+    return default
 
 
 def _make_planner(args, cfg, problem: Problem):
@@ -243,8 +243,10 @@ def cmd_fields(args) -> int:
         task = Task(goal=_xy(args.goal_xy, "--goal-xy"))
     else:
         task = Task(instruction=args.instruction or "go to the apple")
-    provider = make_provider(choose_field(args.field, args.checkpoint, scene, [task]), cfg, args.checkpoint, "auto",
-                             args.views)
+    # fields draws the exact heat field unless told otherwise: its arrays (insulators, reachable cells)
+    # are the oracle's
+    provider = make_provider(choose_field(args.field, args.checkpoint, scene, [task], default="oracle"), cfg,
+                             args.checkpoint, "auto", args.views)
     try:
         f = provider.fields(scene, [task])
     except ProblemError as e:
@@ -352,7 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
                     f"{DEFAULT_FIELD}; learned for an image alone or with --checkpoint, oracle for goal coordinates")
     pp.add_argument("--checkpoint", help="network checkpoint directory for --field learned (default: the shipped one)")
     pp.add_argument("--device", default="auto", help="auto | cpu | cuda (the network's device)")
-    pp.add_argument("--views", type=int, default=None, help="learned field: test-time views of the image (1, 2, 4 or 8 symmetries, averaged; default: the provider's)")
+    pp.add_argument("--views", type=int, default=None, help=VIEWS_HELP)
     pp.add_argument("--seed", type=int, default=0)
     pp.add_argument("--out", default="lhd-plan", help="output directory")
     pp.add_argument("--strict", action="store_true", help="exit with status 3 if the team fails")
@@ -365,10 +367,10 @@ def build_parser() -> argparse.ArgumentParser:
     pf.add_argument("--goal-xy", metavar="X,Y", help="a goal position instead of an instruction")
     pf.add_argument("--levels", type=int, nargs="+", help="levels to draw (default four spread levels)")
     pf.add_argument("--out", default="fields.png")
-    pf.add_argument("--field", default=None, help=f"oracle or learned (default {DEFAULT_FIELD}; learned with --checkpoint "
+    pf.add_argument("--field", default=None, help="oracle or learned (default oracle; learned with --checkpoint "
                     "or an image alone, oracle for --goal-xy)")
     pf.add_argument("--checkpoint", help="network checkpoint for --field learned")
-    pf.add_argument("--views", type=int, default=None, help="learned field: test-time views of the image (1, 2, 4 or 8 symmetries, averaged; default: the provider's)")
+    pf.add_argument("--views", type=int, default=None, help=VIEWS_HELP)
     pf.add_argument("--npz", help="also save sigma, score, mask, inflated, sources, extent")
     pf.set_defaults(func=cmd_fields, seed=0)
 
@@ -394,7 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
     pd.add_argument("--out", default="lhd-demo")
     pd.add_argument("--field", default=None, help=f"learned or oracle (default {DEFAULT_FIELD}; learned with --checkpoint)")
     pd.add_argument("--checkpoint", help="network checkpoint for --field learned")
-    pd.add_argument("--views", type=int, default=None, help="learned field: test-time views of the image (1, 2, 4 or 8 symmetries, averaged; default: the provider's)")
+    pd.add_argument("--views", type=int, default=None, help=VIEWS_HELP)
     pd.set_defaults(func=cmd_demo)
     return p
 

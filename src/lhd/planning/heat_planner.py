@@ -66,7 +66,8 @@ class HeatDiffusionPlanner:
             point_clearance, seg_clearance = scene.clearance, (lambda a, b: segment_clearance(scene, a, b))
         rng = np.random.default_rng(seed)
         result, passes = None, 0
-        while passes <= cfg.restarts and (result is None or not result.arrived.all()):
+        restarts = cfg.restarts if problem.num_robots <= cfg.restart_max_robots else 0
+        while passes <= restarts and (result is None or not result.arrived.all()):
             # a pass that leaves a robot short of its field's goal is run again with new noise (the
             # team's dynamics are chaotic: a door jam or a stop at a spurious sink rarely repeats);
             # the pass with the most robots arrived is kept, the first on a tie

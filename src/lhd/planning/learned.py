@@ -31,7 +31,7 @@ from lhd.scenes.scene import Scene
 from lhd.text.encoders import load_encoder
 
 SHIPPED_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "minilm-64"
-VIEW_SYMMETRIES = (0, 3, 5, 6, 1, 2, 4, 7)   # lhd.training.batches.symmetry codes; the first 2 and 4 are groups
+VIEW_SYMMETRIES = (0, 3, 5, 6, 1, 2, 4, 7)   # lhd.scenes.geometry.symmetry codes; the first 2 and 4 are groups
 
 
 class LearnedFieldProvider:
