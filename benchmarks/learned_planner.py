@@ -70,7 +70,7 @@ def reachability_case(family: str, n: int, trial: int) -> Problem:
     raise RuntimeError(f"no connected reachability case for {family} trial {trial} in 20 draws")
 
 
-_ORACLE = OracleFieldProvider()
+_ORACLE = OracleFieldProvider()     # also the oracle planner's: the check's heat solves are its cache
 
 
 def paraphrased(problem: Problem, offset: int) -> Problem:
@@ -124,7 +124,7 @@ def main() -> None:
     res = Results(out / "learned.jsonl")
     kw = {} if args.views is None else {"views": args.views}
     learned = HeatDiffusionPlanner(LearnedFieldProvider(args.checkpoint, **kw))
-    oracle = HeatDiffusionPlanner(OracleFieldProvider())
+    oracle = HeatDiffusionPlanner(_ORACLE)
     # rows are keyed by what produced them: the learned planner's by checkpoint and views, the
     # oracle's by the checkpoint whose cases it shares
     otag, ltag = str(learned.provider.checkpoint), learned.provider.tag

@@ -112,7 +112,7 @@ class LearnedFieldProvider:
         instructed object on, goal logit > 0, grown by one cell). F and the goal logits are the
         mean over the provider's views, each mapped back to the image's frame."""
         t0 = time.perf_counter()
-        _, obstacles, _ = self._image_features(image)
+        feats_image, obstacles, _ = self._image_features(image)
         t1 = time.perf_counter()
         text = self.encoder.encode(list(instructions))
         t2 = time.perf_counter()
@@ -123,8 +123,10 @@ class LearnedFieldProvider:
         none_h_w, none_l_h_w_2 = np.zeros((h, w)), np.zeros((0, 1, h, w, 2))
         f_sum, logit_sum = 0.0, 0.0
         for k in VIEW_SYMMETRIES[:self.views]:
-            view = symmetry(k, image, none_h_w, none_l_h_w_2, none_h_w)[0]
-            feats = self._image_features(view)[0]
+            if k == 0:
+                feats = feats_image                     # encoded above
+            else:
+                feats = self._image_features(symmetry(k, image, none_h_w, none_l_h_w_2, none_h_w)[0])[0]
             with torch.no_grad():
                 per_text = feats.expand(torch.zeros(len(tok), dtype=torch.long))
                 goal_logits = self.model.ground(per_text, pooled)            # (K, 1, H, W)
