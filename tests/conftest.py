@@ -1,4 +1,5 @@
 import functools
+from pathlib import Path
 
 import pytest
 
@@ -8,6 +9,8 @@ from lhd.scenes.families import NUM_VARIANTS
 from lhd.scenes.scene import benchmark_scene
 
 BENCHMARK_FAMILIES = ("drop_region", "conveyor", "room", "shelf")
+# real MovingAI benchmark files (copies of ../shared/data/movingai), so the suite needs nothing outside the repo
+MOVINGAI = str(Path(__file__).resolve().parent / "fixtures" / "movingai")
 
 
 @functools.lru_cache(maxsize=None)

@@ -1,15 +1,15 @@
 import json
-from pathlib import Path
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+
 from PIL import Image
 
 from lhd.cli.main import main
+from tests.conftest import MOVINGAI
 
-MOVINGAI = str(Path(__file__).resolve().parents[3] / "shared" / "data" / "movingai")
 
 
 def run(args, capsys):

@@ -1,8 +1,8 @@
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+
 from PIL import Image
 
 from lhd.scenes.families import FAMILIES, NUM_VARIANTS, UnknownMapError, random_boxes, variant_boxes
@@ -13,8 +13,8 @@ from lhd.scenes.objects import CATALOGUE
 from lhd.scenes.render import STYLES, render
 from lhd.scenes.scene import Scene, SceneError, benchmark_scene, random_scene
 from lhd.scenes.user import (movingai_scene, read_movingai_map, read_movingai_scen, scene_from_files)
+from tests.conftest import MOVINGAI
 
-MOVINGAI = str(Path(__file__).resolve().parents[3] / "shared" / "data" / "movingai")
 
 
 def test_grid_orientation_row0_is_top_col0_is_left():
