@@ -1,0 +1,55 @@
+"""A fixed set of reference plans, recorded before the sampler was split into stages.
+
+    python tests/planning/reference_plans.py      # re-record (only when a change of behaviour is intended)
+
+tests/planning/test_reference_plans.py re-plans every case and asks for the same
+waypoints, success and shield count: a refactor of the sampler, the planner or the
+providers must not change what a plan is.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+FIXTURE = Path(__file__).resolve().parent.parent / "fixtures" / "reference_plans.npz"
+# (field, family, variant, robots, case): distinct goals 3/6/9, a 30-robot team (no second pass,
+# retreats and shield holds; one that fails), goals as coordinates beyond the catalogue, the learned field.
+CASES = (("oracle", "drop_region", 0, 3, 2), ("oracle", "conveyor", 7, 9, 3), ("oracle", "room", 3, 9, 0),
+         ("oracle", "shelf", 5, 6, 1), ("oracle", "room", 1, 30, 0), ("oracle", "shelf", 2, 30, 3), ("oracle", "shelf", 8, 12, 4),
+         ("learned", "room", 3, 9, 0), ("learned", "shelf", 2, 6, 4))
+
+
+def planners():
+    from lhd.planning.heat_planner import HeatDiffusionPlanner
+    from lhd.planning.learned import LearnedFieldProvider
+    return {"oracle": HeatDiffusionPlanner(), "learned": HeatDiffusionPlanner(LearnedFieldProvider())}
+
+
+def plan_case(planners_, case):
+    from lhd.planning.problems import sample_case
+    field, family, variant, robots, c = case
+    problem = sample_case(family, variant, robots, c)
+    return planners_[field].plan(problem, seed=c)
+
+
+def record(plan) -> dict[str, np.ndarray]:
+    return {"waypoints": np.stack([r.waypoints for r in plan.robots]),
+            "success": np.array([r.success for r in plan.robots]),
+            "shield_holds": np.array(plan.info["shield_holds"]),
+            "passes": np.array(plan.info["sampling_passes"])}
+
+
+def main() -> None:
+    ps = planners()
+    out = {}
+    for k, case in enumerate(CASES):
+        for name, value in record(plan_case(ps, case)).items():
+            out[f"{k}/{name}"] = value
+        print(case, "success", out[f"{k}/success"].mean(), "steps", out[f"{k}/waypoints"].shape[1])
+    np.savez_compressed(FIXTURE, **out)
+    print("wrote", FIXTURE, FIXTURE.stat().st_size, "bytes")
+
+
+if __name__ == "__main__":
+    main()
