@@ -17,6 +17,25 @@ class ConfigError(ValueError):
     """Impossible or inconsistent settings."""
 
 
+def _check(cfg, positive=(), non_negative=(), at_least_one=(), unit=(), optional=()) -> None:
+    """Raise ConfigError naming the first field of `cfg` out of its range: `positive` > 0,
+    `non_negative` >= 0, `at_least_one` >= 1, `unit` in [0, 1]; the fields named in `optional`
+    may also be None (their default rule applies). Returns `cfg`."""
+    for names, ok, what in ((positive, lambda v: v > 0, "must be positive"),
+                            (non_negative, lambda v: v >= 0, "must be >= 0"),
+                            (at_least_one, lambda v: v >= 1, "must be >= 1"),
+                            (unit, lambda v: 0 <= v <= 1, "must be in [0, 1]")):
+        for name in names:
+            value = getattr(cfg, name)
+            if value is None and name in optional:
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{name} must be a number, got {value!r}")
+            if not ok(value):
+                raise ConfigError(f"{name} {what}, got {value}")
+    return cfg
+
+
 @dataclass(frozen=True)
 class RobotConfig:
     radius: float = 0.05          # robot disk radius r (units)
@@ -33,13 +52,10 @@ class RobotConfig:
         return self.radius + margin
 
     def validate(self) -> "RobotConfig":
-        if not self.radius > 0:
+        if isinstance(self.radius, (int, float)) and not self.radius > 0:
             raise ConfigError(f"robot radius must be positive, got {self.radius}")
-        if self.heat_margin is not None and self.heat_margin < 0:
-            raise ConfigError(f"heat_margin must be >= 0, got {self.heat_margin}")
-        if self.d_safe is not None and not self.d_safe > 0:
-            raise ConfigError(f"d_safe must be positive, got {self.d_safe}")
-        return self
+        return _check(self, positive=("radius", "d_safe"), non_negative=("heat_margin",),
+                      optional=("d_safe", "heat_margin"))
 
 
 @dataclass(frozen=True)
@@ -58,15 +74,13 @@ class HeatConfig:
     band_to_cells: float = 8.0
 
     def validate(self) -> "HeatConfig":
-        if self.num_levels < 1:
-            raise ConfigError(f"num_levels must be >= 1, got {self.num_levels}")
-        if not 0 < self.sigma_min <= self.sigma_max:
+        _check(self, positive=("sigma_min", "sigma_max", "smooth_from_sigma"),
+               non_negative=("exact_from_cells", "band_from_cells", "band_to_cells"),
+               at_least_one=("num_levels", "substeps", "split_substeps", "split_substeps_outside", "first_substeps"))
+        if not self.sigma_min <= self.sigma_max:
             raise ConfigError(f"need 0 < sigma_min <= sigma_max, got {self.sigma_min}, {self.sigma_max}")
-        if min(self.substeps, self.split_substeps, self.split_substeps_outside, self.first_substeps) < 1:
-            raise ConfigError("substeps, split_substeps, split_substeps_outside and first_substeps must be >= 1")
-        if not (self.exact_from_cells >= 0 and self.smooth_from_sigma > 0 and 0 <= self.band_from_cells <= self.band_to_cells):
-            raise ConfigError("need exact_from_cells >= 0, smooth_from_sigma > 0 and 0 <= band_from_cells <= band_to_cells, got "
-                              f"{self.exact_from_cells}, {self.smooth_from_sigma}, {self.band_from_cells}, {self.band_to_cells}")
+        if not self.band_from_cells <= self.band_to_cells:
+            raise ConfigError(f"need band_from_cells <= band_to_cells, got {self.band_from_cells}, {self.band_to_cells}")
         return self
 
 
@@ -80,7 +94,7 @@ class SamplerConfig:
     max_step: float = 0.02        # trust region: largest score displacement per step (units)
     pursuit: float = 0.5          # robots not yet arrived move at least pursuit * max_step along the score
     d_margin_factor: float = 1.35 # d_margin = factor * d_safe (paper: slightly larger than d_safe)
-    barrier_gain: float = 0.0025  # barrier displacement at distance d is gain * d_safe/d... (units)
+    barrier_gain: float = 0.0025  # inter-robot displacement gain * (x_i - x_j) / d^2 (units^2; 0: no guidance)
     yield_weight: float = 0.35    # share of a pair's repulsion taken by the higher-priority robot
     swirl: float = 0.6            # tangential (right-hand) share of repulsion that breaks head-on symmetry
     arrive_tol: float | None = None  # a robot counts as arrived within this distance; None -> goal_eps / 2
@@ -91,27 +105,25 @@ class SamplerConfig:
     max_speed: float = 0.5        # units/s, for time stamps of the waypoints
     restarts: int = 1             # a pass that leaves a robot not arrived is run again (new noise), up to this many times
     restart_max_robots: int = 16  # ... for teams of at most this many (a second pass costs a whole one: 0.13 s at 30)
+    step_cap: float = 2.0         # a whole step (drift + guidance + noise) is at most step_cap * max_step long
+    shield_slack: float = 1.02    # the shields keep robots step-wise at least shield_slack * r from obstacles
+                                  # and shield_slack * d_safe apart (the validator checks r and d_safe)
+    trust_region: bool = True     # cap the drift at max_step and the step at step_cap * max_step (off: Eq. 4 as is)
+    obstacle_shield: bool = True  # hold back steps that would touch an obstacle (off: the validator will see it)
+    pair_shield: bool = True      # hold back the lower-priority robot of a pair that would come closer than d_safe
 
     def validate(self) -> "SamplerConfig":
-        positive = ("step_scale", "max_step", "barrier_gain", "goal_eps", "max_speed")
-        non_negative = ("settle_steps", "noise_scale", "noise_cap", "swirl", "pursuit", "retreat_steps", "restarts",
+        positive = ("step_scale", "max_step", "goal_eps", "max_speed")
+        non_negative = ("barrier_gain", "settle_steps", "noise_scale", "noise_cap", "swirl", "pursuit", "retreat_steps", "restarts",
                         "restart_max_robots")
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
-        for name in non_negative:
-            if getattr(self, name) < 0:
-                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
-        if self.steps_per_level < 1 or self.stall_steps < 1:
-            raise ConfigError(f"steps_per_level and stall_steps must be >= 1, got {self.steps_per_level}, "
-                              f"{self.stall_steps}")
-        if not 0 <= self.yield_weight <= 1:
-            raise ConfigError(f"yield_weight must be in [0, 1], got {self.yield_weight}")
-        for name in ("arrive_tol", "settle_tol"):
-            if getattr(self, name) is not None and not getattr(self, name) > 0:
-                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        optional = ("arrive_tol", "settle_tol")
+        _check(self, positive=positive + optional, non_negative=non_negative,
+               at_least_one=("steps_per_level", "stall_steps"), unit=("yield_weight",),
+               optional=optional)
         if self.d_margin_factor < 1.0:
             raise ConfigError("d_margin_factor must be >= 1 (d_margin slightly larger than d_safe)")
+        if self.step_cap < 1.0 or self.shield_slack < 1.0:
+            raise ConfigError(f"step_cap and shield_slack must be >= 1, got {self.step_cap}, {self.shield_slack}")
         return self
 
 
@@ -149,15 +161,11 @@ class ModelConfig:
     def validate(self) -> "ModelConfig":
         if len(self.channels) < 2 or any(c < 4 or c % 4 for c in self.channels):
             raise ConfigError(f"channels must list >= 2 widths, each a positive multiple of 4, got {self.channels}")
-        for name in ("head_width", "embed_dim", "heads", "text_dim", "max_tokens"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        _check(self, positive=("field_cap",), at_least_one=("head_width", "embed_dim", "heads", "text_dim", "max_tokens"))
         if self.embed_dim % 2:
             raise ConfigError(f"embed_dim must be even, got {self.embed_dim}")
         if any(c % self.heads for c in self.channels):
             raise ConfigError(f"every channel width must divide by heads={self.heads}: {self.channels}")
-        if not self.field_cap > 0:
-            raise ConfigError(f"field_cap must be positive, got {self.field_cap}")
         return self
 
 
@@ -177,18 +185,14 @@ class DataConfig:
     workers: int = 2              # processes for generation
 
     def validate(self) -> "DataConfig":
-        if self.layouts < 1 or self.kinds_per_layout < 1 or self.validation_layouts < 1 or self.shard_size < 1:
-            raise ConfigError("layouts, kinds_per_layout, validation_layouts and shard_size must be >= 1")
         if len(self.families) != len(self.family_weights) or not self.families:
             raise ConfigError("families and family_weights must have the same, non-zero length")
         if self.resolution < 16 or self.resolution % 8:
             raise ConfigError(f"resolution must be a multiple of 8 and >= 16, got {self.resolution}")
-        for name in ("duplicate_prob", "sealed_prob"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ConfigError(f"{name} must be in [0, 1]")
         if self.max_objects < 2:
             raise ConfigError("max_objects must be >= 2")
-        return self
+        return _check(self, at_least_one=("layouts", "kinds_per_layout", "validation_layouts", "shard_size"),
+                      unit=("duplicate_prob", "sealed_prob"))
 
 
 @dataclass(frozen=True)
@@ -224,17 +228,13 @@ class TrainConfig:
         self.model.validate(), self.data.validate(), self.heat.validate(), self.robot.validate()
         if self.objective not in ("points", "dense"):
             raise ConfigError(f"objective must be 'points' or 'dense', got {self.objective!r}")
-        if self.batch_size < 1 or self.steps < 1 or self.points_per_level < 1:
-            raise ConfigError("batch_size, steps and points_per_level must be >= 1")
+        _check(self, positive=("lr", "grad_clip", "max_minutes"), non_negative=("warmup_steps", "weight_decay"),
+               at_least_one=("batch_size", "steps", "points_per_level", "checkpoint_every", "validate_every",
+                             "log_every"), optional=("max_minutes",))
         if not 0 <= self.uniform_share < 1:
             raise ConfigError(f"uniform_share must be in [0, 1), got {self.uniform_share}")
         if not 0 <= self.distractor_share < 1 - self.uniform_share:
             raise ConfigError(f"distractor_share must be in [0, 1 - uniform_share), got {self.distractor_share}")
-        if not self.lr > 0:
-            raise ConfigError(f"lr must be positive, got {self.lr}")
-        for name in ("checkpoint_every", "validate_every", "log_every"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"{name} must be >= 1")
         return self
 
     def to_dict(self) -> dict[str, Any]:
