@@ -23,8 +23,9 @@ from lhd.config import HeatConfig, RobotConfig
 from lhd.heat.schedule import HeatSchedule
 from lhd.heat.score import face_gradient_score
 from lhd.heat.solver import SplitHeatSolver, explicit_euler, laplacian
-from lhd.planning.fields import splat_sources
-from lhd.scenes.geometry import cell_size, inflate_mask
+from lhd.heat.oracle import splat_sources
+from lhd.geometry.grid import cell_size
+from lhd.scenes.geometry import inflate_mask
 from lhd.scenes.scene import benchmark_scene
 
 

@@ -33,8 +33,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import Results, run_cases  # noqa: E402
 
 from lhd.io import atomic_write_bytes, atomic_write_text  # noqa: E402
-from lhd.planning.fields import OracleFieldProvider  # noqa: E402
-from lhd.planning.heat_planner import HeatDiffusionPlanner, connected_robots  # noqa: E402
+from lhd.heat.oracle import OracleFieldProvider  # noqa: E402
+from lhd.planning.heat_planner import HeatDiffusionPlanner
+from lhd.planning.validation import connected_robots  # noqa: E402
 from lhd.planning.interface import Problem, Task  # noqa: E402
 from lhd.planning.learned import LearnedFieldProvider  # noqa: E402
 from lhd.planning.problems import CLEARANCE, EXTENT, SEPARATION, sample_case, unseen_case  # noqa: E402
@@ -65,7 +66,7 @@ def reachability_case(family: str, n: int, trial: int) -> Problem:
                                     region=lambda p: np.max(np.abs(p - objects[0].position)) > 0.3)
         tasks = [Task(instruction="go to the apple")] + [Task(instruction=f"go to the {k}") for k in others]
         problem = Problem(scene, starts, tuple(tasks))
-        if connected_robots(problem, _ORACLE.fields(scene, problem.tasks)).all():
+        if connected_robots(problem).all():
             return problem
     raise RuntimeError(f"no connected reachability case for {family} trial {trial} in 20 draws")
 
@@ -131,7 +132,7 @@ def main() -> None:
     tags = {learned.name: ltag, oracle.name: otag}
     both = [pl for pl, name in ((learned, "learned"), (oracle, "oracle")) if name in args.planners]
     only_learned = [learned] if "learned" in args.planners else []
-    lines = [f"checkpoint: {otag}, views: {learned.provider.views}", ""]
+    lines = [f"checkpoint: {shown_path(otag)}, views: {learned.provider.views}", ""]
     try:
         if "heldout" in args.sections:
             for planner in both:
@@ -182,6 +183,15 @@ def main() -> None:
     atomic_write_text(out / "learned_planner.md", text + "\n")
     plot(rows, learned.name, oracle.name, out / "learned_planner.png")
     print(f"wrote {out / 'learned_planner.md'} and {out / 'learned_planner.png'}")
+
+
+def shown_path(path) -> str:
+    """A path as the report prints it: relative to the repository when it lies inside it, else as given."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        return Path(path).resolve().relative_to(root).as_posix()
+    except ValueError:
+        return str(path)
 
 
 def _cached(planner, problem, seed):

@@ -5,8 +5,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from lhd.planning.sampler import bilinear
-from lhd.scenes.geometry import cell_centres, cell_size, world_to_grid
+from lhd.geometry.readout import bilinear
+from lhd.geometry.grid import cell_centres, cell_size, world_to_grid
 
 
 def geodesic_distance(free: np.ndarray, sources: np.ndarray) -> np.ndarray:

@@ -5,9 +5,10 @@ from scipy.linalg import expm
 from lhd.config import HeatConfig
 from lhd.heat.schedule import HeatSchedule, geometric_sigmas, heat_time
 from lhd.heat.solver import SplitHeatSolver, _bessel_table, explicit_euler, reachable_from, segment_kernel
-from lhd.planning.fields import OracleFieldProvider, splat_sources
+from lhd.heat.oracle import OracleFieldProvider, splat_sources
 from lhd.planning.interface import Task
-from lhd.scenes.geometry import Box, cell_centres, cell_size
+from lhd.geometry.grid import cell_centres, cell_size
+from lhd.scenes.geometry import Box
 from lhd.scenes.scene import make_scene
 from tests.conftest import ALL_VARIANTS, BENCHMARK_FAMILIES, apple_fields
 from tests.heat.navigation import navigation_fraction

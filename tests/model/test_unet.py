@@ -4,7 +4,7 @@ import torch
 
 from lhd.config import ConfigError, ModelConfig
 from lhd.model.unet import ScoreNet, sinusoidal_embedding
-from lhd.planning.sampler import bilinear
+from lhd.geometry.readout import bilinear
 from lhd.training.loop import field_at_grid_positions
 
 CFG = ModelConfig(channels=(8, 16, 16), head_width=16, embed_dim=16, heads=2, text_dim=12)

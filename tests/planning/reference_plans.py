@@ -5,6 +5,12 @@
 tests/planning/test_reference_plans.py re-plans every case and asks for the same
 waypoints, success and shield count: a refactor of the sampler, the planner or the
 providers must not change what a plan is.
+
+Recorded before the sampler became stages; every case was planned identically by the staged
+sampler. The learned cases were then re-recorded once, when the learned provider took its
+sigmas from HeatSchedule (exp(linspace(log)) instead of numpy's geomspace: 12 of 20 levels
+differ by 1 ulp); their waypoints moved by at most 6.4e-14 units, success and shield holds
+were unchanged.
 """
 from __future__ import annotations
 

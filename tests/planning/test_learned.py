@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from lhd.planning.clearance import GridClearance
+from lhd.geometry.clearance import GridClearance
 from lhd.planning.heat_planner import HeatDiffusionPlanner
 from lhd.planning.interface import Problem, ProblemError, Task
 from lhd.planning.learned import LearnedFieldProvider
@@ -35,8 +35,9 @@ def test_fields_once_per_image_and_distinct_instruction(provider, monkeypatch):
     provider.fields(scene, tasks[:1])
     assert calls["encode"] == 1                                  # image features cached
     np.testing.assert_allclose(f.sources[0], [[0.6, 0.2]])      # for validation only
-    sig = provider.sigma
-    np.testing.assert_allclose(sig, np.geomspace(0.02, 1.0, 6))
+    # one sigma schedule: the learned levels are the oracle's (and training's) to the bit
+    from lhd.heat.oracle import OracleFieldProvider
+    np.testing.assert_array_equal(provider.sigma, OracleFieldProvider(provider.config.heat).schedule.sigma)
     with pytest.raises(ProblemError, match="needs\n?.*--field oracle"):
         provider.fields(scene, [Task(goal=(0.5, 0.5))])
 
@@ -76,7 +77,8 @@ def test_grid_clearance_matches_the_exact_clearance_within_a_cell():
     assert np.all(gc.segment(a, b) <= np.minimum(gc.point(a), gc.point(b)) + 1e-12)
     # a margin comes off the obstacle distance, not off the (exact) border distance
     wide = GridClearance(scene.mask, margin=0.01)
-    from lhd.scenes.geometry import border_distance, boxes_array, distance_to_boxes
+    from lhd.geometry.distance import border_distance, distance_to_boxes
+    from lhd.scenes.geometry import boxes_array
     to_boxes = distance_to_boxes(p, boxes_array(scene.boxes))
     inner = to_boxes < border_distance(p) - 0.05
     np.testing.assert_allclose(wide.point(p[inner]), gc.point(p[inner]) - 0.01, atol=1e-12)
@@ -87,15 +89,15 @@ def test_grid_clearance_matches_the_exact_clearance_within_a_cell():
 
 def test_shield_lets_a_robot_leave_an_estimated_obstacle():
     from lhd.config import RobotConfig, SamplerConfig
-    from lhd.planning.sampler import annealed_langevin
+    from lhd.planning.sampler import LangevinSampler, annealed_langevin
     mask = np.zeros((32, 32), dtype=bool)
     mask[14:18, 14:18] = True                                 # a small estimated block around the origin
     gc = GridClearance(mask)
     score = np.zeros((2, 1, 32, 32, 2))
     score[..., 0] = 50.0                                     # field pushes +x, out of the block
-    res = annealed_langevin(np.array([[0.0, 0.0]]), score, np.array([0.1, 0.2]), np.array([0]),
-                            SamplerConfig(settle_steps=0, steps_per_level=8), RobotConfig(), gc.point, gc.segment,
-                            np.random.default_rng(0))
+    sampler = LangevinSampler(score, np.array([0.1, 0.2]), np.array([0]), SamplerConfig(settle_steps=0, steps_per_level=8),
+                              RobotConfig(), gc)
+    res = annealed_langevin(sampler, np.array([[0.0, 0.0]]), np.random.default_rng(0))
     assert res.states[-1, 0, 0] > 0.2
 
 

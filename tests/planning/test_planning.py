@@ -2,14 +2,18 @@ import numpy as np
 import pytest
 
 from lhd.config import PlannerConfig, RobotConfig, SamplerConfig
-from lhd.planning.fields import OracleFieldProvider
-from lhd.planning.heat_planner import HeatDiffusionPlanner, connected_robots
+from lhd.heat.oracle import OracleFieldProvider
+from lhd.planning.heat_planner import HeatDiffusionPlanner
+from lhd.planning.validation import connected_robots
 from lhd.planning.interface import Problem, ProblemError, Task
 from lhd.planning.problems import sample_case
-from lhd.planning.sampler import barrier_displacement, bilinear, priority_rank, segment_pair_min_distance
+from lhd.geometry.distance import segment_pair_min_distance
+from lhd.geometry.readout import bilinear
+from lhd.planning.sampler import LangevinSampler, annealed_langevin, interaction_displacement, priority_rank
 from lhd.planning.trajectory import resample_uniform, time_stamps
 from lhd.planning.validation import obstacle_violations, pair_violations
-from lhd.scenes.geometry import Box, cell_centres
+from lhd.geometry.grid import cell_centres
+from lhd.scenes.geometry import Box
 from lhd.scenes.objects import ObjectInstance
 from lhd.scenes.scene import benchmark_scene, make_scene
 
@@ -25,14 +29,14 @@ def test_bilinear_reads_x_and_y_the_right_way_round():
 def test_barrier_pushes_apart_and_lower_priority_yields_more():
     x = np.array([[0.0, 0.0], [0.08, 0.0]])
     rank = priority_rank(np.array([False, False]))
-    d, turn = barrier_displacement(x, rank, d_margin=0.13, gain=0.0025, yield_weight=0.3, swirl=0.0)
+    d, turn = interaction_displacement(x, rank, d_margin=0.13, gain=0.0025, yield_weight=0.3, swirl=0.0)
     assert np.all(turn == 0)
     assert d[0, 0] < 0 < d[1, 0]                       # apart along the line between them
     assert abs(d[1, 0]) > abs(d[0, 0])                  # robot 1 (lower priority) yields more
     np.testing.assert_allclose(abs(d[0, 0]) + abs(d[1, 0]), 2 * 0.0025 / 0.08)   # -grad log(d/d_margin)
-    far = barrier_displacement(np.array([[0.0, 0.0], [0.2, 0.0]]), rank, 0.13, 0.0025, 0.3, 0.6)
+    far = interaction_displacement(np.array([[0.0, 0.0], [0.2, 0.0]]), rank, 0.13, 0.0025, 0.3, 0.6)
     assert np.all(far[0] == 0) and np.all(far[1] == 0)
-    push, turn = barrier_displacement(x, rank, 0.13, 0.0025, 0.5, 1.0)
+    push, turn = interaction_displacement(x, rank, 0.13, 0.0025, 0.5, 1.0)
     assert turn[0, 1] * turn[1, 1] < 0                 # tangential parts opposite: they circle
     np.testing.assert_allclose((push * turn).sum(axis=1), 0, atol=1e-15)
 
@@ -180,7 +184,7 @@ def test_benchmark_cases_are_the_same_in_every_process():
 
 
 def test_source_sets_with_the_same_coordinates_in_other_pairs_are_different_fields():
-    from lhd.planning.fields import source_key
+    from lhd.fields import source_key
     a, b = np.array([[0.5, -0.5], [-0.5, 0.5]]), np.array([[0.5, 0.5], [-0.5, -0.5]])
     assert source_key(a) != source_key(b)
     assert source_key(a) == source_key(a[::-1])
@@ -213,15 +217,9 @@ def test_two_robots_pass_each_other_through_a_one_robot_door():
     they stand face to face in the door for good; with it robot 1 (lower priority) backs out
     and robot 0 gets through to its goal."""
     from dataclasses import replace
-    from lhd.planning.sampler import annealed_langevin
-    from lhd.scenes.geometry import boxes_array, distance_to_boxes
-    from lhd.scenes.geometry import border_distance
-    walls = boxes_array([Box(0.0, 0.54, 0.2, 0.92), Box(0.0, -0.54, 0.2, 0.92)])   # a door |y| < 0.08
-    clearance = lambda p: np.minimum(distance_to_boxes(p, walls), border_distance(p))
-
-    def seg_clearance(a, b):
-        t = np.linspace(0, 1, 5)[:, None, None]
-        return clearance(a[None] + t * (b - a)[None]).min(axis=0)
+    from lhd.geometry.clearance import BoxClearance
+    from lhd.scenes.geometry import boxes_array
+    walls = BoxClearance(boxes_array([Box(0.0, 0.54, 0.2, 0.92), Box(0.0, -0.54, 0.2, 0.92)]))   # a door |y| < 0.08
 
     sigma = np.array([0.02, 0.05])
     goals = np.array([[0.6, 0.0], [-0.6, 0.0]])                     # robot 0 to +x, robot 1 to -x
@@ -230,9 +228,9 @@ def test_two_robots_pass_each_other_through_a_one_robot_door():
     starts = np.array([[-0.4, 0.0], [0.4, 0.0]])
     cfg = SamplerConfig(steps_per_level=100, settle_steps=0)
 
-    def run(sampler):
-        return annealed_langevin(starts, score, sigma, np.array([0, 1]), sampler, RobotConfig(),
-                                 clearance, seg_clearance, np.random.default_rng(0)).states[-1]
+    def run(cfg):
+        sampler = LangevinSampler(score, sigma, np.array([0, 1]), cfg, RobotConfig(), walls)
+        return annealed_langevin(sampler, starts, np.random.default_rng(0)).states[-1]
 
     end = run(cfg)
     assert np.linalg.norm(end[0] - goals[0]) < 0.05, end
@@ -243,14 +241,14 @@ def test_two_robots_pass_each_other_through_a_one_robot_door():
 def _one_robot_to_a_sink(shape, sink):
     """run(start, cfg, region=None) -> SampleResult of one robot on Gaussian fields (sigma 0.02, 0.05)
     toward `sink` in open space (H, W = shape)."""
-    from lhd.planning.sampler import annealed_langevin
+    from lhd.geometry.clearance import BoxClearance
     sigma = np.array([0.02, 0.05])
     score = (-(cell_centres(shape)[None] - sink) / sigma[:, None, None, None] ** 2)[:, None]
-    far = lambda p: np.full(len(p), 1.0)
 
     def run(start, cfg, region=None):
-        return annealed_langevin(np.array([start]), score, sigma, np.array([0]), cfg, RobotConfig(), far,
-                                 lambda a, b: far(a), np.random.default_rng(0), region)
+        sampler = LangevinSampler(score, sigma, np.array([0]), cfg, RobotConfig(), BoxClearance(np.zeros((0, 4))),
+                                  region)
+        return annealed_langevin(sampler, np.array([start]), np.random.default_rng(0))
     return run
 
 
@@ -287,11 +285,11 @@ def test_connected_robots_tells_a_start_cut_off_from_its_goal():
     wall = Box(0.0, 0.0, 2.0, 0.1)
     one = make_scene([wall], (64, 64), [ObjectInstance("apple", 0.5, 0.5), ObjectInstance("pear", -0.5, 0.5)])
     prob = Problem.from_instructions(one, [[0.0, -0.5], [0.0, 0.5]], ["go to the apple", "go to the pear"])
-    assert list(connected_robots(prob, OracleFieldProvider().fields(one, prob.tasks))) == [False, True]
+    assert list(connected_robots(prob)) == [False, True]
     two = make_scene([wall], (64, 64), [ObjectInstance("apple", 0.5, 0.5), ObjectInstance("apple", 0.5, -0.5),
                                         ObjectInstance("pear", -0.5, 0.5)])
     prob2 = Problem.from_instructions(two, prob.starts, ["go to the apple", "go to the pear"])
-    assert connected_robots(prob2, OracleFieldProvider().fields(two, prob2.tasks)).all()
+    assert connected_robots(prob2).all()
 
 
 def test_a_pass_with_a_robot_not_arrived_is_run_again_and_the_better_pass_kept(monkeypatch):
@@ -303,9 +301,9 @@ def test_a_pass_with_a_robot_not_arrived_is_run_again_and_the_better_pass_kept(m
     prob = sample_case("room", 0, 2, 0)
     passes = []
 
-    def fake(starts, *a, **k):
+    def fake(sampler, starts, rng):
         arrived = [np.array([False, False]), np.array([True, False])][min(len(passes), 1)]
-        passes.append(k)
+        passes.append(rng)
         states = np.stack([starts, starts + 0.01 * (len(passes))])
         return SampleResult(states, np.array([0]), arrived, 0)
 
@@ -320,7 +318,7 @@ def test_a_pass_with_a_robot_not_arrived_is_run_again_and_the_better_pass_kept(m
     HeatDiffusionPlanner(config=PlannerConfig(sampler=SamplerConfig(restart_max_robots=1))).plan(prob, seed=3)
     assert len(passes) == 1
     passes.clear()
-    monkeypatch.setattr(hp, "annealed_langevin", lambda starts, *a, **k: passes.append(k) or SampleResult(
+    monkeypatch.setattr(hp, "annealed_langevin", lambda sampler, starts, rng: passes.append(rng) or SampleResult(
         np.stack([starts, starts]), np.array([0]), np.array([True, True]), 0))
     HeatDiffusionPlanner().plan(prob, seed=3)
     assert len(passes) == 1                     # every robot arrived: no second pass

@@ -25,8 +25,8 @@ def test_shipped_grounding_map_marks_the_instructed_objects_only():
     """The goal regions that gate arrival: they cover the instructed object's instances and
     not the other objects (measured on 48 such scenes: 0.998 of instances, 0.001 of others,
     2.3% of the map)."""
-    from lhd.planning.fields import task_sources
-    from lhd.scenes.geometry import world_to_grid
+    from lhd.scenes.tasks import task_sources
+    from lhd.geometry.grid import world_to_grid
     provider = LearnedFieldProvider()
     hits, others, area = [], [], []
     for f in ("drop_region", "conveyor", "room", "shelf"):

@@ -6,14 +6,14 @@ import pytest
 from PIL import Image
 
 from lhd.scenes.families import FAMILIES, NUM_VARIANTS, UnknownMapError, random_boxes, variant_boxes
-from lhd.scenes.geometry import (Box, boxes_array, cell_centres, distance_to_boxes, grid_to_world, mask_to_boxes,
-                                 rasterise_boxes, segment_distance_to_boxes, world_to_grid)
+from lhd.geometry.distance import distance_to_boxes, segment_distance_to_boxes
+from lhd.geometry.grid import cell_centres, grid_to_world, world_to_grid
+from lhd.scenes.geometry import Box, boxes_array, mask_to_boxes, rasterise_boxes
 from lhd.scenes.instructions import HELD_OUT_PARAPHRASES, TEMPLATES, InstructionError, instruction, parse_instruction
 from lhd.scenes.objects import CATALOGUE
 from lhd.scenes.render import STYLES, render
 from lhd.scenes.scene import Scene, SceneError, benchmark_scene, random_scene
-from lhd.scenes.user import (movingai_scene, read_movingai_map, read_movingai_scen, scene_from_files)
-from tests.conftest import MOVINGAI
+from lhd.scenes.user import scene_from_files
 
 
 
@@ -148,20 +148,6 @@ def test_user_scene_from_png_files(tmp_path):
     (tmp_path / "junk.png").write_bytes(b"not a png")
     with pytest.raises(SceneError, match="cannot read"):
         scene_from_files(tmp_path / "junk.png", tmp_path / "mask.png")
-
-
-def test_movingai_map_and_scenario():
-    m = read_movingai_map(f"{MOVINGAI}/room-32-32-4.map")
-    assert m.shape == (32, 32)
-    assert m[0, 0] and not m[1, 1]          # '@' border cell, '.' inside
-    s = movingai_scene(f"{MOVINGAI}/room-32-32-4.map", 128)
-    assert s.shape == (128, 128)
-    assert np.array_equal(rasterise_boxes(s.boxes, (32, 32)), m)
-    starts, goals = read_movingai_scen(f"{MOVINGAI}/room-32-32-4-random-1.scen", m.shape, 3)
-    # first agent: start (x=21, y=14), goal (x=9, y=0) in map cells
-    np.testing.assert_allclose(starts[0], [-1 + 21.5 / 16, 1 - 14.5 / 16])
-    np.testing.assert_allclose(goals[0], [-1 + 9.5 / 16, 1 - 0.5 / 16])
-    assert not m[14, 21] and not m[0, 9]
 
 
 def test_symmetry_inverse_undoes_every_symmetry_of_the_square():

@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
 
-from lhd.planning.fields import OracleFieldProvider, nearest_free_cell
-from lhd.planning.heat_planner import reachable_at
+from lhd.geometry.grid import nearest_free_cell
+from lhd.heat.oracle import OracleFieldProvider
+from lhd.planning.validation import component_at
 from lhd.scenes.geometry import symmetry
 from lhd.training.batches import photometric, sample_positions, training_instructions
 from lhd.training.data import DataError, generate, load_split, make_layout, shard_path, siblings
@@ -51,7 +52,7 @@ def test_layout_streams_differ_and_sealed_duplicates_are_unreachable(tmp_path):
         # each instance alone: the heat of the sealed one reaches only its pocket
         _, _, reach = provider.solve_heat(lay.scene, [np.array([inst[0].position]), np.array([inst[1].position])])
         near = nearest_free_cell(provider.insulated(lay.scene))
-        assert not reachable_at(reach[0], near, np.array([inst[1].position]))[0]
+        assert not component_at(reach[0], near, np.array([inst[1].position]))[0]
         assert reach[0].sum() < 0.2 * reach[1].sum()
 
 

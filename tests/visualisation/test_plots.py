@@ -1,7 +1,7 @@
 import numpy as np
 from PIL import Image
 
-from lhd.planning.fields import OracleFieldProvider
+from lhd.heat.oracle import OracleFieldProvider
 from lhd.planning.heat_planner import HeatDiffusionPlanner
 from lhd.planning.interface import Task
 from lhd.planning.problems import sample_case

@@ -186,7 +186,7 @@ def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None,
     if field == "oracle":
         if checkpoint or views is not None:
             raise UsageError(f"{'--checkpoint' if checkpoint else '--views'} applies to --field learned")
-        from lhd.planning.fields import OracleFieldProvider
+        from lhd.heat.oracle import OracleFieldProvider
         return OracleFieldProvider(cfg.heat, cfg.robot)
     from lhd.model.checkpoint import CheckpointError
     from lhd.planning.learned import LearnedFieldProvider

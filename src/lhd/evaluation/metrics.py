@@ -9,8 +9,7 @@ import numpy as np
 
 from lhd.config import METRES_PER_UNIT
 from lhd.planning.interface import Plan
-from lhd.planning.sampler import segment_pair_min_distance
-from lhd.planning.validation import segment_clearance
+from lhd.planning.validation import closest_approach
 from lhd.scenes.scene import Scene
 
 
@@ -57,18 +56,16 @@ def min_obstacle_distance(scene: Scene, pos: np.ndarray) -> float:
     trajectory (segments checked exactly), in metres. Subtract r to get the body gap."""
     if len(pos) < 2:
         return float(scene.clearance(pos[0]).min() * METRES_PER_UNIT)
-    return float(segment_clearance(scene, pos[:-1], pos[1:]).min() * METRES_PER_UNIT)
+    return float(scene.exact_clearance.segment(pos[:-1], pos[1:]).min() * METRES_PER_UNIT)
 
 
 def min_robot_distance(pos: np.ndarray) -> float:
     """Smallest centre distance between two robots at any time (continuous), in metres; inf for one robot."""
     if pos.shape[1] < 2:
         return float("inf")
-    p1 = pos[1:] if len(pos) > 1 else pos
-    d = segment_pair_min_distance(pos[:-1] if len(pos) > 1 else pos, p1)
-    n = pos.shape[1]
-    d[..., np.arange(n), np.arange(n)] = np.inf
-    return float(d.min() * METRES_PER_UNIT)
+    p0, p1 = (pos[:-1], pos[1:]) if len(pos) > 1 else (pos, pos)
+    i, j = np.triu_indices(pos.shape[1], 1)
+    return float(closest_approach(p0[:, i] - p0[:, j], p1[:, i] - p1[:, j]).min() * METRES_PER_UNIT)
 
 
 def plan_metrics(scene: Scene, plan: Plan) -> dict[str, float]:

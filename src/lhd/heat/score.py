@@ -15,7 +15,7 @@ import numpy as np
 from scipy import ndimage
 
 from lhd.heat.solver import conducting_faces
-from lhd.scenes.geometry import cell_centres
+from lhd.geometry.grid import cell_centres
 
 ESCAPE_MIN = 3.0
 

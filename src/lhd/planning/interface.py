@@ -7,30 +7,13 @@ failure reasons, team success and timings.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Protocol, Sequence
 
 import numpy as np
 
 from lhd.scenes.scene import Scene
-
-
-class ProblemError(ValueError):
-    """A planning problem that cannot be planned as given (bad start, unknown object, ...)."""
-
-
-@dataclass(frozen=True)
-class Task:
-    """What one robot must do: follow an instruction, or reach given goal coordinates."""
-    instruction: str | None = None
-    goal: tuple[float, float] | None = None
-
-    def __post_init__(self):
-        if (self.instruction is None) == (self.goal is None):
-            raise ProblemError("a task has exactly one of an instruction or a goal position")
-
-    @property
-    def label(self) -> str:
-        return self.instruction if self.instruction is not None else f"goal ({self.goal[0]:.3f}, {self.goal[1]:.3f})"
+from lhd.scenes.tasks import ProblemError, Task  # noqa: F401  (part of the planner contract)
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,6 +37,21 @@ class Problem:
                    tuple(Task(goal=(float(g[0]), float(g[1]))) for g in goals))
 
 
+class RobotStatus(str, Enum):
+    """Outcome of one robot, as judged by lhd.planning.validation.validate_plan (OMPL-style)."""
+    REACHED = "reached"                          # ended within eps of a reachable goal, collision-free
+    GOAL_NOT_REACHED = "goal_not_reached"        # collision-free, but ended farther than eps
+    OBSTACLE_COLLISION = "obstacle_collision"    # a segment comes closer than r to an obstacle or the border
+    ROBOT_COLLISION = "robot_collision"          # a segment comes closer than d_safe to another robot
+    UNREACHABLE_GOAL = "unreachable_goal"        # no instance of its goal is connected to its start
+    NOT_VALIDATED = "not_validated"              # image only: no goal position to judge against; the
+                                                 # robot settled at its field's goal (success stands)
+
+    @property
+    def success(self) -> bool:
+        return self in (RobotStatus.REACHED, RobotStatus.NOT_VALIDATED)
+
+
 @dataclass(frozen=True)
 class RobotResult:
     robot: int
@@ -63,6 +61,7 @@ class RobotResult:
     waypoints: np.ndarray                    # (T, 3): t (s), x, y (units)
     success: bool
     reasons: tuple[str, ...] = ()
+    status: RobotStatus | None = None        # None: not judged by validate_plan (a hand-made result)
 
 
 @dataclass(frozen=True)
@@ -96,12 +95,14 @@ class Plan:
                 "id": r.robot, "instruction": r.task, "start": list(r.start),
                 "goal": None if r.goal is None else list(r.goal),
                 "waypoints": np.round(r.waypoints, 6).tolist(),
-                "success": r.success, "reasons": list(r.reasons)} for r in self.robots],
+                "success": r.success, "status": None if r.status is None else r.status.value,
+                "reasons": list(r.reasons)} for r in self.robots],
             "info": self.info,
         }
 
 
 class Planner(Protocol):
+    """Every planner (ours, baselines): a problem in, a Plan judged by validate_plan out."""
     name: str
 
     def plan(self, problem: Problem, seed: int = 0) -> Plan:

@@ -10,6 +10,7 @@ where a robot may count as arrived.
 from __future__ import annotations
 
 import hashlib
+from dataclasses import replace
 import time
 from collections import OrderedDict
 from pathlib import Path
@@ -22,9 +23,10 @@ import torch.nn.functional as F_
 from lhd.config import TrainConfig
 from lhd.model.checkpoint import load_checkpoint
 from lhd.model.unet import ScoreNet
-from lhd.planning.clearance import GridClearance
-from lhd.planning.fields import ScoreFields, task_sources
-from lhd.planning.interface import ProblemError, Task
+from lhd.geometry.clearance import GridClearance
+from lhd.fields import ProviderCapabilities, ScoreFields
+from lhd.heat.schedule import HeatSchedule
+from lhd.scenes.tasks import ProblemError, Task, task_sources
 from lhd.scenes.geometry import symmetry, symmetry_inverse
 from lhd.scenes.instructions import InstructionError, parse_instruction
 from lhd.scenes.scene import Scene
@@ -48,6 +50,8 @@ class LearnedFieldProvider:
     Costs one network pass per view and instruction.
     """
     name = "learned"
+    capabilities = ProviderCapabilities(exact_obstacles=False, estimated_obstacles=True, goal_regions=True,
+                                        reachability=False, timings=True, warm_up=False)
 
     def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", cache_size: int = 8,
                  goal_gate: bool = True, views: int = 1):
@@ -67,15 +71,18 @@ class LearnedFieldProvider:
         if views not in (1, 2, 4, 8):
             raise ProblemError(f"views must be 1, 2, 4 or 8 (symmetries of the square), got {views}")
         self.goal_gate, self.views = goal_gate, views
+        self.capabilities = replace(type(self).capabilities, goal_regions=goal_gate)
         self.model, self.config = model.eval(), config
         self.device = torch.device(device)
         self.encoder = load_encoder(config.model.text_encoder, config.model.max_tokens)
-        h = config.heat
-        self.sigma = np.geomspace(h.sigma_min, h.sigma_max, h.num_levels)
+        self.sigma = HeatSchedule.from_config(config.heat).sigma
         self._sigma_t = torch.tensor(self.sigma, dtype=torch.float32, device=self.device)
         self._images: OrderedDict = OrderedDict()
         self.cache_size = cache_size
         self.last_timings: dict[str, float] = {}
+
+    def warm_up(self, scene: Scene) -> None:
+        """Nothing per map: the image is encoded (and cached) on its first fields() call."""
 
     @property
     def tag(self) -> str:

@@ -1,99 +1,61 @@
 """Annealed Langevin sampling over the score fields (the paper's Algorithm 1, inference).
 
-    x <- x + 0.5 alpha_t^2 [s(x, t) - beta grad c_int(x)] + alpha_t eps,   alpha_t = c sigma_t    (Eq. 4)
+The paper's update (Eq. 3), for t = L-1 .. 0 with K steps per level:
 
-for t = L-1 .. 0 with K steps per level, vectorised over robots; every state is
-a waypoint. What this implementation adds, each for a measured failure of the
-plain version (see docs in README "Planner"):
+    x <- x + 0.5 alpha_t^2 [s(x, t) - beta grad c_int(x)] + alpha_t eps,   alpha_t = c sigma_t
 
-* trust region: the score displacement is capped at `max_step`, so one step
-  never jumps a wall and waypoints are dense;
-* barrier scaled per step: the repulsion of c_int = sum max(0, -log(d / d_margin))
-  is applied as a displacement gain * (x_i - x_j) / d^2, level-independent
-  (beta = gain / (0.5 alpha_t^2)); a right-hand tangential share breaks head-on
-  symmetry, and the robot of lower priority (arrived robots lowest, then index)
-  takes the larger share, so one of two robots in a door yields;
-* safety shield: a step whose segment would bring a robot within r of an
-  obstacle (or, for a robot already that close, closer than it is: a learned
-  planner's estimated map may place a robot inside an obstacle, and it must be
-  able to leave) is retried
-  as the pure score step, then as that step slid along the obstacle (its part
-  into the obstacle removed), else the robot waits; of a pair
-  that would come within d_safe, the lower-priority robot waits; so every
-  waypoint and segment is collision-free by construction;
-* pursuit floor: a robot not yet at its goal moves at least pursuit * max_step
-  along the score direction (the score's magnitude is not informative in the
-  far tail at small sigma, its direction is);
-* deadlock retreat: of two travelling robots that stand face to face (within d_margin)
-  for stall_steps, the lower-priority one backs away along -s for retreat_steps, so
-  the other can pass through the door or lane they share;
-* settling: after the last level, steps at sigma_min continue while any robot is
-  not yet at its field's minimum (|s| sigma^2 < arrive_tol and, where the provider
-  gives goal regions, on one of them) or not yet within settle_tol of it, up to
-  settle_steps. The distance estimate sigma_min^2 |s| reads low a few cells out (the
-  implicit solver's tail, learned alike: 0.025 at about 0.045), so a robot that has just
-  "arrived" may stand at nearly goal_eps; the tighter settle_tol lets it close in.
+(the paper prints "+ beta grad c_int"; the guidance descends the cost c_int of Eq. 4, as its text says).
+
+`LangevinSampler.step` runs it as named stages, each a function below with its formula:
+
+1. `langevin_drift`          0.5 alpha_t^2 s, with a trust region (|.| <= max_step) and a pursuit
+                             floor (|.| >= pursuit * max_step for robots not yet arrived);
+2. `interaction_displacement` -beta grad c_int with beta = gain / (0.5 alpha_t^2), i.e. a displacement
+                             gain * (x_i - x_j) / d^2 that does not depend on the level, shared by
+                             priority, plus a right-hand `swirl` share (`interaction_cost` is c_int);
+3. `langevin_noise`          alpha_t eps with its std min(noise_scale alpha_t, noise_cap); none for an
+                             arrived robot;
+4. the sum, its length capped at step_cap * max_step;
+5. `obstacle_shield`         a step that would bring a robot within r of an obstacle is retried as the
+                             pure drift, then that drift slid along the obstacle, else the robot waits;
+6. `pair_shield`             of a pair that would come within d_safe, the lower-priority robot waits;
+7. `deadlock_retreat`        two travelling robots face to face for stall_steps: the lower-priority
+                             one backs away along -s for retreat_steps.
+
+Where the code departs from Eq. 3, and why (each measured, see docs/sampler.md): the noise is
+scaled down (noise_scale) and capped, since every state is a waypoint and the full alpha_t eps
+only adds path length; the barrier is applied as a displacement, since beta grad c_int with a
+fixed beta is negligible at small sigma and explosive at large; the trust region, pursuit floor,
+shields and retreat have no counterpart in the paper. Every one of them can be switched off in
+`SamplerConfig` (trust_region, pursuit=0, barrier_gain=0, swirl=0, noise_scale=0,
+obstacle_shield, pair_shield, retreat_steps=0), and then the step is Eq. 3 with beta scaled
+per step.
+
+`annealed_langevin` is the driver: the schedule of levels, then settling at sigma_min until
+every robot is within settle_tol of its field's minimum (up to settle_steps).
 """
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
-from typing import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from lhd.config import RobotConfig, SamplerConfig
+from lhd.geometry.clearance import Clearance
+from lhd.geometry.distance import norm, pair_candidates, pair_min_distance, upper_pairs
+from lhd.geometry.readout import bilinear_weights, read
 
 
-def bilinear_weights(pos: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """Flat cell indices (N, 4) and weights (N, 4) of the bilinear read-out at positions (N, 2)
-    (x, y); positions off the grid read the nearest border cells."""
-    h, w = shape
-    dx, dy = 2.0 / w, 2.0 / h
-    c = np.minimum(np.maximum((pos[:, 0] + 1.0) / dx - 0.5, 0), w - 1)
-    r = np.minimum(np.maximum((1.0 - pos[:, 1]) / dy - 0.5, 0), h - 1)
-    c0 = np.minimum(c.astype(int), max(w - 2, 0))
-    r0 = np.minimum(r.astype(int), max(h - 2, 0))
-    fc, fr = c - c0, r - r0
-    idx = (r0 * w + c0)[:, None] + _corner_offsets(w)
-    gc, gr = 1 - fc, 1 - fr
-    wts = np.empty((len(pos), 4))
-    wts[:, 0], wts[:, 1], wts[:, 2], wts[:, 3] = gr * gc, gr * fc, fr * gc, fr * fc
-    return idx, wts
-
-
-@functools.lru_cache(maxsize=16)
-def _corner_offsets(w: int) -> np.ndarray:
-    """Flat offsets of the 4 cells of a bilinear read-out on a grid of width w (read-only)."""
-    a = np.array([0, 1, w, w + 1])
-    a.setflags(write=False)
-    return a
-
-
-def bilinear(field: np.ndarray, target: np.ndarray, pos: np.ndarray) -> np.ndarray:
-    """Read-out of fields (K, H, W, C) at positions (N, 2) (x, y) for robot targets (N,) -> (N, C)."""
-    k, h, w, ch = field.shape
-    idx, wts = bilinear_weights(np.asarray(pos, dtype=float), (h, w))
-    return read(field.reshape(k * h * w, ch), np.asarray(target) * (h * w), idx, wts)
-
-
-def read(flat_field: np.ndarray, offset: np.ndarray, idx: np.ndarray, wts: np.ndarray) -> np.ndarray:
-    """(N, C) values of a flattened field (K*H*W, C) at precomputed read-out weights."""
-    return np.einsum("nk,nkc->nc", wts, flat_field[idx + offset[:, None]])
-
-
-def norm(v: np.ndarray, keepdims: bool = False) -> np.ndarray:
-    """Euclidean length over the last axis (faster than np.linalg.norm for small arrays)."""
-    return np.sqrt(np.einsum("...i,...i->...", v, v))[..., None] if keepdims else np.sqrt(np.einsum("...i,...i->...", v, v))
-
-
+# -- stages ------------------------------------------------------------------------------------
 def cap_norm(v: np.ndarray, cap: float) -> np.ndarray:
+    """Vectors (N, 2) with their lengths clipped to at most `cap`."""
     n = norm(v, keepdims=True)
     return v * np.minimum(1.0, cap / np.maximum(n, 1e-300))
 
 
 def langevin_drift(s: np.ndarray, alpha: float, max_step: float, min_step: np.ndarray) -> np.ndarray:
-    """0.5 alpha^2 s, its length clipped to [min_step, max_step] (N,) units.
+    """0.5 alpha^2 s (N, 2), its length clipped to [min_step (N,), max_step] units.
 
     The floor keeps robots that have not arrived moving along the field's direction
     where |s| underestimates the distance (the fat implicit tail at small sigma,
@@ -119,13 +81,21 @@ def separations(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return diff, norm(diff)
 
 
-def barrier_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain: float,
-                         yield_weight: float, swirl: float,
-                         separation: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Displacements (N, 2) from -grad c_int, c_int = sum_{i<j} max(0, -log(|x_i - x_j| / d_margin)):
-    the push along -grad c_int, and its `swirl` share turned to the right, so that two robots
-    that meet head-on circle past each other instead of stopping face to face.
-    `separation`: separations(x) when the caller has it already."""
+def interaction_cost(x: np.ndarray, d_margin: float) -> float:
+    """c_int = sum_{i<j} max(0, -log(|x_i - x_j| / d_margin)) of positions (N, 2) (the paper's Eq. 4)."""
+    _, d = separations(x)
+    d = d[upper_pairs(len(x))]
+    return float(np.maximum(0.0, -np.log(np.maximum(d, 1e-300) / d_margin)).sum())
+
+
+def interaction_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain: float,
+                             yield_weight: float, swirl: float,
+                             separation: tuple[np.ndarray, np.ndarray] | None = None
+                             ) -> tuple[np.ndarray, np.ndarray]:
+    """Displacements (N, 2) from -grad c_int: the push -gain grad c_int (units; each pair's part
+    split by priority, the higher-priority robot taking yield_weight of it, 1/2 each at 0.5), and
+    its `swirl` share turned to the right, so that two robots that meet head-on circle past each
+    other instead of stopping face to face. `separation`: separations(x) when the caller has it."""
     diff, d = separations(x) if separation is None else separation
     near = (d < d_margin) & _off_diagonal(len(x))
     if not near.any():
@@ -137,18 +107,73 @@ def barrier_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain:
     return push, swirl * np.stack([push[:, 1], -push[:, 0]], axis=-1)
 
 
-def slide_along_obstacle(x: np.ndarray, step: np.ndarray, point_clearance: Callable[[np.ndarray], np.ndarray],
-                         h: float) -> np.ndarray:
+def langevin_noise(alpha: float, cfg: SamplerConfig, arrived: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """alpha_t eps (N, 2), its std min(noise_scale alpha_t, noise_cap) units; zero for arrived robots
+    (no dithering on the goal: it only adds path length). Draws N x 2 normals every call."""
+    noise = min(cfg.noise_scale * alpha, cfg.noise_cap) * rng.standard_normal((len(arrived), 2))
+    noise[arrived] = 0.0
+    return noise
+
+
+def slide_along_obstacle(x: np.ndarray, step: np.ndarray, clearance: Clearance, h: float) -> np.ndarray:
     """Steps (M, 2) at x (M, 2) with their component along -grad(clearance) removed where it
     points into the obstacle (central differences of half-width h units): a robot whose field
     leads into a wall (a learned field near a door, say) slides along it instead of waiting."""
     m = len(x)
     probes = np.concatenate([x + [h, 0.0], x - [h, 0.0], x + [0.0, h], x - [0.0, h]])
-    c = point_clearance(probes)
+    c = clearance.point(probes)
     grad = np.stack([c[:m] - c[m:2 * m], c[2 * m:3 * m] - c[3 * m:]], axis=-1)
     normal = grad / np.maximum(norm(grad, keepdims=True), 1e-12)
     into = np.minimum((step * normal).sum(-1), 0.0)
     return step - into[:, None] * normal
+
+
+def obstacle_shield(x: np.ndarray, new: np.ndarray, drift: np.ndarray, clearance: Clearance, radius: float,
+                    half_cell: float) -> tuple[np.ndarray, int]:
+    """(positions (N, 2), robots held): a step x -> new whose segment comes within `radius` of an
+    obstacle, or closer than the robot is already (a learned map may place it inside one, and it
+    must be able to leave), is retried as the pure drift, then as the drift slid along the
+    obstacle; a robot whose every try is blocked waits at x."""
+    new = new.copy()
+    here = clearance.point(x)
+    near = here < radius + norm(new - x)          # the others cannot touch anything
+    bad = np.zeros(len(x), dtype=bool)
+
+    def blocked(idx, to):
+        return clearance.segment(x[idx], to) < np.minimum(radius, here[idx]) - 1e-12
+
+    if near.any():
+        bad[near] = blocked(near, new[near])
+    for fallback in (lambda i: drift[i], lambda i: slide_along_obstacle(x[i], drift[i], clearance, half_cell)):
+        if not bad.any():
+            break
+        new[bad] = x[bad] + fallback(bad)
+        still = np.zeros(len(x), dtype=bool)
+        still[bad] = blocked(bad, new[bad])
+        bad = still
+    new[bad] = x[bad]
+    return new, int(bad.sum())
+
+
+def pair_shield(x: np.ndarray, new: np.ndarray, rank: np.ndarray, d_here: np.ndarray,
+                d_safe: float) -> tuple[np.ndarray, int]:
+    """(positions (N, 2), robot holds): of each pair whose segments x -> new come within d_safe
+    (distances d_here (N, N) at x), the lower-priority robot that moves waits; repeated until no
+    pair does (at most N rounds)."""
+    new = new.copy()
+    held = 0
+    for _ in range(len(x)):
+        cand = pair_candidates(d_here, x, new, d_safe)
+        viol = pair_min_distance(x, new, cand) < d_safe
+        if not viol.any():
+            break
+        i, j = cand[0][viol], cand[1][viol]
+        moving = ~np.all(new == x, axis=1)
+        wait = np.where(rank[i] > rank[j], i, j)
+        wait = np.where(moving[wait], wait, np.where(wait == i, j, i))
+        new[wait] = x[wait]
+        held += len(np.unique(wait))
+    return new, held
 
 
 def deadlock_retreat(x: np.ndarray, new: np.ndarray, arrived: np.ndarray, rank: np.ndarray, d: np.ndarray,
@@ -162,34 +187,12 @@ def deadlock_retreat(x: np.ndarray, new: np.ndarray, arrived: np.ndarray, rank: 
     retreat = np.maximum(retreat - 1, 0)
     stuck = stall >= stall_steps
     if stuck.sum() >= 2:
-        i, j = np.nonzero((d < d_margin) & _upper(len(x)) & stuck[:, None] & stuck[None, :])
+        i, j = np.nonzero((d < d_margin) & upper_pairs(len(x)) & stuck[:, None] & stuck[None, :])
         if len(i):
             back = np.where(rank[i] > rank[j], i, j)
             retreat[back] = retreat_steps
             stall[i] = stall[j] = 0
     return stall, retreat
-
-
-def linear_min_distance(d0: np.ndarray, d1: np.ndarray) -> np.ndarray:
-    """(...,) minimum of |d(tau)| over tau in [0, 1] for the separation d(tau) = d0 + tau (d1 - d0) (..., 2)."""
-    dd = d1 - d0
-    den = (dd ** 2).sum(-1)
-    tau = np.clip(-(d0 * dd).sum(-1) / np.maximum(den, 1e-30), 0.0, 1.0)
-    return norm(d0 + tau[..., None] * dd)
-
-
-def segment_pair_min_distance(a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
-    """(..., N, N) minimum distance between robots moving linearly a0 -> a1 (..., N, 2) over one step."""
-    return linear_min_distance(a0[..., :, None, :] - a0[..., None, :, :], a1[..., :, None, :] - a1[..., None, :, :])
-
-
-def pair_candidates(d0: np.ndarray, a0: np.ndarray, a1: np.ndarray, radius: float):
-    """Index arrays (..., i, j), i < j, of the robot pairs that may come within `radius` while
-    moving a0 -> a1 (..., N, 2), given their distances d0 (..., N, N) at a0: the others cannot,
-    since the distance falls by at most the sum of the two step lengths."""
-    step = norm(a1 - a0)
-    bound = d0 - step[..., :, None] - step[..., None, :]
-    return np.nonzero((bound < radius) & _upper(a0.shape[-2]))
 
 
 @functools.lru_cache(maxsize=16)
@@ -200,20 +203,96 @@ def _off_diagonal(n: int) -> np.ndarray:
     return a
 
 
-@functools.lru_cache(maxsize=16)
-def _upper(n: int) -> np.ndarray:
-    """(n, n) bool, True above the diagonal (the pairs i < j; read-only)."""
-    a = np.triu(np.ones((n, n), dtype=bool), 1)
-    a.setflags(write=False)
-    return a
+# -- the stepper -------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class SamplerState:
+    """The team between two steps."""
+    x: np.ndarray                # (N, 2) positions, units
+    arrived: np.ndarray          # (N,) bool: at its field's minimum (and on its goal region)
+    stall: np.ndarray            # (N,) consecutive steps a travelling robot has not moved
+    retreat: np.ndarray          # (N,) steps left that a robot backs away along -s
+    readout: tuple               # bilinear_weights(x): (idx (N, 4), wts (N, 4)), for the next step
 
 
-def pair_min_distance(a0: np.ndarray, a1: np.ndarray, idx: tuple[np.ndarray, ...]) -> np.ndarray:
-    """Exact minimum distance over one linear step of the pairs idx = (..., i, j) (pair_candidates)."""
-    *lead, i, j = idx
-    return linear_min_distance(a0[(*lead, i)] - a0[(*lead, j)], a1[(*lead, i)] - a1[(*lead, j)])
+@dataclass(frozen=True, eq=False)
+class StepOutput:
+    state: SamplerState
+    held: int                    # robot-steps the shields held back in this step
 
 
+class LangevinSampler:
+    """One annealed Langevin step over fixed score fields (diffusers' scheduler.step, for a team).
+
+    score (L, K, H, W, 2) units^-1 for K targets; sigma (L,) ascending units; target (N,) field
+    of each robot; clearance: the shield's view of the obstacles; goal_region (K, H, W) bool or
+    None: a robot of target k counts as arrived only where one of the 4 cells of its read-out
+    is in region k (None: wherever its field is at a minimum).
+    """
+
+    def __init__(self, score: np.ndarray, sigma: np.ndarray, target: np.ndarray, cfg: SamplerConfig,
+                 robot: RobotConfig, clearance: Clearance, goal_region: np.ndarray | None = None):
+        self.cfg, self.robot, self.clearance, self.sigma = cfg, robot, clearance, sigma
+        n_lvl, k_t, h, w, _ = score.shape
+        self.shape = (h, w)
+        self.flat = score.reshape(n_lvl, k_t * h * w, 2)
+        self.offset = np.asarray(target) * (h * w)
+        self.region = None if goal_region is None else np.asarray(goal_region, dtype=bool).reshape(-1)
+        self.d_safe = robot.safe_distance
+        self.d_margin = cfg.d_margin_factor * self.d_safe
+        self.arrive_tol = cfg.goal_eps / 2 if cfg.arrive_tol is None else cfg.arrive_tol
+        self.settle_tol = cfg.goal_eps / 5 if cfg.settle_tol is None else cfg.settle_tol
+        self.half_cell = 0.5 * min(2.0 / w, 2.0 / h)    # units: the slide's finite-difference half-width
+
+    def arrived_at(self, readout: tuple, tol: float | None = None) -> np.ndarray:
+        """(N,) at the minimum of its field, sigma_min^2 |s| < tol (arrive_tol), and on its goal region."""
+        idx, wts = readout
+        at_minimum = norm(read(self.flat[0], self.offset, idx, wts)) * self.sigma[0] ** 2 < \
+            (self.arrive_tol if tol is None else tol)
+        if self.region is None:
+            return at_minimum
+        return at_minimum & self.region[idx + self.offset[:, None]].any(axis=1)
+
+    def state_at(self, x: np.ndarray, stall: np.ndarray | None = None,
+                 retreat: np.ndarray | None = None) -> SamplerState:
+        readout = bilinear_weights(x, self.shape)
+        zeros = np.zeros(len(x), dtype=int)
+        return SamplerState(x, self.arrived_at(readout), zeros if stall is None else stall,
+                            zeros if retreat is None else retreat, readout)
+
+    def settled(self, state: SamplerState) -> bool:
+        """Every robot arrived, and within settle_tol of its field's minimum."""
+        return bool(state.arrived.all() and (self.settle_tol >= self.arrive_tol
+                                             or self.arrived_at(state.readout, self.settle_tol).all()))
+
+    def step(self, state: SamplerState, level: int, rng: np.random.Generator) -> StepOutput:
+        """Eq. 3 at level `level` (index into sigma) as its stages (module docstring)."""
+        cfg, x, arrived = self.cfg, state.x, state.arrived
+        alpha = cfg.step_scale * self.sigma[level]                                    # alpha_t = c sigma_t
+        s = read(self.flat[level], self.offset, *state.readout)                       # s(x, t)
+        s = np.where((state.retreat > 0)[:, None], -s, s)
+        max_step = cfg.max_step if cfg.trust_region else np.inf
+        drift = langevin_drift(s, alpha, max_step, np.where(arrived, 0.0, cfg.pursuit * cfg.max_step))
+        rank = priority_rank(arrived)
+        sep = separations(x)
+        push, turn = interaction_displacement(x, rank, self.d_margin, cfg.barrier_gain, cfg.yield_weight,
+                                              cfg.swirl, sep)
+        noise = langevin_noise(alpha, cfg, arrived, rng)
+        new = x + cap_norm(drift + push + turn + noise, cfg.step_cap * max_step)
+        held = 0
+        if cfg.obstacle_shield:
+            new, held = obstacle_shield(x, new, drift, self.clearance, self.robot.radius * cfg.shield_slack,
+                                        self.half_cell)
+        if cfg.pair_shield:
+            new, pair_held = pair_shield(x, new, rank, sep[1], self.d_safe * cfg.shield_slack)
+            held += pair_held
+        stall, retreat = state.stall, state.retreat
+        if cfg.retreat_steps:
+            stall, retreat = deadlock_retreat(x, new, arrived, rank, sep[1], self.d_margin, stall, retreat,
+                                              cfg.stall_steps, cfg.retreat_steps)
+        return StepOutput(self.state_at(new, stall, retreat), held)
+
+
+# -- the driver (Algorithm 1) ------------------------------------------------------------------
 @dataclass(frozen=True)
 class SampleResult:
     states: np.ndarray           # (T, N, 2) every intermediate state, starts first
@@ -222,98 +301,23 @@ class SampleResult:
     held: int                    # robot-steps the safety shield held back
 
 
-def annealed_langevin(starts: np.ndarray, score: np.ndarray, sigma: np.ndarray, target: np.ndarray,
-                      cfg: SamplerConfig, robot: RobotConfig,
-                      point_clearance: Callable[[np.ndarray], np.ndarray],
-                      segment_clearance: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                      rng: np.random.Generator, goal_region: np.ndarray | None = None) -> SampleResult:
-    """Sample trajectories from the score fields.
+def level_schedule(num_levels: int, cfg: SamplerConfig) -> list[int]:
+    """Level of every step: L-1 .. 0, steps_per_level each, then settle_steps at level 0."""
+    return [lvl for lvl in range(num_levels - 1, -1, -1) for _ in range(cfg.steps_per_level)] + \
+        [0] * cfg.settle_steps
 
-    starts (N, 2); score (L, K, H, W, 2); sigma (L,) ascending; target (N,) field per robot;
-    point_clearance(p) -> (N,) obstacle/border distance of points; segment_clearance(p0, p1) -> (N,)
-    its minimum along each segment (exact; only called for robots near an obstacle);
-    goal_region (K, H, W) bool or None: a robot of target k counts as arrived only where one of
-    the 4 cells of its read-out is in region k (None: wherever its field is at a minimum).
-    """
-    x = np.array(starts, dtype=float)
-    n = len(x)
-    d_safe = robot.safe_distance
-    d_margin = cfg.d_margin_factor * d_safe
-    arrive_tol = cfg.goal_eps / 2 if cfg.arrive_tol is None else cfg.arrive_tol
-    settle_tol = cfg.goal_eps / 5 if cfg.settle_tol is None else cfg.settle_tol
-    states, levels = [x.copy()], []
-    held = 0
-    n_lvl, k_t, h, w, _ = score.shape
-    flat = score.reshape(n_lvl, k_t * h * w, 2)
-    offset = np.asarray(target) * (h * w)
-    half_cell = 0.5 * min(2.0 / w, 2.0 / h)    # units: the slide's finite-difference half-width
-    stall = np.zeros(n, dtype=int)             # consecutive steps a travelling robot has not moved
-    retreat = np.zeros(n, dtype=int)           # steps left that a robot backs away along -s
 
-    region = None if goal_region is None else np.asarray(goal_region, dtype=bool).reshape(-1)
-
-    def arrived_at(idx, wts, tol=arrive_tol):
-        at_minimum = norm(read(flat[0], offset, idx, wts)) * sigma[0] ** 2 < tol
-        if region is None:
-            return at_minimum
-        return at_minimum & region[idx + offset[:, None]].any(axis=1)
-
-    schedule = [lvl for lvl in range(len(sigma) - 1, -1, -1) for _ in range(cfg.steps_per_level)]
-    schedule += [0] * cfg.settle_steps
-    main_steps = len(sigma) * cfg.steps_per_level
-    for k, level in enumerate(schedule):
-        idx, wts = bilinear_weights(x, (h, w))
-        arrived = arrived_at(idx, wts)
-        if k >= main_steps and arrived.all() and (settle_tol >= arrive_tol or arrived_at(idx, wts, settle_tol).all()):
+def annealed_langevin(sampler: LangevinSampler, starts: np.ndarray, rng: np.random.Generator) -> SampleResult:
+    """Run the annealed schedule from starts (N, 2); the settling steps stop once the team has
+    settled (LangevinSampler.settled). Every state is a waypoint."""
+    state = sampler.state_at(np.array(starts, dtype=float))
+    states, levels, held = [state.x.copy()], [], 0
+    main_steps = len(sampler.sigma) * sampler.cfg.steps_per_level
+    for k, level in enumerate(level_schedule(len(sampler.sigma), sampler.cfg)):
+        if k >= main_steps and sampler.settled(state):
             break
-        alpha = cfg.step_scale * sigma[level]
-        s = read(flat[level], offset, idx, wts)
-        s = np.where((retreat > 0)[:, None], -s, s)
-        drift = langevin_drift(s, alpha, cfg.max_step, np.where(arrived, 0.0, cfg.pursuit * cfg.max_step))
-        rank = priority_rank(arrived)
-        sep = separations(x)
-        push, turn = barrier_displacement(x, rank, d_margin, cfg.barrier_gain, cfg.yield_weight, cfg.swirl, sep)
-        noise = min(cfg.noise_scale * alpha, cfg.noise_cap) * rng.standard_normal(x.shape)
-        noise[arrived] = 0.0                      # no dithering on the goal: it only adds path length
-        new = x + cap_norm(drift + push + turn + noise, 2.0 * cfg.max_step)
-        # safety shield: obstacles (retry as the pure score step, else wait) ...
-        r_shield = robot.radius * 1.02
-        here = point_clearance(x)
-        near = here < r_shield + norm(new - x)   # the others cannot touch anything
-        bad = np.zeros(n, dtype=bool)
-
-        def blocked(idx, to):        # would come within r, or closer than it is (inside an estimated obstacle)
-            return segment_clearance(x[idx], to) < np.minimum(r_shield, here[idx]) - 1e-12
-
-        if near.any():
-            bad[near] = blocked(near, new[near])
-        for fallback in (lambda i: drift[i],     # the pure score step, then that step slid along the obstacle
-                         lambda i: slide_along_obstacle(x[i], drift[i], point_clearance, half_cell)):
-            if not bad.any():
-                break
-            new[bad] = x[bad] + fallback(bad)
-            still = np.zeros(n, dtype=bool)
-            still[bad] = blocked(bad, new[bad])
-            bad = still
-        new[bad] = x[bad]
-        held += int(bad.sum())
-        # ... and robot pairs: the lower-priority robot of a violating pair waits
-        d_here = sep[1]
-        for _ in range(n):
-            cand = pair_candidates(d_here, x, new, d_safe * 1.02)
-            viol = pair_min_distance(x, new, cand) < d_safe * 1.02
-            if not viol.any():
-                break
-            i, j = cand[0][viol], cand[1][viol]
-            moving = ~np.all(new == x, axis=1)
-            wait = np.where(rank[i] > rank[j], i, j)
-            wait = np.where(moving[wait], wait, np.where(wait == i, j, i))
-            new[wait] = x[wait]
-            held += len(np.unique(wait))
-        if cfg.retreat_steps:
-            stall, retreat = deadlock_retreat(x, new, arrived, rank, d_here, d_margin, stall, retreat,
-                                              cfg.stall_steps, cfg.retreat_steps)
-        x = new
-        states.append(x.copy())
+        out = sampler.step(state, level, rng)
+        state, held = out.state, held + out.held
+        states.append(state.x.copy())
         levels.append(level if k < main_steps else -1)
-    return SampleResult(np.stack(states), np.array(levels, dtype=int), arrived_at(*bilinear_weights(x, (h, w))), held)
+    return SampleResult(np.stack(states), np.array(levels, dtype=int), state.arrived, held)

@@ -1,6 +1,8 @@
 """Time stamps for sampler states under a maximum speed."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 
@@ -24,3 +26,21 @@ def resample_uniform(times: np.ndarray, states: np.ndarray, dt: float) -> tuple[
     out = np.stack([np.stack([np.interp(t, times, states[:, i, a]) for a in range(2)], -1)
                     for i in range(states.shape[1])], axis=1)
     return t, out
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """What a planner hands to validation: synchronised waypoints of the whole team.
+
+    times (T,) seconds; states (T, N, 2) units; arrived (N,) bool or None: the planner's own
+    claim that a robot reached its goal, used only where no goal position is known (image only).
+    """
+    times: np.ndarray
+    states: np.ndarray
+    arrived: np.ndarray | None = None
+
+    @classmethod
+    def from_states(cls, states: np.ndarray, max_speed: float, arrived: np.ndarray | None = None) -> "Trajectory":
+        """Time-stamp sampler states (T, N, 2) at max_speed (time_stamps)."""
+        times, kept = time_stamps(states, max_speed)
+        return cls(times, kept, arrived)

@@ -1,27 +1,39 @@
-"""Checks of a finished plan against the real (not inflated) obstacles, robot pairs and goals.
+"""Validation: the one judge of every plan, ours and every baseline's alike.
 
-Everything is checked continuously along segments: a robot's segment against
-every obstacle box (exact segment-box distance) and the workspace border, and
-each pair of robots over each synchronised segment (exact minimum of the
-linear relative motion).
+`check_starts` runs before planning (a bad start is a ProblemError). `validate_plan`
+runs once after it: it judges a Trajectory against the problem alone, never against
+what a planner computed on the way:
+
+* obstacles: each robot's segments against every real (not inflated) obstacle box and
+  the workspace border, exact (segment-box distance), radius r;
+* robot pairs: each pair over each synchronised segment, exact, d_safe; the closed form
+  here (`closest_approach`, the minimum of the quadratic |d0 + t v|^2) is this module's
+  own and not the sampler's shield code, and a test compares the two;
+* reachability: a robot's goal candidates are the instances of its object in the free
+  space of its start (the insulators of a robot of this radius, as the heat sees them);
+  none: its goal is unreachable;
+* goals: the final position within eps of the nearest candidate.
+Where the scene has no geometry (an image only), obstacles and reachability cannot be
+checked; where it names no objects either, the planner's own claim `Trajectory.arrived`
+stands, with status NOT_VALIDATED.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+from scipy import ndimage
 
-from lhd.planning.interface import Problem, ProblemError
-from lhd.planning.sampler import pair_candidates, pair_min_distance
-from lhd.scenes.geometry import border_distance, segment_distance_to_boxes
+from lhd.config import RobotConfig
+from lhd.geometry.grid import nearest_free_cell, world_to_grid
+from lhd.planning.interface import Problem, ProblemError, RobotResult, RobotStatus
+from lhd.planning.trajectory import Trajectory
+from lhd.scenes.geometry import inflate_mask
 from lhd.scenes.scene import Scene
+from lhd.scenes.tasks import task_sources
 
 
-def segment_clearance(scene: Scene, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
-    """Minimum distance (units) to obstacles and the border along segments p0 -> p1 (..., 2)."""
-    obst = segment_distance_to_boxes(p0, p1, scene.bounds)
-    border = np.minimum(border_distance(p0), border_distance(p1))    # the workspace is convex
-    return np.minimum(obst, border)
-
-
+# -- before planning ---------------------------------------------------------------------------
 def check_start_clearance(starts: np.ndarray, clearance, radius: float, where: str) -> None:
     """Raise ProblemError naming the first start (N, 2) whose clearance(starts) (N,) is below the radius."""
     c = np.asarray(clearance(starts))
@@ -54,6 +66,7 @@ def check_starts(problem: Problem, radius: float, d_safe: float) -> None:
                                f"closer than d_safe = {d_safe}")
 
 
+# -- collisions --------------------------------------------------------------------------------
 def obstacle_violations(scene: Scene, pos: np.ndarray, times: np.ndarray, radius: float) -> list[list[str]]:
     """Per robot reasons for pos (T, N, 2)."""
     n = pos.shape[1]
@@ -68,13 +81,27 @@ def obstacle_violations(scene: Scene, pos: np.ndarray, times: np.ndarray, radius
         clr = 0.5 * (d[:-1] + d[1:] - length)                           # (T-1, N)
         near = clr < radius + 1e-6
         if near.any():
-            clr[near] = segment_clearance(scene, pos[:-1][near], pos[1:][near])
+            clr[near] = scene.exact_clearance.segment(pos[:-1][near], pos[1:][near])
     for i in range(n):
         bad = np.flatnonzero(clr[:, i] < radius - 1e-9)
         if len(bad):
             out[i].append(f"collides with an obstacle at t={times[bad[0]]:.2f}s "
                           f"(clearance {clr[bad[0], i]:.3f} < r = {radius})")
     return out
+
+
+def closest_approach(d0: np.ndarray, d1: np.ndarray) -> np.ndarray:
+    """(...,) min over t in [0, 1] of |d0 + t (d1 - d0)| for separations d0, d1 (..., 2): the
+    quadratic a t^2 + 2 b t + c (a = |v|^2, b = d0.v, c = |d0|^2) at its vertex t* = -b/a when
+    that lies inside the step, else at the nearer end."""
+    v = d1 - d0
+    a = np.einsum("...i,...i->...", v, v)
+    b = np.einsum("...i,...i->...", d0, v)
+    c = np.einsum("...i,...i->...", d0, d0)
+    inside = (b < 0) & (a + b > 0)
+    vertex = c - b * b / np.where(inside, a, 1.0)
+    ends = np.minimum(c, a + 2 * b + c)
+    return np.sqrt(np.maximum(np.where(inside, vertex, ends), 0.0))
 
 
 def pair_violations(pos: np.ndarray, times: np.ndarray, d_safe: float) -> list[list[str]]:
@@ -85,8 +112,10 @@ def pair_violations(pos: np.ndarray, times: np.ndarray, d_safe: float) -> list[l
         return out
     p0, p1 = (pos[:1], pos[:1]) if len(pos) < 2 else (pos[:-1], pos[1:])
     d0 = np.linalg.norm(p0[:, :, None] - p0[:, None, :], axis=-1)              # (T-1, N, N)
-    t, i, j = pair_candidates(d0, p0, p1, d_safe)
-    dmin = pair_min_distance(p0, p1, (t, i, j))
+    step = np.linalg.norm(p1 - p0, axis=-1)                                     # (T-1, N)
+    # a pair can close in by at most the sum of its two step lengths: only those that may are solved
+    t, i, j = np.nonzero((d0 - step[:, :, None] - step[:, None, :] < d_safe) & np.triu(np.ones((n, n), bool), 1))
+    dmin = closest_approach(p0[t, i] - p0[t, j], p1[t, i] - p1[t, j])
     bad = dmin < d_safe - 1e-9
     first: dict[tuple[int, int], tuple[int, float]] = {}
     for tt, ii, jj, dd in zip(t[bad], i[bad], j[bad], dmin[bad]):         # time-major: the first is kept
@@ -98,7 +127,109 @@ def pair_violations(pos: np.ndarray, times: np.ndarray, d_safe: float) -> list[l
     return out
 
 
+# -- reachability and goals ----------------------------------------------------------------------
+_FREE_SPACE: dict = {}
+
+
+def _free_space(scene: Scene, inflation: float) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None:
+    """(component labels (H, W) of the free space, nearest-free-cell maps) of a robot whose
+    insulators are inflated by `inflation` units; None when nothing is free. Cached per map."""
+    key = (scene.fingerprint, inflation)
+    if key not in _FREE_SPACE:
+        insulated = inflate_mask(scene.mask, scene.bounds, inflation)
+        labels = None if insulated.all() else ndimage.label(~insulated)[0]
+        _FREE_SPACE[key] = None if labels is None else (labels, nearest_free_cell(insulated))
+        while len(_FREE_SPACE) > 32:
+            _FREE_SPACE.pop(next(iter(_FREE_SPACE)))
+    return _FREE_SPACE[key]
+
+
+def component_at(labels: np.ndarray, nearest: tuple[np.ndarray, np.ndarray], points: np.ndarray) -> np.ndarray:
+    """(n,) free-space component of points (n, 2): that of the nearest free cell of the point's cell."""
+    rc = np.clip(np.round(world_to_grid(points, labels.shape)).astype(int), 0, np.array(labels.shape) - 1)
+    ii, jj = nearest
+    return labels[ii[rc[:, 0], rc[:, 1]], jj[rc[:, 0], rc[:, 1]]]
+
+
+def connected_goals(scene: Scene, start: np.ndarray, candidates: np.ndarray, robot: RobotConfig) -> np.ndarray:
+    """(k,) bool: which goal candidates (k, 2) lie in the free space of the start (2,) for a robot
+    of this radius (the insulators the heat sees: inflated by robot.inflation)."""
+    space = _free_space(scene, robot.inflation)
+    if space is None or not len(candidates):
+        return np.zeros(len(candidates), dtype=bool)
+    labels, nearest = space
+    return component_at(labels, nearest, candidates) == component_at(labels, nearest, np.asarray(start)[None])[0]
+
+
+def connected_robots(problem: Problem, robot: RobotConfig | None = None) -> np.ndarray:
+    """(n,) whether each robot's start is connected to an instance of its goal (scene geometry)."""
+    robot = robot or RobotConfig()
+    return np.array([connected_goals(problem.scene, problem.starts[i], task_sources(problem.scene, t), robot).any()
+                     for i, t in enumerate(problem.tasks)])
+
+
+def goal_candidates(problem: Problem, robot_index: int) -> np.ndarray:
+    """(k, 2) positions the robot may end at: every instance of its object, or its goal; (0, 2)
+    when the scene names no objects (an image only)."""
+    task, scene = problem.tasks[robot_index], problem.scene
+    if task.goal is None and not scene.objects:
+        return np.zeros((0, 2))
+    return task_sources(scene, task)
+
+
 def nearest_goal(final: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray, float]:
+    """The candidate (k, 2) nearest to a final position (2,), and its distance."""
     d = np.linalg.norm(candidates - final, axis=-1)
     k = int(np.argmin(d))
     return candidates[k], float(d[k])
+
+
+# -- the judge ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Validation:
+    robots: tuple[RobotResult, ...]
+    checked: tuple[str, ...]         # what could be checked: robot pairs, obstacles, goals
+
+
+def _goal_verdict(problem: Problem, i: int, final: np.ndarray, arrived: bool | None, robot: RobotConfig,
+                  goal_eps: float) -> tuple[np.ndarray | None, list[str], RobotStatus | None]:
+    """(goal judged against, reasons, failure status or None) of robot i's end position."""
+    cands = goal_candidates(problem, i)
+    if problem.scene.has_geometry and len(cands):
+        ok = connected_goals(problem.scene, problem.starts[i], cands, robot)
+        if not ok.any():
+            return None, ["no goal instance is reachable from the start for a robot of this radius"], \
+                RobotStatus.UNREACHABLE_GOAL
+        cands = cands[ok]
+    if not len(cands):                  # image only: no goal position to check against
+        if arrived:
+            return None, [], RobotStatus.NOT_VALIDATED
+        return None, ["did not settle at the field's goal"], RobotStatus.GOAL_NOT_REACHED
+    goal, dist = nearest_goal(final, cands)
+    if dist > goal_eps:
+        return goal, [f"goal not reached: final distance {dist:.3f} > eps = {goal_eps}"], RobotStatus.GOAL_NOT_REACHED
+    return goal, [], None
+
+
+def validate_plan(problem: Problem, trajectory: Trajectory, robot: RobotConfig | None = None,
+                  goal_eps: float = 0.05) -> Validation:
+    """Judge a team's trajectory (every planner's output goes through here, once)."""
+    robot = robot or RobotConfig()
+    states, times, n = trajectory.states, trajectory.times, problem.num_robots
+    scene = problem.scene
+    obst = obstacle_violations(scene, states, times, robot.radius) if scene.has_geometry else [[] for _ in range(n)]
+    pair = pair_violations(states, times, robot.safe_distance)
+    results, all_goals = [], True
+    for i, task in enumerate(problem.tasks):
+        arrived = None if trajectory.arrived is None else bool(trajectory.arrived[i])
+        goal, goal_reasons, goal_status = _goal_verdict(problem, i, states[-1, i], arrived, robot, goal_eps)
+        all_goals &= goal is not None or goal_status == RobotStatus.UNREACHABLE_GOAL
+        status = (RobotStatus.OBSTACLE_COLLISION if obst[i] else RobotStatus.ROBOT_COLLISION if pair[i]
+                  else goal_status or RobotStatus.REACHED)
+        reasons = tuple(obst[i] + pair[i] + goal_reasons)
+        results.append(RobotResult(i, task.label, tuple(map(float, problem.starts[i])),
+                                   None if goal is None else tuple(map(float, goal)),
+                                   np.column_stack([times, states[:, i]]), status.success and not reasons,
+                                   reasons, status))
+    checked = ("robot pairs",) + (("obstacles",) if scene.has_geometry else ()) + (("goals",) if all_goals else ())
+    return Validation(tuple(results), checked)

@@ -10,7 +10,8 @@ from typing import Literal, Sequence
 import numpy as np
 from scipy import ndimage
 
-from lhd.scenes.geometry import Box, cell_centres, cell_size, rasterise_boxes
+from lhd.geometry.grid import cell_centres, cell_size
+from lhd.scenes.geometry import Box, rasterise_boxes
 from lhd.scenes.objects import ObjectInstance, kind
 
 Style = Literal["default", "light", "dark", "texture", "clutter"]

@@ -14,7 +14,9 @@ from PIL import Image
 
 from lhd.io import atomic_write_text
 from lhd.scenes.families import random_boxes, variant_boxes
-from lhd.scenes.geometry import Box, boxes_array, distance_to_boxes, border_distance, rasterise_boxes
+from lhd.geometry.clearance import BoxClearance
+from lhd.geometry.distance import distance_to_boxes
+from lhd.scenes.geometry import Box, boxes_array, rasterise_boxes
 from lhd.scenes.objects import CATALOGUE, ObjectInstance
 from lhd.scenes.render import render
 
@@ -56,9 +58,14 @@ class Scene:
         h.update(np.round(self.bounds, 9).tobytes())
         return h.hexdigest()[:16]
 
+    @cached_property
+    def exact_clearance(self) -> BoxClearance:
+        """The exact Clearance (lhd.geometry.clearance) of the scene's boxes and the border."""
+        return BoxClearance(self.bounds)
+
     def clearance(self, p: np.ndarray) -> np.ndarray:
         """Distance (units) from points (..., 2) to the nearest obstacle or the workspace border."""
-        return np.minimum(distance_to_boxes(p, self.bounds), border_distance(p))
+        return self.exact_clearance.point(p)
 
     def instances(self, kind: str) -> list[ObjectInstance]:
         return [o for o in self.objects if o.kind == kind]

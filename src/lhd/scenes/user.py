@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from lhd.scenes.geometry import grid_to_world, mask_to_boxes
+from lhd.geometry.grid import grid_to_world
+from lhd.scenes.geometry import mask_to_boxes
 from lhd.scenes.objects import KINDS, ObjectInstance
 from lhd.scenes.render import render
 from lhd.scenes.scene import Scene, SceneError
@@ -71,26 +72,60 @@ def scene_from_files(image: str | Path | None, mask: str | Path, goals: str | Pa
     return Scene(Path(mask).stem, m.shape, boxes, objects, img)
 
 
+MOVINGAI_PASSABLE, MOVINGAI_BLOCKED = ".GS", "@OTW"   # MovingAI cells: ground, swamp / out of bounds, trees, water
+_MAP_HEADER = "a MovingAI map starts with the lines 'type octile', 'height H', 'width W', 'map'"
+
+
+def _movingai_header(path, lines: list[str]) -> tuple[int, int, int]:
+    """(height, width, index of the first map row) of a .map file's lines; blank lines and lines
+    starting with '#' before 'map' are skipped, keys are case-insensitive."""
+    head: dict[str, str] = {}
+    for i, line in enumerate(lines):
+        words = line.split()
+        if not words or words[0].startswith("#"):
+            continue
+        key = words[0].lower()
+        if key == "map" and len(words) == 1:
+            break
+        if len(words) == 1 and not set(words[0]) - set(MOVINGAI_PASSABLE + MOVINGAI_BLOCKED):
+            raise SceneError(f"{path}: line {i + 1} is a map row but no 'map' line came before it; {_MAP_HEADER}")
+        if key not in ("type", "height", "width") or len(words) != 2:
+            raise SceneError(f"{path}: header line {i + 1} {line.strip()!r} is not understood; {_MAP_HEADER}")
+        head[key] = words[1]
+    else:
+        raise SceneError(f"{path}: no 'map' line ends the header; {_MAP_HEADER}")
+    missing = [k for k in ("type", "height", "width") if k not in head]
+    if missing:
+        raise SceneError(f"{path}: the header has no {' or '.join(repr(k) for k in missing)} line; {_MAP_HEADER}")
+    size = {k: int(head[k]) if head[k].isdigit() else 0 for k in ("height", "width")}
+    bad = [k for k, v in size.items() if v < 1]
+    if bad:
+        raise SceneError(f"{path}: {bad[0]} must be a positive whole number, got {head[bad[0]]!r}")
+    return size["height"], size["width"], i + 1
+
+
 def read_movingai_map(path: str | Path) -> np.ndarray:
-    """(H, W) bool obstacles of a MovingAI .map file ('.', 'G', 'S' passable; '@', 'O', 'T', 'W' not)."""
+    """(H, W) bool obstacles of a MovingAI .map file ('.', 'G', 'S' passable; '@', 'O', 'T', 'W' not).
+    Trailing white space and blank lines after the map are ignored; anything else off the format
+    raises SceneError with one line naming the problem."""
     try:
         lines = Path(path).read_text().splitlines()
     except (OSError, UnicodeDecodeError) as e:
         raise SceneError(f"cannot read map {path}: {e}") from e
-    try:
-        head = {}
-        i = 0
-        while lines[i].strip().lower() != "map":
-            key, *val = lines[i].split()
-            head[key.lower()] = val[0] if val else ""
-            i += 1
-        h, w = int(head["height"]), int(head["width"])
-        rows = [r.rstrip("\n") for r in lines[i + 1:i + 1 + h]]
-    except (IndexError, KeyError, ValueError) as e:
-        raise SceneError(f"{path} is not a MovingAI map (needs type/height/width/map header)") from e
-    if len(rows) != h or any(len(r) < w for r in rows):
-        raise SceneError(f"{path}: expected {h} rows of {w} cells")
-    return np.array([[c not in ".GS" for c in r[:w]] for r in rows], dtype=bool)
+    h, w, first = _movingai_header(path, lines)
+    rows = [r.rstrip() for r in lines[first:]]
+    while rows and not rows[-1]:
+        rows.pop()
+    if len(rows) != h:
+        raise SceneError(f"{path}: the map has {len(rows)} rows, its header says height {h}")
+    for y, r in enumerate(rows):
+        if len(r) != w:
+            raise SceneError(f"{path}: map row {y} has {len(r)} cells, its header says width {w}")
+        odd = set(r) - set(MOVINGAI_PASSABLE + MOVINGAI_BLOCKED)
+        if odd:
+            raise SceneError(f"{path}: map row {y} has unknown cell(s) {''.join(sorted(odd))!r}; known: "
+                             f"{MOVINGAI_PASSABLE} (free), {MOVINGAI_BLOCKED} (blocked)")
+    return np.array([[c not in MOVINGAI_PASSABLE for c in r] for r in rows], dtype=bool)
 
 
 def movingai_scene(path: str | Path, resolution: int | None = None) -> Scene:
@@ -109,18 +144,31 @@ def movingai_scene(path: str | Path, resolution: int | None = None) -> Scene:
 
 def read_movingai_scen(path: str | Path, map_shape: tuple[int, int], count: int) -> tuple[np.ndarray, np.ndarray]:
     """Starts and goals (count, 2) in units of the first `count` agents of a .scen file
-    (cell centres of the map grid; columns are x, rows are y from the top)."""
+    (cell centres of the map grid; columns are x, rows are y from the top). Rows are
+    `bucket map width height start_x start_y goal_x goal_y optimal_length` (tab- or space-separated)
+    after a `version` line; blank lines and lines starting with '#' are skipped."""
     try:
         lines = Path(path).read_text().splitlines()
     except (OSError, UnicodeDecodeError) as e:
         raise SceneError(f"cannot read scenario {path}: {e}") from e
-    rows = [ln.split("\t") if "\t" in ln else ln.split() for ln in lines if ln.strip() and not ln.startswith("version")]
+    rows = [(n + 1, ln.split("\t") if "\t" in ln else ln.split()) for n, ln in enumerate(lines)
+            if ln.strip() and not ln.lstrip().startswith(("#", "version"))]
     if len(rows) < count:
         raise SceneError(f"{path} has {len(rows)} agents, {count} requested")
-    try:
-        sx, sy, gx, gy = (np.array([float(r[k]) for r in rows[:count]]) for k in (4, 5, 6, 7))
-    except (IndexError, ValueError) as e:
-        raise SceneError(f"{path} is not a MovingAI scenario: {e}") from e
+    h, w = map_shape
+    cells = np.zeros((count, 4))
+    for k, (n, r) in enumerate(rows[:count]):
+        try:
+            size = (int(r[2]), int(r[3]))
+            cells[k] = [int(float(r[j])) for j in (4, 5, 6, 7)]
+        except (IndexError, ValueError):
+            raise SceneError(f"{path}: line {n} is not a MovingAI scenario row (bucket, map, width, height, "
+                             f"start x, start y, goal x, goal y, optimal length)") from None
+        if size != (w, h):
+            raise SceneError(f"{path}: line {n} is for a {size[0]}x{size[1]} map, the map is {w}x{h}")
+        if not (cells[k, 0::2] < w).all() or not (cells[k, 1::2] < h).all() or (cells[k] < 0).any():
+            raise SceneError(f"{path}: line {n}: a start or goal cell lies outside the {w}x{h} map")
+    sx, sy, gx, gy = cells.T
     side = max(map_shape)
     starts = grid_to_world(np.stack([sy, sx], -1), (side, side))
     goals = grid_to_world(np.stack([gy, gx], -1), (side, side))

@@ -31,7 +31,7 @@ import numpy as np
 
 from lhd.config import DataConfig, TrainConfig
 from lhd.io import atomic_write_bytes, atomic_write_text
-from lhd.planning.fields import OracleFieldProvider
+from lhd.heat.oracle import OracleFieldProvider
 from lhd.scenes.families import NUM_VARIANTS, random_boxes, variant_boxes
 from lhd.scenes.geometry import boxes_array
 from lhd.scenes.objects import CATALOGUE

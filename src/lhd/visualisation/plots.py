@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 from lhd.io import atomic_write_bytes  # noqa: E402
 from lhd.planning.interface import Plan  # noqa: E402
 from lhd.planning.trajectory import resample_uniform  # noqa: E402
-from lhd.scenes.geometry import cell_centres  # noqa: E402
+from lhd.geometry.grid import cell_centres  # noqa: E402
 from lhd.scenes.scene import Scene  # noqa: E402
 
 EXTENT = (-1, 1, -1, 1)

@@ -1,83 +1,27 @@
-"""Field providers: (scene, tasks) -> score fields at every level.
+"""The oracle field provider: exact heat score fields from the obstacle mask and the goal positions.
 
-The oracle solves the heat equation exactly on the inflated obstacle mask with
-heat sources at all instances of each instruction's object (or at the given
-goal). Fields are cached per (scene geometry, source set); all uncached source
-sets of one call are solved together.
+The heat equation is solved on the inflated obstacle mask with heat sources at all
+instances of each instruction's object (or at the given goal). Fields are cached per
+(scene geometry, source set); all uncached source sets of one call are solved together.
+It is the planner's reference field and the training target of the score network.
 """
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass
-from typing import Protocol, Sequence
+from typing import Sequence
 
 import numpy as np
 from scipy import ndimage
 
 from lhd.config import HeatConfig, RobotConfig
+from lhd.fields import ProviderCapabilities, ScoreFields, source_key
+from lhd.geometry.grid import cell_size, nearest_free_cell, world_to_grid
 from lhd.heat.schedule import HeatSchedule
 from lhd.heat.score import score_field
 from lhd.heat.solver import SplitHeatSolver, reachable_from
-from lhd.planning.interface import ProblemError, Task
-from lhd.scenes.geometry import cell_size, inflate_mask, world_to_grid
-from lhd.scenes.instructions import InstructionError, parse_instruction
+from lhd.scenes.geometry import inflate_mask
 from lhd.scenes.scene import Scene
-
-
-@dataclass(frozen=True, eq=False)
-class ScoreFields:
-    """sigma (L,) ascending units; score (L, K, H, W, 2) units^-1 (x, y) for K distinct targets;
-    target_of_robot (N,) index into K; reachable (K, H, W) or None when unknown (learned)."""
-    sigma: np.ndarray
-    score: np.ndarray
-    target_of_robot: np.ndarray
-    sources: tuple[np.ndarray, ...]          # per target (n_k, 2) units: goal candidates
-    reachable: np.ndarray | None
-    insulated: np.ndarray | None
-    obstacles: np.ndarray | None = None      # (H, W) predicted obstacle mask (learned); None: the scene's own
-    goal_regions: np.ndarray | None = None   # (K, H, W) bool: where target k's robots may count as arrived
-                                             # (learned: the grounding head's map); None: anywhere
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return self.score.shape[2:4]
-
-
-class FieldProvider(Protocol):
-    name: str
-
-    def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
-        ...
-
-
-def task_sources(scene: Scene, task: Task) -> np.ndarray:
-    """(n, 2) goal candidates of a task: every instance of the named object, or the goal."""
-    if task.goal is not None:
-        return np.array([task.goal], dtype=float)
-    try:
-        kind = parse_instruction(task.instruction)
-    except InstructionError as e:
-        raise ProblemError(str(e)) from None
-    inst = scene.instances(kind)
-    if not inst:
-        present = ", ".join(scene.kinds) or "none"
-        raise ProblemError(f"instruction {task.instruction!r} names {kind!r}, which is not in the scene "
-                           f"(objects present: {present})")
-    return np.array([o.position for o in inst], dtype=float)
-
-
-def source_key(points: np.ndarray) -> tuple[float, ...]:
-    """Order-independent key of a source set (n, 2): its points sorted as rows, rounded to 1e-9."""
-    p = np.round(np.asarray(points, dtype=float).reshape(-1, 2), 9)
-    return tuple(p[np.lexsort((p[:, 1], p[:, 0]))].ravel())
-
-
-def nearest_free_cell(insulated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(row, col) index maps (H, W) of the nearest free cell of every cell (itself if free)."""
-    if insulated.all():
-        raise ProblemError("the map has no free cell for the robot (all insulated)")
-    _, (ii, jj) = ndimage.distance_transform_edt(insulated, return_indices=True)
-    return ii, jj
+from lhd.scenes.tasks import ProblemError, Task, task_sources
 
 
 def splat_sources(points: np.ndarray, insulated: np.ndarray) -> np.ndarray:
@@ -112,6 +56,8 @@ def require_geometry(scene: Scene) -> None:
 class OracleFieldProvider:
     """Exact heat score fields from the obstacle mask and goal positions."""
     name = "oracle"
+    capabilities = ProviderCapabilities(exact_obstacles=True, estimated_obstacles=False, goal_regions=False,
+                                        reachability=True, timings=False, warm_up=True)
 
     def __init__(self, heat: HeatConfig | None = None, robot: RobotConfig | None = None, cache_size: int = 256):
         self.heat = (heat or HeatConfig()).validate()
@@ -120,6 +66,7 @@ class OracleFieldProvider:
         self._solvers: OrderedDict = OrderedDict()
         self._cache: OrderedDict = OrderedDict()
         self.cache_size = cache_size
+        self.last_timings: dict[str, float] = {}
 
     def warm_up(self, scene: Scene) -> None:
         """Build the solver of a scene (insulators, factorisations, kernels) ahead of timing."""

@@ -1,0 +1,74 @@
+"""Obstacle clearance: one protocol, an exact implementation (boxes) and an estimated one (a grid).
+
+The sampler's obstacle shield asks a Clearance how far a robot's centre is from
+the nearest obstacle or the border, at points and along straight segments. The
+oracle planner and the validator know the scene's boxes (BoxClearance, exact);
+the learned planner knows only what the network sees in the image (GridClearance).
+"""
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from scipy import ndimage
+
+from lhd.geometry.distance import border_distance, distance_to_boxes, segment_distance_to_boxes
+from lhd.geometry.grid import cell_size
+from lhd.geometry.readout import bilinear_weights
+
+
+class Clearance(Protocol):
+    def point(self, p: np.ndarray) -> np.ndarray:
+        """(...,) distance (units) of points (..., 2) to obstacles and the border."""
+
+    def segment(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+        """(...,) minimum of that distance along segments p0 -> p1 (..., 2)."""
+
+
+class BoxClearance:
+    """Exact clearance from obstacle boxes (B, 4) (xmin, ymin, xmax, ymax) and the workspace border."""
+
+    def __init__(self, bounds: np.ndarray):
+        self.bounds = np.asarray(bounds, dtype=float).reshape(-1, 4)
+
+    def point(self, p: np.ndarray) -> np.ndarray:
+        return np.minimum(distance_to_boxes(p, self.bounds), border_distance(p))
+
+    def segment(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+        obst = segment_distance_to_boxes(p0, p1, self.bounds)
+        border = np.minimum(border_distance(p0), border_distance(p1))    # the workspace is convex
+        return np.minimum(obst, border)
+
+
+class GridClearance:
+    """Obstacle clearance (units) from an occupancy grid (H, W) bool: distance from a point to
+    the nearest obstacle cell's edge (Euclidean distance transform, less half a cell) or the border;
+    negative inside an obstacle (minus the depth), so that a step out of it increases the clearance.
+    `margin` (units) is taken off the obstacle distance (not the border's, which is exact): a
+    grid knows an obstacle's edge only to within a cell. Segments are checked at `samples` points."""
+
+    def __init__(self, obstacles: np.ndarray, margin: float = 0.0, samples: int = 5):
+        h, w = obstacles.shape
+        dx, dy = cell_size((h, w))
+        half = 0.5 * max(dx, dy)
+        if obstacles.any() and not obstacles.all():
+            outside = ndimage.distance_transform_edt(~obstacles, sampling=(dy, dx)) - half
+            inside = ndimage.distance_transform_edt(obstacles, sampling=(dy, dx)) - half
+            d = np.where(obstacles, -inside, outside)      # signed: negative inside, deeper = more negative
+        else:
+            d = np.full((h, w), -1.0 if obstacles.all() else 4.0)
+        self.distance = d - margin
+        self.shape = (h, w)
+        self.samples = samples
+
+    def point(self, p: np.ndarray) -> np.ndarray:
+        p = np.asarray(p, dtype=float)
+        flat = p.reshape(-1, 2)
+        idx, wts = bilinear_weights(flat, self.shape)
+        d = (self.distance.ravel()[idx] * wts).sum(axis=1)
+        return np.minimum(d, border_distance(flat)).reshape(p.shape[:-1])
+
+    def segment(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+        t = np.linspace(0.0, 1.0, self.samples)
+        pts = p0[None] + t[:, None, None] * (p1 - p0)[None]
+        return self.point(pts).min(axis=0)
