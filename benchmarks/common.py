@@ -62,13 +62,13 @@ def run_cases(planner, cases, results: Results, label: str | None = None) -> Non
     for key, meta, make in todo:
         try:
             problem, seed = make()
-            warm_up = getattr(planner.provider, "warm_up", None)
-            if warm_up is not None and problem.scene.fingerprint not in warmed:
-                warm_up(problem.scene)
+            if planner.provider.capabilities.warm_up and problem.scene.fingerprint not in warmed:
+                planner.provider.warm_up(problem.scene)
                 warmed.add(problem.scene.fingerprint)
             plan = planner.plan(problem, seed=seed)
             row = plan_metrics(problem.scene, plan)
             row["robot_success"] = [bool(r.success) for r in plan.robots]
+            row["robot_status"] = [r.status.value for r in plan.robots]
             row["timings"] = {k: float(v) for k, v in plan.timings.items()}
             row["reasons"] = sorted({r.split(":")[0].split(" at t=")[0] for rr in plan.robots for r in rr.reasons})
         except Exception as e:
