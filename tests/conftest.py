@@ -1,16 +1,13 @@
 import functools
-from pathlib import Path
 
 import pytest
 
-from lhd.planning.fields import OracleFieldProvider
+from lhd.heat.oracle import OracleFieldProvider
 from lhd.planning.interface import Task
 from lhd.scenes.families import NUM_VARIANTS
 from lhd.scenes.scene import benchmark_scene
 
 BENCHMARK_FAMILIES = ("drop_region", "conveyor", "room", "shelf")
-# real MovingAI benchmark files (copies of ../shared/data/movingai), so the suite needs nothing outside the repo
-MOVINGAI = str(Path(__file__).resolve().parent / "fixtures" / "movingai")
 
 
 @functools.lru_cache(maxsize=None)

@@ -8,7 +8,6 @@ import pytest
 from PIL import Image
 
 from lhd.cli.main import main
-from tests.conftest import MOVINGAI
 
 
 
@@ -63,13 +62,17 @@ def test_plan_scene_json_and_goals_xy(tmp_path, capsys):
 
 
 def test_plan_movingai_with_scenario(tmp_path, capsys):
-    code, out, err = run(["plan", "--movingai", f"{MOVINGAI}/room-32-32-4.map", "--scen",
-                          f"{MOVINGAI}/room-32-32-4-random-1.scen", "--robots", "3", "--robot-radius", "0.012",
-                          "--out", str(tmp_path), "--no-gif"], capsys)
-    assert code == 0, err
-    d = json.loads((tmp_path / "plan.json").read_text())
-    assert len(d["robots"]) == 3
-    assert sum(r["success"] for r in d["robots"]) >= 2
+    """A MovingAI map and scenario: the first --robots agents, each through a one-cell door."""
+    from tests.scenes.movingai_files import ROOM_12_AGENTS, room_files
+    path, scen = room_files(tmp_path)
+    code, out, err = run(["plan", "--movingai", str(path), "--scen", str(scen), "--robots", "3",
+                          "--robot-radius", "0.03", "--out", str(tmp_path / "o"), "--no-gif", "--strict"], capsys)
+    assert code == 0, err + out
+    d = json.loads((tmp_path / "o" / "plan.json").read_text())
+    assert d["team_success"] and len(d["robots"]) == 3
+    for r, (sx, sy, gx, gy) in zip(d["robots"], ROOM_12_AGENTS):
+        assert r["start"] == pytest.approx([-1 + (sx + 0.5) / 6, 1 - (sy + 0.5) / 6])
+        assert r["goal"] == pytest.approx([-1 + (gx + 0.5) / 6, 1 - (gy + 0.5) / 6])
 
 
 def test_strict_exits_3_when_the_team_fails(tmp_path, capsys):
