@@ -31,7 +31,7 @@ def bilinear_weights(pos, shape: tuple[int, int]):
         wts[..., 0], wts[..., 1], wts[..., 2], wts[..., 3] = gr * gc, gr * fc, fr * gc, fr * fc
         return idx, wts
     import torch
-    idx = (r0 * w + c0)[..., None] + torch.as_tensor(_corner_offsets(w), device=pos.device)
+    idx = (r0 * w + c0)[..., None] + torch.tensor(_corner_offsets(w).tolist(), device=pos.device)
     return idx, torch.stack([gr * gc, gr * fc, fr * gc, fr * fc], dim=-1)
 
 

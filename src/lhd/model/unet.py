@@ -35,6 +35,7 @@ import torch.nn as nn
 import torch.nn.functional as F_
 
 from lhd.config import ModelConfig
+from lhd.geometry.readout import bilinear_grid
 
 
 def sinusoidal_embedding(x: torch.Tensor, dim: int) -> torch.Tensor:
@@ -207,9 +208,7 @@ class ScoreNet(nn.Module):
     def field_at(self, basis: torch.Tensor, sigma: torch.Tensor, pos: torch.Tensor) -> torch.Tensor:
         """F at continuous positions pos (B, L, M, 2) (x, y units), bilinear: -> (B, L, M, 2)."""
         b_, l_, m_, _ = pos.shape
-        grid = torch.stack([pos[..., 0], -pos[..., 1]], dim=-1).reshape(b_, l_ * m_, 1, 2)
-        hx = F_.grid_sample(basis, grid, mode="bilinear", padding_mode="border", align_corners=False)
-        hx = hx[..., 0].reshape(b_, -1, l_, m_)                                   # (B, C, L, M)
+        hx = bilinear_grid(basis, pos.reshape(b_, l_ * m_, 2)).reshape(b_, -1, l_, m_)   # (B, C, L, M)
         w, b = self.readout_weights(sigma)
         return torch.einsum("lkc,bclm->blmk", w, hx) + b[None, :, None, :]
 
