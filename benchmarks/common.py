@@ -75,3 +75,13 @@ def run_cases(planner, cases, results: Results, label: str | None = None) -> Non
             row = {"success": 0.0, "error": f"{type(e).__name__}: {e}", "trace": traceback.format_exc(limit=3)}
         results.add(key, {"planner": planner.name, **meta, **row})
         prog.step(" ".join(f"{k}={v}" for k, v in meta.items() if k != "planner")[:40])
+
+
+def failure_counts(rows: list[dict]) -> str:
+    """'goal_not_reached x3; error x1': per failure status (RobotStatus values), the cases it occurs in."""
+    fails: dict[str, int] = {}
+    for r in rows:
+        whys = {s for s in r.get("robot_status", []) if s not in ("reached", "not_validated")}
+        for why in sorted(whys) + (["error"] if "error" in r else []):
+            fails[why] = fails.get(why, 0) + 1
+    return "; ".join(f"{k} x{v}" for k, v in sorted(fails.items()))

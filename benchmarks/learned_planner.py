@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import Results, run_cases  # noqa: E402
+from common import Results, failure_counts, run_cases  # noqa: E402
 
 from lhd.io import atomic_write_bytes, atomic_write_text  # noqa: E402
 from lhd.heat.oracle import OracleFieldProvider  # noqa: E402
@@ -216,14 +216,10 @@ def report(rows, lname, oname) -> list[str]:
                 lr, orr = sel(section="heldout", planner=lname, robots=n, **kw), sel(section="heldout", planner=oname, robots=n, **kw)
                 if not lr:
                     continue
-                fails: dict = {}
-                for r in lr:
-                    for why in r.get("reasons", []) + ([r["error"][:60]] if "error" in r else []):
-                        fails[why] = fails.get(why, 0) + 1
                 t = np.median([r["planning_time_s"] for r in lr if "planning_time_s" in r])
                 out.append(f"| {f} | {n} | {len(lr)} | {summarise(lr):.3f} | {summarise(orr):.3f} | "
                            f"{summarise(lr) - summarise(orr):+.3f} | {t:.3f} | "
-                           f"{'; '.join(f'{k} x{v}' for k, v in sorted(fails.items()))} |")
+                           f"{failure_counts(lr)} |")
         out.append("")
     if sel(section="unseen"):
         out += ["## Unseen random layouts, 6 robots (team success)", "", "| family | layouts | learned | oracle |",

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import Results, run_cases  # noqa: E402
+from common import Results, failure_counts, run_cases  # noqa: E402
 
 from lhd.planning.heat_planner import HeatDiffusionPlanner  # noqa: E402
 from lhd.planning.problems import sample_case  # noqa: E402
@@ -50,13 +50,9 @@ def table(results: Results, planner: str, families, robots) -> str:
 
             def avg(k):
                 return np.mean([r[k] for r in ok]) if ok else float("nan")
-            fails = {}
-            for r in rows:
-                for why in r.get("reasons", []) + ([r["error"]] if "error" in r else []):
-                    fails[why] = fails.get(why, 0) + 1
             lines.append(f"| {f} | {n} | {len(rows)} | {succ:.3f} | {t:.3f} | {avg('path_length_m'):.2f} | "
                          f"{avg('smoothness'):.2f} | {avg('min_obstacle_distance_m'):.3f} | "
-                         f"{avg('min_robot_distance_m'):.3f} | {'; '.join(f'{k} x{v}' for k, v in fails.items())} |")
+                         f"{avg('min_robot_distance_m'):.3f} | {failure_counts(rows)} |")
     return "\n".join(lines)
 
 
