@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from lhd.model.checkpoint import load_checkpoint
-from lhd.training.loop import GOAL_POS_WEIGHT, checksum, goal_mask, learning_rate, losses, train
+from lhd.training.loop import GOAL_POS_WEIGHT, checksum, dsm_loss, goal_mask, learning_rate, losses, train
 from tests.conftest import tiny_train_config
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -93,6 +93,30 @@ def test_loss_formulas():
     assert losses(Fake(pred2), batch2, torch.ones(3), dc)["field"].item() == pytest.approx(expect, rel=1e-5)
 
 
+def test_dsm_loss_is_the_sigma_squared_weighted_score_error():
+    """lambda(sigma) = sigma^2: with F = sigma s_theta and target sigma grad log u_t, the dense loss is
+    the u_t-weighted sum over cells of sigma^2 |s_theta - grad log u_t|^2, averaged over examples
+    and levels; the points loss is the mean over positions of the error read there."""
+    g = torch.Generator().manual_seed(1)
+    sigma = torch.tensor([0.02, 0.1, 1.0])[None, :, None, None, None]          # (1, L, 1, 1, 1)
+    s_theta, grad_log_u = torch.randn(2, 3, 4, 4, 2, generator=g), torch.randn(2, 3, 4, 4, 2, generator=g)
+    w = torch.rand(2, 3, 4, 4, generator=g)
+    w = w / w.sum((2, 3), keepdim=True)
+    expect = (w * sigma[..., 0] ** 2 * (s_theta - grad_log_u).pow(2).sum(-1)).sum((2, 3)).mean()
+    got = dsm_loss(sigma * s_theta, sigma * grad_log_u, weights=w)
+    torch.testing.assert_close(got, expect)
+    # a uniform share rho spreads weight rho / HW over every cell
+    err = (sigma * (s_theta - grad_log_u)).pow(2).sum(-1)
+    torch.testing.assert_close(dsm_loss(sigma * s_theta, sigma * grad_log_u, weights=w, uniform_share=0.5),
+                               (0.5 * w * err + 0.5 / 16 * err).sum((2, 3)).mean())
+    # points: positions at the cell centres read the grid exactly
+    rows, cols = torch.meshgrid(torch.arange(4), torch.arange(4), indexing="ij")
+    centres = torch.stack([-1 + (cols + 0.5) / 2, 1 - (rows + 0.5) / 2], -1).reshape(1, 1, 16, 2).expand(2, 3, 16, 2)
+    target = sigma * grad_log_u
+    pred = (sigma * s_theta).reshape(2, 3, 16, 2)
+    torch.testing.assert_close(dsm_loss(pred, target, pos=centres), err.mean())
+
+
 def test_fine_tuning_starts_from_the_given_weights(tiny_run, tmp_path):
     cfg, run = tiny_run
     ft = replace(cfg, steps=1, init_from=str(run), lr=1e-12, warmup_steps=1, validation_cases=0, distractor_share=0.1)
@@ -115,11 +139,12 @@ def test_learning_rate_warmup_and_decay(tmp_path):
     assert learning_rate(cfg, 50) < learning_rate(cfg, 20)
 
 
+@pytest.mark.slow
 def test_two_process_distributed_run_ends_with_identical_weights(tmp_path):
     cfg = tiny_train_config(tmp_path, validation_cases=0, validate_every=100, steps=3)
     (tmp_path / "cfg.json").write_text(json.dumps(cfg.to_dict()))
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    torchrun = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29531"]
+    torchrun = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2"]
     p = subprocess.run(torchrun + ["-m", "lhd.cli.main", "train", "--config", str(tmp_path / "cfg.json"),
                                    "--out", str(tmp_path / "ddp"), "--device", "cpu"],
                        capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
@@ -140,6 +165,7 @@ def test_goal_mask_marks_the_cells_of_the_instances():
     assert m.sum() == 18                             # a 3x3 block around each
 
 
+@pytest.mark.slow
 def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
     import signal
     import time

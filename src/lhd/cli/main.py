@@ -191,7 +191,7 @@ def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None,
     from lhd.model.checkpoint import CheckpointError
     from lhd.planning.learned import LearnedFieldProvider
     from lhd.text.encoders import EncoderError
-    from lhd.training.loop import resolve_device
+    from lhd.device import resolve_device
     try:
         kw = {} if views is None else {"views": views}
         return LearnedFieldProvider(checkpoint, device=str(resolve_device(device)), **kw)
@@ -338,10 +338,7 @@ def cmd_train(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="lhd", description="Language-conditioned heat-diffusion multi-robot planner")
-    sub = p.add_subparsers(dest="command", required=True)
-
+def _add_plan_parser(sub) -> None:
     pp = sub.add_parser("plan", help="plan trajectories for a team of robots")
     _add_scene_args(pp)
     pp.add_argument("--robots", type=int, default=None, help="number of robots (default 9)")
@@ -361,6 +358,8 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--no-gif", action="store_true", help="skip the animation")
     pp.set_defaults(func=cmd_plan)
 
+
+def _add_fields_parser(sub) -> None:
     pf = sub.add_parser("fields", help="draw the score field of one instruction")
     _add_scene_args(pf)
     pf.add_argument("--instruction", help="instruction (default 'go to the apple')")
@@ -374,6 +373,8 @@ def build_parser() -> argparse.ArgumentParser:
     pf.add_argument("--npz", help="also save sigma, score, mask, inflated, sources, extent")
     pf.set_defaults(func=cmd_fields, seed=0)
 
+
+def _add_training_parsers(sub) -> None:
     pt = sub.add_parser("train", help="train the score network (denoising score matching on exact heat fields)")
     pt.add_argument("--config", help="training config JSON (lhd.config.TrainConfig; missing keys take defaults)")
     pt.add_argument("--out", help="run directory: checkpoints, history.jsonl")
@@ -392,12 +393,24 @@ def build_parser() -> argparse.ArgumentParser:
     pg.add_argument("--workers", type=int, default=None, help="processes (default: the config's data.workers)")
     pg.set_defaults(func=cmd_data)
 
+
+def _add_demo_parser(sub) -> None:
     pd = sub.add_parser("demo", help="plan for 9 robots on the shipped scene")
     pd.add_argument("--out", default="lhd-demo")
     pd.add_argument("--field", default=None, help=f"learned or oracle (default {DEFAULT_FIELD}; learned with --checkpoint)")
     pd.add_argument("--checkpoint", help="network checkpoint for --field learned")
     pd.add_argument("--views", type=int, default=None, help=VIEWS_HELP)
     pd.set_defaults(func=cmd_demo)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The `lhd` parser: subcommands plan, fields, train, data, demo (in that order)."""
+    p = argparse.ArgumentParser(prog="lhd", description="Language-conditioned heat-diffusion multi-robot planner")
+    sub = p.add_subparsers(dest="command", required=True)
+    _add_plan_parser(sub)
+    _add_fields_parser(sub)
+    _add_training_parsers(sub)
+    _add_demo_parser(sub)
     return p
 
 

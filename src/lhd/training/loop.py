@@ -23,6 +23,7 @@ import json
 import math
 import os
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -31,6 +32,7 @@ import torch
 import torch.nn.functional as F_
 
 from lhd.config import TrainConfig
+from lhd.device import resolve_device
 from lhd.io import atomic_write_text
 from lhd.model.checkpoint import CheckpointError, load_checkpoint, load_optimizer_state, save_checkpoint
 from lhd.model.unet import ScoreNet, count_parameters
@@ -38,16 +40,6 @@ from lhd.scenes.geometry import symmetry
 from lhd.text.encoders import load_encoder
 from lhd.training.batches import photometric, sample_positions, training_instructions
 from lhd.training.data import generate, load_split
-
-
-def resolve_device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ValueError("--device cuda: no CUDA device is available here (use auto or cpu)")
-    if name not in ("cpu", "cuda"):
-        raise ValueError(f"unknown device {name!r}; choose auto, cpu or cuda")
-    return torch.device(name)
 
 
 def learning_rate(cfg: TrainConfig, step: int) -> float:
@@ -107,20 +99,35 @@ class Batcher:
         return out
 
 
+def dsm_loss(pred: torch.Tensor, target: torch.Tensor, pos: torch.Tensor | None = None,
+             weights: torch.Tensor | None = None, uniform_share: float = 0.0, distractor: torch.Tensor | None = None,
+             distractor_share: float = 0.0) -> torch.Tensor:
+    """Denoising score matching with lambda(sigma) = sigma^2 (a scalar, the mean over examples and levels):
+
+        lambda(sigma) |s_theta(x, sigma) - grad log u_t(x)|^2 = |F_theta(x) - sigma grad log u_t(x)|^2
+
+    with F_theta = sigma s_theta the network's output and `target` the exact sigma grad log u_t
+    on the grid, (B, L, H, W, 2). Points (`pos` (B, L, M, 2) in units, drawn from u_t and its
+    uniform / distractor shares; `pred` (B, L, M, 2)): the mean over the positions of the error
+    against the target read there. Dense (`pos` None; `pred` (B, L, H, W, 2)): the sum over cells
+    weighted by (1 - rho - delta) u_t + rho / HW + delta u'_t, with `weights` u_t and `distractor`
+    u'_t (B, L, H, W), rho = `uniform_share`, delta = `distractor_share`."""
+    if pos is not None:
+        return (pred - field_at_grid_positions(target, pos)).pow(2).sum(-1).mean()
+    hw = pred.shape[2] * pred.shape[3]
+    w = (1 - uniform_share - distractor_share) * weights + uniform_share / hw
+    if distractor_share > 0:
+        w = w + distractor_share * distractor
+    return (w * (pred - target).pow(2).sum(-1)).sum((2, 3)).mean()
+
+
 def losses(net, batch: dict[str, torch.Tensor], sigma: torch.Tensor, cfg: TrainConfig) -> dict[str, torch.Tensor]:
     """Field (DSM) loss, obstacle BCE and their weighted total for one batch; `net` is the
     ScoreNet or its DistributedDataParallel wrapper (the forward must go through it)."""
     pos = batch.get("pos")
     pred, logits, goal = net(batch["image"], batch["tokens"], batch["mask"], batch["pooled"], sigma, pos)
-    if pos is not None:
-        target = field_at_grid_positions(batch["field"], pos)
-        field_loss = (pred - target).pow(2).sum(-1).mean()
-    else:
-        hw = pred.shape[2] * pred.shape[3]
-        w = (1 - cfg.uniform_share - cfg.distractor_share) * batch["weights"] + cfg.uniform_share / hw
-        if cfg.distractor_share > 0:
-            w = w + cfg.distractor_share * batch["distractor"]
-        field_loss = (w * (pred - batch["field"]).pow(2).sum(-1)).sum((2, 3)).mean()
+    field_loss = dsm_loss(pred, batch["field"], pos, batch["weights"], cfg.uniform_share, batch.get("distractor"),
+                          cfg.distractor_share)
     obstacle_loss = F_.binary_cross_entropy_with_logits(logits, batch["obstacles"])
     goal_loss = F_.binary_cross_entropy_with_logits(goal, goal_mask(batch["weights"]), pos_weight=torch.tensor(GOAL_POS_WEIGHT))
     return {"loss": field_loss + cfg.obstacle_weight * obstacle_loss + cfg.goal_weight * goal_loss,
@@ -189,30 +196,53 @@ def checksum(model: torch.nn.Module) -> str:
     return h.hexdigest()
 
 
-def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, device: str = "auto",
-          log: Callable[[str], None] = print, data_dir: str | Path | None = None) -> Path:
-    """Train (or resume) into out_dir; returns the checkpoint directory."""
-    cfg = cfg.validate()
-    out = Path(out_dir)
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    rank = int(os.environ.get("RANK", "0"))
+@dataclass
+class Run:
+    """What the training loop holds between steps (rank 0 writes to `out`)."""
+    cfg: TrainConfig
+    out: Path
+    dev: torch.device
+    rank: int
+    world: int
+    say: Callable[[str], None]
+    model: ScoreNet
+    net: torch.nn.Module                  # the model, or its DistributedDataParallel wrapper
+    opt: torch.optim.Optimizer
+    batcher: Batcher
+    val_batcher: Batcher
+    sigma: torch.Tensor                   # (L,) noise levels on dev
+    step: int
+    metrics: dict = field(default_factory=dict)
+    started: float = field(default_factory=time.time)
+    last: tuple[float, int] = (0.0, 0)    # (time, step) of the last log line
+
+    @property
+    def distributed(self) -> bool:
+        return self.world > 1
+
+
+def init_distributed(device: str) -> tuple[torch.device, int, int]:
+    """(device, rank, world size); under torchrun (WORLD_SIZE > 1) joins the process group
+    (NCCL on CUDA, one GPU per LOCAL_RANK; gloo on CPU)."""
+    world, rank = int(os.environ.get("WORLD_SIZE", "1")), int(os.environ.get("RANK", "0"))
     dev = resolve_device(device)
-    distributed = world > 1
-    if distributed:
+    if world > 1:
         import torch.distributed as dist
         if dev.type == "cuda":
             dev = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
             torch.cuda.set_device(dev)
         dist.init_process_group("nccl" if dev.type == "cuda" else "gloo")
-    say = log if rank == 0 else (lambda *_: None)
-    torch.manual_seed(cfg.seed)
+    return dev, rank, world
 
+
+def make_batchers(cfg: TrainConfig, data_dir, rank: int, distributed: bool, say) -> tuple[Batcher, Batcher]:
+    """Train and validation batchers: the data set (generated by rank 0 if missing) and the encoded
+    training instructions."""
     if rank == 0:
         generate(cfg, data_dir, log=say)
     if distributed:
-        dist.barrier()
-    train_data = load_split(cfg, "train", data_dir)
-    val_data = load_split(cfg, "val", data_dir)
+        torch.distributed.barrier()
+    train_data, val_data = load_split(cfg, "train", data_dir), load_split(cfg, "val", data_dir)
     encoder = load_encoder(cfg.model.text_encoder, cfg.model.max_tokens)
     if encoder.dim != cfg.model.text_dim:
         raise ValueError(f"text encoder {cfg.model.text_encoder!r} gives {encoder.dim}-d tokens, "
@@ -220,91 +250,134 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, device: s
     texts, kinds = training_instructions()
     text = encoder.encode(texts)
     texts_of_kind = [np.nonzero(kinds == k)[0] for k in range(kinds.max() + 1)]
-    batcher, val_batcher = Batcher(cfg, train_data, text, texts_of_kind), Batcher(cfg, val_data, text, texts_of_kind)
+    return Batcher(cfg, train_data, text, texts_of_kind), Batcher(cfg, val_data, text, texts_of_kind)
 
-    model = ScoreNet(cfg.model)
-    start = 0
 
-    def load_weights(path, what: str):
-        ck = load_checkpoint(path)
-        if ck.config.model != cfg.model:
-            raise CheckpointError(f"cannot {what} {path}: its model settings differ from the config")
-        model.load_state_dict(ck.model.state_dict())
-        return ck
+def load_weights(model: ScoreNet, cfg: TrainConfig, path, what: str):
+    """Load a checkpoint's weights into `model` (its model settings must be the config's)."""
+    ck = load_checkpoint(path)
+    if ck.config.model != cfg.model:
+        raise CheckpointError(f"cannot {what} {path}: its model settings differ from the config")
+    model.load_state_dict(ck.model.state_dict())
+    return ck
 
+
+def noise_levels(cfg: TrainConfig, dev: torch.device) -> torch.Tensor:
+    """(L,) sigma_min .. sigma_max, geometric (float32 on dev)."""
+    return torch.logspace(math.log10(cfg.heat.sigma_min), math.log10(cfg.heat.sigma_max), cfg.heat.num_levels,
+                          dtype=torch.float32).to(dev)
+
+
+def setup(cfg: TrainConfig, out: Path, resume: bool, device: str, log, data_dir) -> Run:
+    """Process group, data, model (fresh, fine-tuned from init_from, or resumed from out) and optimizer."""
+    dev, rank, world = init_distributed(device)
+    say = log if rank == 0 else (lambda *_: None)
+    torch.manual_seed(cfg.seed)
+    batcher, val_batcher = make_batchers(cfg, data_dir, rank, world > 1, say)
+    model, start = ScoreNet(cfg.model), 0
     if cfg.init_from and not resume:
-        init = load_weights(cfg.init_from, "start from")
+        init = load_weights(model, cfg, cfg.init_from, "start from")
         say(f"train: weights from {init.path} (step {init.step}); fresh optimizer from step 0")
     if resume:
-        start = load_weights(out, "resume").step
+        start = load_weights(model, cfg, out, "resume").step
     model.to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     if resume:
         load_optimizer_state(out, opt)
-    net = torch.nn.parallel.DistributedDataParallel(model) if distributed else model
-    sigma = torch.logspace(math.log10(cfg.heat.sigma_min), math.log10(cfg.heat.sigma_max), cfg.heat.num_levels,
-                           dtype=torch.float32).to(dev)
-    n_train = len(train_data["kind"])
-    say(f"train: {n_train} examples, {count_parameters(model):,} parameters, objective {cfg.objective}, "
-        f"device {dev}, world size {world}, steps {start} -> {cfg.steps}")
-    metrics: dict = {}
-    t0, last_t, last_step = time.time(), time.time(), start
-    step = start
-    history = out / "history.jsonl"
+    net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+    run = Run(cfg, out, dev, rank, world, say, model, net, opt, batcher, val_batcher, noise_levels(cfg, dev), start)
+    run.last = (run.started, start)
+    say(f"train: {len(batcher.data['kind'])} examples, {count_parameters(model):,} parameters, objective "
+        f"{cfg.objective}, device {dev}, world size {world}, steps {start} -> {cfg.steps}")
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
+    return run
 
-    def checkpoint(reason: str):
-        if rank == 0:
-            save_checkpoint(out, model, cfg, step, opt, metrics)
-            say(f"train: checkpoint at step {step} ({reason}) -> {out}")
 
+def train_step(run: Run) -> dict[str, torch.Tensor]:
+    """One optimizer step on the batch of (seed, rank, step) at the scheduled learning rate; the losses."""
+    cfg = run.cfg
+    rng = np.random.default_rng([cfg.seed, run.rank, run.step])
+    batch = run.batcher(rng, rng.integers(0, len(run.batcher.data["kind"]), cfg.batch_size))
+    batch = {k: v.to(run.dev) for k, v in batch.items()}
+    for g in run.opt.param_groups:
+        g["lr"] = learning_rate(cfg, run.step)
+    parts = losses(run.net, batch, run.sigma, cfg)          # through DDP's forward when distributed
+    run.opt.zero_grad(set_to_none=True)
+    parts["loss"].backward()
+    torch.nn.utils.clip_grad_norm_(run.model.parameters(), cfg.grad_clip)
+    run.opt.step()
+    run.step += 1
+    return parts
+
+
+def append_history(run: Run, record: dict) -> None:
+    with open(run.out / "history.jsonl", "a") as fh:
+        fh.write(json.dumps(record) + "\n")
+
+
+def log_step(run: Run, parts: dict[str, torch.Tensor]) -> None:
+    """A progress line and a history record of the step just taken."""
+    cfg, step, now = run.cfg, run.step, time.time()
+    rate = (step - run.last[1]) / max(now - run.last[0], 1e-9)
+    run.last = (now, step)
+    eta = (cfg.steps - step) / max(rate, 1e-9)
+    rec = {"step": step, **{k: v.item() for k, v in parts.items()}, "lr": learning_rate(cfg, step - 1),
+           "elapsed_s": now - run.started}
+    run.say(f"train: step {step}/{cfg.steps} loss {rec['loss']:.4f} (field {rec['field']:.4f}, obstacle "
+            f"{rec['obstacle']:.4f}, goal {rec['goal']:.4f}) {rate:.2f} it/s ETA {eta / 60:.1f} min")
+    append_history(run, rec)
+
+
+def validate(run: Run) -> None:
+    """Held-out field metrics and a small planning check; kept in run.metrics (saved with checkpoints)."""
+    run.model.eval()
+    run.metrics = {"step": run.step, **field_metrics(run.model, run.val_batcher, run.sigma, run.dev),
+                   **planning_check(run.model, run.cfg, run.cfg.validation_cases, run.dev)}
+    run.model.train()
+    run.say("train: validation " + ", ".join(f"{k} {v:.4f}" for k, v in run.metrics.items() if k != "step"))
+    append_history(run, {"validation": run.metrics})
+
+
+def checkpoint(run: Run, reason: str) -> None:
+    """Rank 0 writes weights, config, optimizer and the last validation metrics to run.out."""
+    if run.rank == 0:
+        save_checkpoint(run.out, run.model, run.cfg, run.step, run.opt, run.metrics)
+        run.say(f"train: checkpoint at step {run.step} ({reason}) -> {run.out}")
+
+
+def finish(run: Run) -> None:
+    """Every rank records a checksum of its final weights in out/ranks/rank<r>.json; leaves the group."""
+    run.out.mkdir(parents=True, exist_ok=True)
+    (run.out / "ranks").mkdir(exist_ok=True)
+    atomic_write_text(run.out / "ranks" / f"rank{run.rank}.json",
+                      json.dumps({"rank": run.rank, "world_size": run.world, "step": run.step,
+                                  "checksum": checksum(run.model)}))
+    if run.distributed:
+        torch.distributed.barrier()
+        torch.distributed.destroy_process_group()
+
+
+def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, device: str = "auto",
+          log: Callable[[str], None] = print, data_dir: str | Path | None = None) -> Path:
+    """Train (or resume) into out_dir; returns the checkpoint directory."""
+    cfg = cfg.validate()
+    run = setup(cfg, Path(out_dir), resume, device, log, data_dir)
     try:
-        while step < cfg.steps:
-            if cfg.max_minutes is not None and time.time() - t0 > 60 * cfg.max_minutes:
-                say(f"train: max_minutes={cfg.max_minutes} reached")
+        while run.step < cfg.steps:
+            if cfg.max_minutes is not None and time.time() - run.started > 60 * cfg.max_minutes:
+                run.say(f"train: max_minutes={cfg.max_minutes} reached")
                 break
-            rng = np.random.default_rng([cfg.seed, rank, step])
-            batch = batcher(rng, rng.integers(0, n_train, cfg.batch_size))
-            batch = {k: v.to(dev) for k, v in batch.items()}
-            for g in opt.param_groups:
-                g["lr"] = learning_rate(cfg, step)
-            parts = losses(net, batch, sigma, cfg)          # through DDP's forward when distributed
-            opt.zero_grad(set_to_none=True)
-            parts["loss"].backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-            opt.step()
-            step += 1
-            if rank == 0 and (step % cfg.log_every == 0 or step == cfg.steps):
-                now = time.time()
-                rate = (step - last_step) / max(now - last_t, 1e-9)
-                last_t, last_step = now, step
-                eta = (cfg.steps - step) / max(rate, 1e-9)
-                rec = {"step": step, **{k: v.item() for k, v in parts.items()}, "lr": learning_rate(cfg, step - 1),
-                       "elapsed_s": now - t0}
-                say(f"train: step {step}/{cfg.steps} loss {rec['loss']:.4f} (field {rec['field']:.4f}, obstacle "
-                    f"{rec['obstacle']:.4f}, goal {rec['goal']:.4f}) {rate:.2f} it/s ETA {eta / 60:.1f} min")
-                with open(history, "a") as fh:
-                    fh.write(json.dumps(rec) + "\n")
-            if rank == 0 and step % cfg.validate_every == 0:
-                model.eval()
-                metrics = {"step": step, **field_metrics(model, val_batcher, sigma, dev),
-                           **planning_check(model, cfg, cfg.validation_cases, dev)}
-                model.train()
-                say("train: validation " + ", ".join(f"{k} {v:.4f}" for k, v in metrics.items() if k != "step"))
-                with open(history, "a") as fh:
-                    fh.write(json.dumps({"validation": metrics}) + "\n")
-            if step % cfg.checkpoint_every == 0:
-                checkpoint("periodic")
+            parts = train_step(run)
+            if run.rank == 0 and (run.step % cfg.log_every == 0 or run.step == cfg.steps):
+                log_step(run, parts)
+            if run.rank == 0 and run.step % cfg.validate_every == 0:
+                validate(run)
+            if run.step % cfg.checkpoint_every == 0:
+                checkpoint(run, "periodic")
     except KeyboardInterrupt:
-        checkpoint("interrupted")
+        checkpoint(run, "interrupted")
         raise
-    checkpoint("end")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "ranks").mkdir(exist_ok=True)
-    atomic_write_text(out / "ranks" / f"rank{rank}.json", json.dumps({"rank": rank, "world_size": world, "step": step,
-                                                                       "checksum": checksum(model)}))
-    if distributed:
-        dist.barrier()
-        dist.destroy_process_group()
-    return out
+    checkpoint(run, "end")
+    finish(run)
+    return run.out
