@@ -87,7 +87,11 @@ def test_fields_png_and_npz(tmp_path, capsys):
                           "--out", str(tmp_path / "f.png"), "--npz", str(tmp_path / "f.npz")], capsys)
     assert code == 0, err
     z = np.load(tmp_path / "f.npz")
-    assert z["sigma"].shape == (20,) and z["score"].shape == (20, 64, 64, 2)
+    # the planner's levels, sigma_min first; one score field per level
+    from lhd.config import HeatConfig
+    from lhd.heat.schedule import HeatSchedule
+    np.testing.assert_allclose(z["sigma"], HeatSchedule.from_config(HeatConfig()).sigma)
+    assert z["score"].shape == (len(z["sigma"]), 64, 64, 2)
     assert z["mask"].shape == (64, 64) and z["inflated"].shape == (64, 64) and z["sources"].shape[1] == 2
     assert np.all(z["inflated"] >= z["mask"]) and list(z["extent"]) == [-1, 1, -1, 1]
     # image orientation: at the smallest level, cells left of the apple point +x, above it point -y
@@ -98,6 +102,7 @@ def test_fields_png_and_npz(tmp_path, capsys):
     assert s[row, col - 2, 0] > 0 and s[row - 2, col, 1] < 0
 
 
+@pytest.mark.slow
 def test_demo(tmp_path, capsys):
     code, out, err = run(["demo", "--out", str(tmp_path)], capsys)
     assert code == 0, err
@@ -145,23 +150,31 @@ def test_console_script_runs_without_traceback(tmp_path):
     assert p.returncode == 2 and "Traceback" not in p.stderr
 
 
-def test_plan_from_an_image_alone_with_a_checkpoint(tmp_path, capsys, tiny_run):
+@pytest.mark.slow
+def test_plan_from_an_image_alone_with_the_shipped_network(tmp_path, capsys):
+    """The image only (room variant 3, walls on x = 0 and y = 0): the network finds the walls and the
+    objects; a start in a room plans through the doors, a start on a wall is refused in one line."""
+    from lhd.planning.learned import SHIPPED_CHECKPOINT
+    from lhd.scenes.scene import benchmark_scene
+    Image.fromarray(benchmark_scene("room", 3).image).save(tmp_path / "room.png")
+    base = ["plan", "--image", str(tmp_path / "room.png"), "--checkpoint", str(SHIPPED_CHECKPOINT),
+            "--out", str(tmp_path / "o"), "--no-gif", "--instructions", "go to the apple", "head over to the pear"]
+    code, out, err = run(base + ["--starts", "-0.6,-0.6", "0.6,0.6", "--strict"], capsys)
+    assert code == 0, err + out
+    d = json.loads((tmp_path / "o" / "plan.json").read_text())
+    assert d["info"]["validated"] == ["robot pairs"] and d["info"]["field"] == "learned"
+    assert "not validated" in out
+    code, _, err = run(base + ["--starts", "-0.3,0.0", "0.6,0.6"], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "start of robot 0 (-0.300, 0.000) lies on an obstacle seen in the image" in err
+
+
+def test_an_image_alone_needs_starts_and_the_learned_field(tmp_path, capsys, tiny_run):
     from lhd.scenes.scene import benchmark_scene
     cfg, ck = tiny_run
-    img = benchmark_scene("room", 3, resolution=32).image
-    Image.fromarray(img).save(tmp_path / "room.png")
+    Image.fromarray(benchmark_scene("room", 3, resolution=32).image).save(tmp_path / "room.png")
     base = ["plan", "--image", str(tmp_path / "room.png"), "--checkpoint", str(ck), "--out", str(tmp_path / "o"),
             "--no-gif"]
-    code, out, err = run(base + ["--starts", "-0.6,-0.6", "0.6,0.6",
-                                 "--instructions", "go to the apple", "head over to the pear"], capsys)
-    # the 4-step model may see walls under a start; either it plans, or it says so in one line
-    if code == 2:
-        assert "lies on an obstacle seen in the image" in err
-    else:
-        assert code == 0, err
-        d = json.loads((tmp_path / "o" / "plan.json").read_text())
-        assert d["info"]["validated"] == ["robot pairs"] and d["info"]["field"] == "learned"
-        assert "not validated" in out
     code, _, err = run(base + ["--instructions", "go to the apple"], capsys)
     assert code == 2 and "needs the robots' positions" in err
     oracle = [a for a in base if a not in ("--checkpoint", str(ck))] + ["--field", "oracle"]
@@ -169,6 +182,7 @@ def test_plan_from_an_image_alone_with_a_checkpoint(tmp_path, capsys, tiny_run):
     assert code == 2 and "oracle field needs the obstacle geometry" in err
     code, _, err = run(base + ["--starts", "0,0", "--instructions", "go to the apple", "--field", "oracle"], capsys)
     assert code == 2 and "--checkpoint applies to --field learned" in err
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("argv,needle", [
