@@ -38,6 +38,10 @@ def test_fields_once_per_image_and_distinct_instruction(provider, monkeypatch):
     # one sigma schedule: the learned levels are the oracle's (and training's) to the bit
     from lhd.heat.oracle import OracleFieldProvider
     np.testing.assert_array_equal(provider.sigma, OracleFieldProvider(provider.config.heat).schedule.sigma)
+    import torch
+    from lhd.training.loop import noise_levels
+    np.testing.assert_array_equal(noise_levels(provider.config, torch.device("cpu")).numpy(),
+                                  provider.sigma.astype(np.float32))
     with pytest.raises(ProblemError, match="needs\n?.*--field oracle"):
         provider.fields(scene, [Task(goal=(0.5, 0.5))])
 

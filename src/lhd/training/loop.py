@@ -33,6 +33,8 @@ import torch.nn.functional as F_
 
 from lhd.config import TrainConfig
 from lhd.device import resolve_device
+from lhd.geometry.readout import bilinear_grid
+from lhd.heat.schedule import HeatSchedule
 from lhd.io import atomic_write_text
 from lhd.model.checkpoint import CheckpointError, load_checkpoint, load_optimizer_state, save_checkpoint
 from lhd.model.unet import ScoreNet, count_parameters
@@ -54,10 +56,8 @@ def field_at_grid_positions(field: torch.Tensor, pos: torch.Tensor) -> torch.Ten
     """Bilinear read-out of target fields (B, L, H, W, 2) at positions (B, L, M, 2) -> (B, L, M, 2),
     the same interpolation as ScoreNet.field_at (so targets and predictions are read alike)."""
     b, l_, h, w, _ = field.shape
-    grid = torch.stack([pos[..., 0], -pos[..., 1]], dim=-1).reshape(b * l_, -1, 1, 2)
-    out = F_.grid_sample(field.reshape(b * l_, h, w, 2).permute(0, 3, 1, 2), grid, mode="bilinear",
-                         padding_mode="border", align_corners=False)
-    return out[..., 0].permute(0, 2, 1).reshape(b, l_, -1, 2)
+    out = bilinear_grid(field.reshape(b * l_, h, w, 2).permute(0, 3, 1, 2), pos.reshape(b * l_, -1, 2))
+    return out.permute(0, 2, 1).reshape(b, l_, -1, 2)
 
 
 class Batcher:
@@ -263,9 +263,8 @@ def load_weights(model: ScoreNet, cfg: TrainConfig, path, what: str):
 
 
 def noise_levels(cfg: TrainConfig, dev: torch.device) -> torch.Tensor:
-    """(L,) sigma_min .. sigma_max, geometric (float32 on dev)."""
-    return torch.logspace(math.log10(cfg.heat.sigma_min), math.log10(cfg.heat.sigma_max), cfg.heat.num_levels,
-                          dtype=torch.float32).to(dev)
+    """(L,) the HeatSchedule's sigmas, as the oracle and the learned provider use them (float32 on dev)."""
+    return torch.tensor(HeatSchedule.from_config(cfg.heat).sigma, dtype=torch.float32, device=dev)
 
 
 def setup(cfg: TrainConfig, out: Path, resume: bool, device: str, log, data_dir) -> Run:
