@@ -1,0 +1,64 @@
+"""What every baseline shares: goal extraction, a time budget, time stamps and the one judge.
+
+A baseline implements `solve(problem, goals, deadline, rng) -> states (T, N, 2)` (synchronised
+waypoints, any spacing) or raises; `BaselinePlanner.plan` does the rest the same way for all:
+the starts are checked, the goals extracted (timed on their own), the waypoints time-stamped at
+the same max_speed as lhd's (each step as long as its fastest robot needs), and the trajectory
+judged by `validate_plan` against the problem alone. A solver that fails returns its starts as
+the trajectory, so every robot is judged (GOAL_NOT_REACHED) and the reason is kept in info.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from lhd.baselines.goals import GroundingGoals, extract_goals
+from lhd.config import PlannerConfig
+from lhd.planning.interface import Plan, Problem
+from lhd.planning.trajectory import Trajectory
+from lhd.planning.validation import check_starts, validate_plan
+
+
+class BaselineFailure(RuntimeError):
+    """The baseline found no plan within its budget (recorded as a failed plan, not a crash)."""
+
+
+class BaselinePlanner:
+    """Base of the baselines; subclasses set `method` and implement `solve`."""
+    method = "baseline"
+
+    def __init__(self, goal_source: str = "true", time_budget: float = 180.0, config: PlannerConfig | None = None,
+                 grounding: GroundingGoals | None = None):
+        self.goal_source, self.time_budget = goal_source, float(time_budget)
+        self.config = (config or PlannerConfig()).validate()
+        self.grounding = grounding
+        self.name = f"{self.method}-{goal_source}"
+
+    def solve(self, problem: Problem, goals: np.ndarray, deadline: float, rng: np.random.Generator) -> np.ndarray:
+        raise NotImplementedError
+
+    def plan(self, problem: Problem, seed: int = 0) -> Plan:
+        robot, sampler = self.config.robot, self.config.sampler
+        t0 = time.perf_counter()
+        check_starts(problem, robot.radius, robot.safe_distance)
+        goals, goal_time = extract_goals(problem, self.goal_source, self.grounding)
+        t1 = time.perf_counter()
+        info = {"goal_source": self.goal_source, "goals": np.round(goals, 6).tolist(), "seed": seed}
+        try:
+            states = self.solve(problem, goals, t1 + max(self.time_budget - (t1 - t0), 0.0),
+                                np.random.default_rng(seed))
+            info["solved"] = True
+        except BaselineFailure as e:
+            states = np.asarray(problem.starts, float)[None]
+            info.update(solved=False, failure=str(e))
+        t2 = time.perf_counter()
+        if len(states) == 1:
+            trajectory = Trajectory(np.zeros(1), states)
+        else:
+            trajectory = Trajectory.from_states(states, sampler.max_speed)
+        validation = validate_plan(problem, trajectory, robot, sampler.goal_eps)
+        t3 = time.perf_counter()
+        info["validated"] = list(validation.checked)
+        timings = {"goal_extraction": goal_time, "planning": t2 - t1, "validation": t3 - t2, "total": t2 - t0}
+        return Plan(self.name, validation.robots, timings, info)

@@ -1,0 +1,121 @@
+"""The grid MAPF stand-in for EECBS: bounded-suboptimal conflict-based search with disc conflicts.
+
+EECBS (Li, Ruml, Koenig, AAAI 2021) is conflict-based search whose high level expands, among the
+constraint-tree nodes whose cost is within w (1.2) of the lowest, the one with the fewest
+conflicts (focal search, as in ECBS), with a bounded-suboptimal low level. This stand-in keeps
+that high level (focal search, w = 1.2 by default) and takes its low level from PyPI `pymapf`
+(`pymapf.space_time_astar`, constraint-aware space-time A*, here with the exact breadth-first
+distance as its heuristic). What it changes is the conflict: pymapf's own solvers (and EECBS)
+treat agents as points (same cell, or a swap), but robots here are discs, and two discs in
+neighbouring cells of the 32 x 32 grid are closer than d_safe. A conflict here is the first
+step at which two agents, moving linearly between cell centres, come closer than d_safe
+(lhd.baselines.grid.pair_conflict, the validator's rule); a branch forbids one agent its move
+of that step (an edge constraint, or a vertex constraint on a parked agent's goal).
+
+Why not pymapf's LaCAM (measured fast on MovingAI maps): its conflicts are the point conflicts
+above, and its paths fail the continuous disc check whenever two robots pass in neighbouring
+cells; the search over disc conflicts is the part a fair comparison needs.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from lhd.baselines.grid import Cell, PlanningGrid, at
+from lhd.planning.validation import closest_approach
+
+
+class MAPFFailure(RuntimeError):
+    """No conflict-free grid plan was found (time budget, node limit, or no path)."""
+
+
+@dataclass
+class _Node:
+    constraints: list       # agent index -> pymapf Constraints
+    paths: list             # agent index -> list of cells
+    cost: int
+    conflicts: int
+
+
+def first_conflict(grid: PlanningGrid, paths: list[list[Cell]], d_safe: float):
+    """(t, i, j) of the earliest step t -> t+1 at which agents i < j come closer than d_safe, and the
+    number of conflicting pairs; (None, 0) when there is none. The first step is judged at its end
+    only (the starts' cells are given), and two agents both parked on their goal cells are left to
+    the validator (neither can move)."""
+    horizon = max(len(p) for p in paths)
+    pos = grid.centre(np.array([[at(p, t) for p in paths] for t in range(horizon + 1)]))   # (T+1, N, 2)
+    i, j = np.triu_indices(len(paths), 1)
+    d = closest_approach(pos[:-1, i] - pos[:-1, j], pos[1:, i] - pos[1:, j])             # (T, M)
+    d[0] = np.linalg.norm(pos[1, i] - pos[1, j], axis=-1)
+    lengths = np.array([len(p) for p in paths])
+    steps = np.arange(horizon)[:, None]
+    parked = (steps >= lengths[i] - 1) & (steps >= lengths[j] - 1)
+    bad = (d < d_safe - 1e-9) & ~parked
+    if not bad.any():
+        return None, 0
+    t, m = np.argwhere(bad)[0]
+    return (int(t), int(i[m]), int(j[m])), int(bad.any(axis=0).sum())
+
+
+class FocalCBS:
+    """Bounded-suboptimal CBS over disc conflicts (module docstring); `solve` honours a deadline."""
+
+    def __init__(self, grid: PlanningGrid, d_safe: float, weight: float = 1.2, max_nodes: int = 20000):
+        import pymapf
+        self.grid, self.d_safe, self.weight, self.max_nodes = grid, d_safe, weight, max_nodes
+        self._pm = pymapf
+        self._map = pymapf.GridMap(grid.blocked.astype(int).tolist())
+
+    def low_level(self, start: Cell, goal: Cell, constraints, table: dict[Cell, int]):
+        h = (lambda cell, _goal: float(table.get(cell, 1e9)))
+        return self._pm.space_time_astar(self._map, start, goal, constraints=constraints, heuristic=h)
+
+    def _node(self, constraints, paths) -> _Node:
+        _, n = first_conflict(self.grid, paths, self.d_safe)
+        return _Node(constraints, paths, sum(len(p) - 1 for p in paths), n)
+
+    def _child(self, node: _Node, conflict, agent: int, starts, goals, tables) -> _Node | None:
+        t = conflict[0]
+        path = node.paths[agent]
+        cons = list(node.constraints)
+        cons[agent] = node.constraints[agent].copy()
+        u, v = at(path, t), at(path, t + 1)
+        if t + 1 >= len(path) - 1:
+            cons[agent].add_vertex(goals[agent], t + 1)     # parked (or arriving): not on the goal then
+        else:
+            cons[agent].add_edge(u, v, t + 1)
+        new = self.low_level(starts[agent], goals[agent], cons[agent], tables[agent])
+        if new is None:
+            return None
+        paths = list(node.paths)
+        paths[agent] = new
+        return self._node(cons, paths)
+
+    def solve(self, starts: list[Cell], goals: list[Cell], deadline: float) -> list[list[Cell]]:
+        tables = [self.grid.distances_to(g) for g in goals]
+        for k, (s, table) in enumerate(zip(starts, tables)):
+            if s not in table:
+                raise MAPFFailure(f"robot {k}: no grid path from its start cell to its goal cell")
+        cons = [self._pm.Constraints() for _ in starts]
+        root = self._node(cons, [self.low_level(s, g, c, tb) for s, g, c, tb in zip(starts, goals, cons, tables)])
+        open_nodes, expanded = [root], 0
+        while open_nodes:
+            if time.perf_counter() > deadline:
+                raise MAPFFailure(f"time budget spent after {expanded} nodes")
+            if expanded >= self.max_nodes:
+                raise MAPFFailure(f"node limit {self.max_nodes} reached")
+            bound = self.weight * min(n.cost for n in open_nodes)
+            k = min((idx for idx, n in enumerate(open_nodes) if n.cost <= bound),
+                    key=lambda idx: (open_nodes[idx].conflicts, open_nodes[idx].cost))
+            node = open_nodes.pop(k)
+            expanded += 1
+            conflict, _ = first_conflict(self.grid, node.paths, self.d_safe)
+            if conflict is None:
+                return node.paths
+            for agent in conflict[1:]:
+                child = self._child(node, conflict, agent, starts, goals, tables)
+                if child is not None:
+                    open_nodes.append(child)
+        raise MAPFFailure("constraint tree exhausted")
