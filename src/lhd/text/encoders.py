@@ -26,6 +26,7 @@ from lhd.io import atomic_write_bytes
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+os.environ.setdefault("HF_HUB_DISABLE_PROGRESS_BARS", "1")   # no "Loading weights" bar before a one-line error
 
 
 class EncoderError(ValueError):
