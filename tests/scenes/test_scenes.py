@@ -21,7 +21,8 @@ def test_grid_orientation_row0_is_top_col0_is_left():
     c = cell_centres((4, 8))
     assert c[0, 0, 0] < c[0, -1, 0]          # x grows with the column
     assert c[0, 0, 1] > c[-1, 0, 1]          # y shrinks with the row
-    assert c[0, 0] == pytest.approx([-1 + 0.125, 1 - 0.25])
+    assert c[0, 0] == pytest.approx([-1 + 0.125, 0.5 - 0.125])   # square cells: a 4 x 8 grid is [-1, 1] x [-0.5, 0.5]
+    assert c[:, 0, 1] == pytest.approx([0.375, 0.125, -0.125, -0.375])
     p = np.array([[0.3, -0.7], [-0.99, 0.99]])
     np.testing.assert_allclose(grid_to_world(world_to_grid(p, (16, 32)), (16, 32)), p)
 

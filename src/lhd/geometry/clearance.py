@@ -13,7 +13,7 @@ import numpy as np
 from scipy import ndimage
 
 from lhd.geometry.distance import border_distance, distance_to_boxes, segment_distance_to_boxes
-from lhd.geometry.grid import cell_size
+from lhd.geometry.grid import cell_size, half_extent
 from lhd.geometry.readout import bilinear_weights
 
 
@@ -26,17 +26,19 @@ class Clearance(Protocol):
 
 
 class BoxClearance:
-    """Exact clearance from obstacle boxes (B, 4) (xmin, ymin, xmax, ymax) and the workspace border."""
+    """Exact clearance from obstacle boxes (B, 4) (xmin, ymin, xmax, ymax) and the border of the
+    workspace [-a, a] x [-b, b] (half = (a, b))."""
 
-    def __init__(self, bounds: np.ndarray):
+    def __init__(self, bounds: np.ndarray, half: tuple[float, float] = (1.0, 1.0)):
         self.bounds = np.asarray(bounds, dtype=float).reshape(-1, 4)
+        self.half = half
 
     def point(self, p: np.ndarray) -> np.ndarray:
-        return np.minimum(distance_to_boxes(p, self.bounds), border_distance(p))
+        return np.minimum(distance_to_boxes(p, self.bounds), border_distance(p, self.half))
 
     def segment(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         obst = segment_distance_to_boxes(p0, p1, self.bounds)
-        border = np.minimum(border_distance(p0), border_distance(p1))    # the workspace is convex
+        border = np.minimum(border_distance(p0, self.half), border_distance(p1, self.half))   # a convex workspace
         return np.minimum(obst, border)
 
 
@@ -59,6 +61,7 @@ class GridClearance:
             d = np.full((h, w), -1.0 if obstacles.all() else 4.0)
         self.distance = d - margin
         self.shape = (h, w)
+        self.half = half_extent((h, w))
         self.samples = samples
 
     def point(self, p: np.ndarray) -> np.ndarray:
@@ -66,7 +69,7 @@ class GridClearance:
         flat = p.reshape(-1, 2)
         idx, wts = bilinear_weights(flat, self.shape)
         d = (self.distance.ravel()[idx] * wts).sum(axis=1)
-        return np.minimum(d, border_distance(flat)).reshape(p.shape[:-1])
+        return np.minimum(d, border_distance(flat, self.half)).reshape(p.shape[:-1])
 
     def segment(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         t = np.linspace(0.0, 1.0, self.samples)

@@ -8,8 +8,6 @@ import functools
 
 import numpy as np
 
-from lhd.geometry.grid import HI
-
 
 def norm(v: np.ndarray, keepdims: bool = False) -> np.ndarray:
     """Euclidean length over the last axis (faster than np.linalg.norm for small arrays)."""
@@ -114,7 +112,8 @@ def _pt_box(p: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     return np.sqrt(ddx ** 2 + ddy ** 2)
 
 
-def border_distance(p: np.ndarray) -> np.ndarray:
-    """Distance (units) from points inside the workspace to its border (negative outside)."""
+def border_distance(p: np.ndarray, half: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
+    """Distance (units) from points inside the workspace [-a, a] x [-b, b] (half = (a, b)) to its
+    border (negative outside)."""
     p = np.asarray(p, dtype=float)
-    return np.minimum(HI - np.abs(p[..., 0]), HI - np.abs(p[..., 1]))
+    return np.minimum(half[0] - np.abs(p[..., 0]), half[1] - np.abs(p[..., 1]))

@@ -12,16 +12,17 @@ import functools
 
 import numpy as np
 
-from lhd.geometry.grid import HI, LO
+from lhd.geometry.grid import cell_size, half_extent
 
 
 def bilinear_weights(pos, shape: tuple[int, int]):
     """Flat cell indices (..., 4) and weights (..., 4) of the bilinear read-out at positions (..., 2)
     (x, y) on a grid of shape (H, W); numpy arrays or torch tensors alike."""
     h, w = shape
-    dx, dy = (HI - LO) / w, (HI - LO) / h
-    c = ((pos[..., 0] - LO) / dx - 0.5).clip(0, w - 1)
-    r = ((HI - pos[..., 1]) / dy - 0.5).clip(0, h - 1)
+    dx, dy = cell_size(shape)
+    a, b = half_extent(shape)
+    c = ((pos[..., 0] + a) / dx - 0.5).clip(0, w - 1)
+    r = ((b - pos[..., 1]) / dy - 0.5).clip(0, h - 1)
     c0, r0 = _floor_int(c).clip(max=max(w - 2, 0)), _floor_int(r).clip(max=max(h - 2, 0))
     fc, fr = c - c0, r - r0
     gc, gr = 1 - fc, 1 - fr

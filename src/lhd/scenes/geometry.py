@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lhd.geometry.distance import border_distance, distance_to_boxes
-from lhd.geometry.grid import HI, LO, cell_centres, cell_size
+from lhd.geometry.grid import cell_centres, cell_size, half_extent
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,7 @@ def mask_to_boxes(mask: np.ndarray) -> list[Box]:
     mask = np.asarray(mask, dtype=bool)
     h, w = mask.shape
     dx, dy = cell_size(mask.shape)
+    ha, hb = half_extent(mask.shape)
     runs: dict[tuple[int, int], list[int]] = {}
     out: list[tuple[int, int, int, int]] = []   # (row0, row1, col0, col1), inclusive rows
     for i in range(h):
@@ -63,8 +64,8 @@ def mask_to_boxes(mask: np.ndarray) -> list[Box]:
         out.append((r0, h - 1, *key))
     boxes = []
     for r0, r1, c0, c1 in sorted(out):
-        x0, x1 = LO + c0 * dx, LO + c1 * dx
-        y1, y0 = HI - r0 * dy, HI - (r1 + 1) * dy
+        x0, x1 = -ha + c0 * dx, -ha + c1 * dx
+        y1, y0 = hb - r0 * dy, hb - (r1 + 1) * dy
         boxes.append(Box((x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0))
     return boxes
 
@@ -73,7 +74,7 @@ def inflate_mask(mask: np.ndarray, bounds: np.ndarray, radius: float) -> np.ndar
     """Configuration-space obstacles (H, W): the mask plus every cell whose centre is within
     `radius` (units) of an obstacle box (exact distance) or of the workspace border."""
     c = cell_centres(mask.shape)
-    return mask | (distance_to_boxes(c, bounds) <= radius) | (border_distance(c) <= radius)
+    return mask | (distance_to_boxes(c, bounds) <= radius) | (border_distance(c, half_extent(mask.shape)) <= radius)
 
 
 # -- the 8 symmetries of the square, on image-oriented grids -------------------------------

@@ -12,10 +12,12 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from lhd.config import METRES_PER_UNIT
 from lhd.io import atomic_write_text
 from lhd.scenes.families import random_boxes, variant_boxes
 from lhd.geometry.clearance import BoxClearance
 from lhd.geometry.distance import distance_to_boxes
+from lhd.geometry.grid import Workspace, half_extent
 from lhd.scenes.geometry import Box, boxes_array, rasterise_boxes
 from lhd.scenes.objects import CATALOGUE, ObjectInstance
 from lhd.scenes.render import render
@@ -31,6 +33,9 @@ class SceneError(ValueError):
 class Scene:
     """shape (H, W) of the grid and image; boxes in units; image (H, W, 3) uint8.
 
+    The grid has square cells and covers [-a, a] x [-b, b] units, its longer side [-1, 1]
+    (lhd.geometry.grid); `workspace` gives that rectangle and its metres (metres_per_unit,
+    origin_m: where the workspace centre lies in metres; default the paper's 18 m square).
     has_geometry False: an image only (no obstacle mask known; boxes are empty). Only
     the learned field plans on it, and the plan cannot be checked against obstacles.
     """
@@ -40,6 +45,12 @@ class Scene:
     objects: tuple[ObjectInstance, ...]
     image: np.ndarray = field(repr=False)
     has_geometry: bool = True
+    metres_per_unit: float = METRES_PER_UNIT
+    origin_m: tuple[float, float] = (0.0, 0.0)
+
+    @cached_property
+    def workspace(self) -> Workspace:
+        return Workspace.of_grid(self.shape, self.metres_per_unit, self.origin_m)
 
     @cached_property
     def mask(self) -> np.ndarray:
@@ -61,7 +72,7 @@ class Scene:
     @cached_property
     def exact_clearance(self) -> BoxClearance:
         """The exact Clearance (lhd.geometry.clearance) of the scene's boxes and the border."""
-        return BoxClearance(self.bounds)
+        return BoxClearance(self.bounds, half_extent(self.shape))
 
     def clearance(self, p: np.ndarray) -> np.ndarray:
         """Distance (units) from points (..., 2) to the nearest obstacle or the workspace border."""
@@ -81,7 +92,8 @@ class Scene:
         return {"format": SCENE_FORMAT, "name": self.name, "height": self.shape[0], "width": self.shape[1],
                 "boxes": [[b.cx, b.cy, b.w, b.h] for b in self.boxes],
                 "objects": [{"kind": o.kind, "x": o.x, "y": o.y} for o in self.objects],
-                "has_geometry": self.has_geometry,
+                "has_geometry": self.has_geometry, "metres_per_unit": self.metres_per_unit,
+                "origin_m": list(self.origin_m),
                 "image_png": base64.b64encode(buf.getvalue()).decode("ascii")}
 
     @classmethod
@@ -93,11 +105,16 @@ class Scene:
             boxes = tuple(Box(*map(float, b)) for b in d["boxes"])
             objects = tuple(ObjectInstance(str(o["kind"]), float(o["x"]), float(o["y"])) for o in d["objects"])
             image = np.array(Image.open(io.BytesIO(base64.b64decode(d["image_png"]))).convert("RGB"))
+            metres = float(d.get("metres_per_unit", METRES_PER_UNIT))
+            origin = tuple(float(v) for v in d.get("origin_m", (0.0, 0.0)))
         except (KeyError, TypeError, ValueError, OSError) as e:
             raise SceneError(f"malformed scene: {e}") from e
         if image.shape[:2] != shape:
             raise SceneError(f"scene image is {image.shape[1]}x{image.shape[0]}, grid is {shape[1]}x{shape[0]}")
-        return cls(str(d.get("name", "scene")), shape, boxes, objects, image, bool(d.get("has_geometry", True)))
+        if not metres > 0 or len(origin) != 2:
+            raise SceneError(f"malformed scene: metres_per_unit must be positive and origin_m two numbers")
+        return cls(str(d.get("name", "scene")), shape, boxes, objects, image, bool(d.get("has_geometry", True)),
+                   metres, origin)
 
     def save(self, path: str | Path) -> None:
         atomic_write_text(path, json.dumps(self.to_dict()))
