@@ -1,0 +1,116 @@
+"""The methods a benchmark compares, by name; each is a Planner (plan(problem, seed) -> Plan).
+
+lhd-learned, lhd-oracle: HeatDiffusionPlanner on the learned field (the shipped checkpoint or
+--checkpoint) and on the exact heat field. Baselines, each with its goal source as a suffix
+(-true: the object's true position; -grounding: lhd's grounding head, lhd.baselines.goals):
+eecbs-*, ompl-rrtc-* (joint RRT-Connect), ompl-prrt-* (prioritised RRT*). Group names expand:
+lhd, eecbs, ompl, baselines, all.
+
+One `MethodSet` per process builds each method on first use and shares the learned network
+between lhd-learned and the grounding goal extraction.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from lhd.baselines.goals import GOAL_SOURCES
+
+LHD = ("lhd-learned", "lhd-oracle")
+BASELINE_KINDS = ("eecbs", "ompl-rrtc", "ompl-prrt")
+BASELINES = tuple(f"{k}-{g}" for k in BASELINE_KINDS for g in GOAL_SOURCES)
+METHODS = LHD + BASELINES
+GROUPS = {"lhd": LHD, "eecbs": tuple(m for m in BASELINES if m.startswith("eecbs-")),
+          "ompl": tuple(m for m in BASELINES if m.startswith("ompl-")),
+          "ompl-rrtc": ("ompl-rrtc-true", "ompl-rrtc-grounding"),
+          "ompl-prrt": ("ompl-prrt-true", "ompl-prrt-grounding"), "baselines": BASELINES, "all": METHODS}
+EXTRA: dict = {}       # name -> factory(MethodOptions) -> Planner: methods added by a caller (tests)
+
+
+class MethodError(ValueError):
+    """An unknown method name."""
+
+
+@dataclass(frozen=True)
+class MethodOptions:
+    time_budget: float = 180.0          # seconds a baseline may plan one case (the cutoff)
+    eecbs: str | None = None            # the official EECBS binary (else LHD_EECBS, else the stand-in)
+    checkpoint: str | None = None       # learned field checkpoint (default: the shipped one)
+    prrt_chunk: float = 1.0             # RRT* refinement chunk (s)
+
+
+def expand_methods(names) -> list[str]:
+    """Method names with groups expanded and commas split, in order, each once."""
+    out: list[str] = []
+    for raw in names:
+        for name in filter(None, (s.strip() for s in str(raw).split(","))):
+            group = GROUPS.get(name, (name,))
+            for m in group:
+                if m not in METHODS and m not in EXTRA:
+                    known = ", ".join(list(METHODS) + list(EXTRA) + list(GROUPS))
+                    raise MethodError(f"unknown method {m!r} (known: {known})")
+                if m not in out:
+                    out.append(m)
+    return out
+
+
+class MethodSet:
+    """Builds and caches the methods of one process."""
+
+    def __init__(self, options: MethodOptions):
+        self.options = options
+        self._planners: dict = {}
+        self._learned = None
+        self.warmed: set = set()
+
+    def learned_provider(self):
+        if self._learned is None:
+            from lhd.planning.learned import LearnedFieldProvider
+            self._learned = LearnedFieldProvider(self.options.checkpoint)
+        return self._learned
+
+    def get(self, name: str):
+        if name not in self._planners:
+            self._planners[name] = self._build(name)
+        return self._planners[name]
+
+    def _build(self, name: str):
+        from lhd.planning.heat_planner import HeatDiffusionPlanner
+        opt = self.options
+        if name in EXTRA:
+            return EXTRA[name](opt)
+        if name == "lhd-learned":
+            return HeatDiffusionPlanner(self.learned_provider())
+        if name == "lhd-oracle":
+            return HeatDiffusionPlanner()
+        kind, _, source = name.rpartition("-")
+        if name not in BASELINES:
+            raise MethodError(f"unknown method {name!r}")
+        from lhd.baselines.goals import GroundingGoals
+        kw = {"goal_source": source, "time_budget": opt.time_budget,
+              "grounding": GroundingGoals(self.learned_provider()) if source == "grounding" else None}
+        if kind == "eecbs":
+            from lhd.baselines.eecbs import EECBSPlanner
+            return EECBSPlanner(binary=opt.eecbs, **kw)
+        if kind == "ompl-rrtc":
+            from lhd.baselines.ompl_joint import JointRRTConnectPlanner
+            return JointRRTConnectPlanner(**kw)
+        from lhd.baselines.ompl_prioritised import PrioritisedRRTStarPlanner
+        return PrioritisedRRTStarPlanner(chunk=opt.prrt_chunk, **kw)
+
+    def warm(self, name: str, problem) -> None:
+        """Untimed set-up before a method's first case (or a map's, for the oracle): model loading,
+        the first network call, the oracle's per-map solver set-up, the grounding head's first call."""
+        planner = self.get(name)
+        provider = getattr(planner, "provider", None)
+        if provider is not None and provider.capabilities.warm_up:
+            if (name, problem.scene.fingerprint) not in self.warmed:
+                provider.warm_up(problem.scene)
+                self.warmed.add((name, problem.scene.fingerprint))
+            return
+        if name in self.warmed:
+            return
+        self.warmed.add(name)
+        if name == "lhd-learned":
+            planner.plan(problem, seed=0)
+        elif getattr(planner, "grounding", None) is not None:
+            planner.grounding(problem)

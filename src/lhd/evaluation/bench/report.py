@@ -1,0 +1,170 @@
+"""Tables and plots of benchmark rows, in the paper's layout, and the merge of shards.
+
+Table II layout: per family, one block per team size n with the rows S (success rate), T (mean
+planning time, s) and L (mean path length, m), one column per method; a second table per family
+gives smoothness, energy, the minimum distances and the goal-extraction time, a third the
+outcomes. S is over all cases; every other metric over the successful cases only ("-" where
+there are none), as in the prior work. Marks in place of the paper's shading: `~x~` (grey) for a
+method whose S < 0.5 at that n, `**x**` (bold) for the best value among the methods with S >= 0.8.
+"""
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from lhd.evaluation.bench.runner import Store
+from lhd.io import atomic_write_bytes, atomic_write_text
+
+# (row key, label, format, better): "max", "min" or None (not marked)
+MAIN = (("success", "S", "{:.2f}", "max"), ("planning_time_s", "T (s)", "{:.2f}", "min"),
+        ("path_length_m", "L (m)", "{:.2f}", "min"))
+EXTRA = (("smoothness", "smoothness (m/s)", "{:.3f}", "min"), ("energy", "energy (m^2/s)", "{:.2f}", "min"),
+         ("min_obstacle_distance_m", "min dist obstacles (m)", "{:.3f}", "max"),
+         ("min_robot_distance_m", "min dist robots (m)", "{:.3f}", "max"),
+         ("goal_time_s", "goal extraction (s)", "{:.3f}", None))
+LEGEND = ("Marks: `~x~` = grey in the paper (S < 0.5 for that method and n); `**x**` = bold (best among "
+          "the methods with S >= 0.8). S over all cases, other metrics over successful cases only; "
+          "'-': no successful case. T includes goal extraction for the baselines.")
+
+
+def summary(rows: list[dict], key: str) -> float:
+    if key == "success":
+        return float(np.mean([r["success"] for r in rows])) if rows else math.nan
+    vals = [r[key] for r in rows if r["success"] and key in r and r[key] is not None and np.isfinite(r[key])]
+    return float(np.mean(vals)) if vals else math.nan
+
+
+def _cells(groups: dict[str, list[dict]], metrics) -> dict[tuple[str, str], str]:
+    """(method, metric key) -> formatted, marked cell of one (family, n) block."""
+    succ = {m: summary(rows, "success") for m, rows in groups.items()}
+    good = [m for m, s in succ.items() if s >= 0.8]
+    out = {}
+    for key, _, fmt, better in metrics:
+        vals = {m: summary(rows, key) for m, rows in groups.items()}
+        best = None
+        cand = [vals[m] for m in good if not math.isnan(vals[m])]
+        if better and cand:
+            best = max(cand) if better == "max" else min(cand)
+        for m, v in vals.items():
+            text = "-" if math.isnan(v) else fmt.format(v)
+            if text != "-" and best is not None and m in good and v == best:
+                text = f"**{text}**"
+            elif succ[m] < 0.5:
+                text = f"~{text}~"
+            out[(m, key)] = text
+    return out
+
+
+def _block_table(rows: list[dict], family: str, methods: list[str], robots: list[int], metrics) -> list[str]:
+    lines = ["| n | metric | " + " | ".join(methods) + " |", "|---|---|" + "---|" * len(methods)]
+    for n in robots:
+        groups = {m: [r for r in rows if r["family"] == family and r["robots"] == n and r["method"] == m]
+                  for m in methods}
+        if not any(groups.values()):
+            continue
+        cells = _cells(groups, metrics)
+        for k, (key, label, _, _) in enumerate(metrics):
+            lines.append(f"| {n if k == 0 else ''} | {label} | " + " | ".join(cells[(m, key)] for m in methods) + " |")
+    return lines
+
+
+def outcome_counts(rows: list[dict]) -> str:
+    """'3/3 ok' or '1 crash, 2 goal_not_reached, ...': what happened in a group of cases."""
+    counts: dict[str, int] = {}
+    for r in rows:
+        if r.get("outcome") != "ok":
+            counts[r.get("outcome", "?")] = counts.get(r.get("outcome", "?"), 0) + 1
+        elif not r["success"]:
+            for s in sorted({s for s in r.get("robot_status", []) if s not in ("reached", "not_validated")}):
+                counts[s] = counts.get(s, 0) + 1
+    ok = sum(1 for r in rows if r["success"])
+    return f"{ok}/{len(rows)} solved" + "".join(f", {k} x{v}" for k, v in sorted(counts.items()))
+
+
+def _outcomes(rows, family, methods, robots) -> list[str]:
+    lines = ["| n | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)]
+    for n in robots:
+        sel = [[r for r in rows if r["family"] == family and r["robots"] == n and r["method"] == m] for m in methods]
+        if any(sel):
+            lines.append(f"| {n} | " + " | ".join(outcome_counts(s) for s in sel) + " |")
+    return lines
+
+
+def table2_markdown(rows: list[dict]) -> str:
+    methods = sorted({r["method"] for r in rows}, key=_method_order)
+    families = [f for f in ("drop_region", "conveyor", "room", "shelf") if any(r["family"] == f for r in rows)]
+    families += sorted({r["family"] for r in rows} - set(families))
+    robots = sorted({r["robots"] for r in rows})
+    out = ["# Table II: lhd against the baselines", "", LEGEND, "", _provenance(rows), ""]
+    for f in families:
+        cases = len({(r["variant"], r["case"], r["robots"]) for r in rows if r["family"] == f})
+        out += [f"## {f} ({cases} problems)", "", *_block_table(rows, f, methods, robots, MAIN), "",
+                "Further metrics:", "", *_block_table(rows, f, methods, robots, EXTRA), "",
+                "Outcomes (cases; failure statuses counted once per case):", "", *_outcomes(rows, f, methods, robots), ""]
+    return "\n".join(out)
+
+
+def _method_order(m: str):
+    from lhd.evaluation.bench.methods import METHODS
+    return (METHODS.index(m) if m in METHODS else len(METHODS), m)
+
+
+def _provenance(rows: list[dict]) -> str:
+    machines = sorted({f"{r['machine'].get('cpu', '?')} x{r['machine'].get('cores', '?')}" for r in rows
+                       if "machine" in r})
+    cutoffs = sorted({r.get("cutoff_s") for r in rows if r.get("cutoff_s") is not None})
+    solvers = sorted({r["solver"] for r in rows if r.get("solver")})
+    return (f"{len(rows)} rows; cutoff per case {', '.join(f'{c:g} s' for c in cutoffs)}; "
+            f"machines: {'; '.join(machines)}; planners: {', '.join(solvers)}.")
+
+
+def table2_plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    families = sorted({r["family"] for r in rows})
+    methods = sorted({r["method"] for r in rows}, key=_method_order)
+    fig, axes = plt.subplots(1, max(len(families), 1), figsize=(4 * max(len(families), 1), 3.6), squeeze=False)
+    for ax, f in zip(axes[0], families):
+        for m in methods:
+            ns = sorted({r["robots"] for r in rows if r["family"] == f and r["method"] == m})
+            ys = [summary([r for r in rows if r["family"] == f and r["method"] == m and r["robots"] == n], "success")
+                  for n in ns]
+            ax.plot(ns, ys, "o-", label=m)
+        ax.set(title=f, xlabel="robots", ylim=(-0.02, 1.02))
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("success rate S")
+    axes[0][-1].legend(fontsize=7, loc="lower left")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def write_reports(experiment: str, rows: list[dict], out: Path) -> list[Path]:
+    """DIR/EXPERIMENT.md and DIR/EXPERIMENT.png of the rows."""
+    if experiment != "table2":
+        raise ValueError(f"no report for experiment {experiment!r}")
+    md, png = out / f"{experiment}.md", out / f"{experiment}.png"
+    atomic_write_text(md, table2_markdown(rows) + "\n")
+    table2_plot(rows, png)
+    return [md, png]
+
+
+def merge(dirs: list[Path], out: Path, experiment: str = "table2") -> tuple[int, int]:
+    """Join DIR/EXPERIMENT.jsonl of every dir into out (rows by key, the first seen kept; a key
+    with a different result in another dir is counted). Returns (rows, disagreeing keys)."""
+    rows: dict[str, dict] = {}
+    clash = 0
+    for d in dirs:
+        for key, row in Store(Path(d) / f"{experiment}.jsonl").rows.items():
+            if key in rows and rows[key].get("robot_status") != row.get("robot_status"):
+                clash += 1
+            rows.setdefault(key, row)
+    import json
+    atomic_write_text(out / f"{experiment}.jsonl", "".join(json.dumps(r) + "\n" for r in rows.values()))
+    write_reports(experiment, list(rows.values()), out)
+    return len(rows), clash

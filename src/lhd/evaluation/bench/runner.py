@@ -1,0 +1,157 @@
+"""Running benchmark cases: a resumable JSONL store, a progress line, crash and timeout handling.
+
+Every case is planned by its method and judged by validate_plan (inside every Planner's plan);
+its row holds what the paper's tables need and the machine it ran on. A case that raises is
+stored with outcome "crash" and its error; one that runs past the cutoff is stopped (SIGALRM)
+or, if it returns late, kept as outcome "timeout"; both count as failures and the run goes on.
+Rows are appended as they finish, so an interrupted run resumes where it stopped.
+"""
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import platform
+import signal
+import sys
+import time
+import traceback
+from pathlib import Path
+
+from lhd.evaluation.bench.experiments import Case
+from lhd.evaluation.bench.methods import MethodOptions, MethodSet
+
+GRACE_S = 10.0          # past the cutoff, a method still running is stopped
+
+
+class Store:
+    """Append-only JSONL rows keyed by `key`; a torn last line (a killed run) is skipped."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.rows: dict[str, dict] = {}
+        if self.path.exists():
+            for line in self.path.read_text().splitlines():
+                try:
+                    row = json.loads(line)
+                except json.JSONDecodeError:
+                    continue
+                self.rows.setdefault(row["key"], row)
+
+    def add(self, row: dict) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.rows[row["key"]] = row
+        with self.path.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+            f.flush()
+
+
+class Progress:
+    """'[label] done/total  elapsed, ETA' on stderr, rewritten in place."""
+
+    def __init__(self, total: int, label: str, stream=None):
+        self.total, self.label, self.done, self.t0 = total, label, 0, time.perf_counter()
+        self.stream = stream or sys.stderr
+
+    def step(self, note: str = "") -> None:
+        self.done += 1
+        el = time.perf_counter() - self.t0
+        eta = el / self.done * (self.total - self.done)
+        print(f"\r[{self.label}] {self.done}/{self.total}  {el:6.0f}s elapsed, ETA {eta:5.0f}s  {note[:48]:<48}",
+              end="\n" if self.done == self.total else "", file=self.stream, flush=True)
+
+
+def machine() -> dict:
+    """Where a row was measured."""
+    cpu = platform.processor()
+    try:
+        cpu = next(ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                   if ln.startswith("model name")) or cpu
+    except (OSError, StopIteration):
+        pass
+    return {"host": platform.node(), "cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version()}
+
+
+class CaseTimeout(Exception):
+    pass
+
+
+def _alarm(signum, frame):
+    raise CaseTimeout()
+
+
+def plan_row(plan, problem, seconds: float) -> dict:
+    """The measured part of a row: success from the validator's statuses, metrics, timings."""
+    from lhd.evaluation.metrics import plan_metrics
+    row = plan_metrics(problem.scene, plan)
+    row["robot_status"] = [r.status.value if r.status is not None else None for r in plan.robots]
+    row["success"] = float(plan.success and all(r.status is not None for r in plan.robots))
+    row["timings"] = {k: float(v) for k, v in plan.timings.items()}
+    row["goal_time_s"] = float(plan.timings.get("goal_extraction", 0.0))
+    row["wall_s"] = seconds
+    row["solver"] = getattr(plan, "planner", "")
+    row["failure"] = plan.info.get("failure")
+    return row
+
+
+def run_case(case: Case, methods: MethodSet, cutoff: float) -> dict:
+    """Plan one case; never raises (a crash or a timeout is a row)."""
+    base = {"key": case.key, **case.meta(), "cutoff_s": cutoff, "machine": machine()}
+    t0 = time.perf_counter()
+    old = signal.signal(signal.SIGALRM, _alarm)
+    try:
+        problem = case.problem()
+        methods.warm(case.method, problem)
+        t0 = time.perf_counter()
+        signal.setitimer(signal.ITIMER_REAL, cutoff + GRACE_S)
+        plan = methods.get(case.method).plan(problem, seed=case.seed)
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        row = plan_row(plan, problem, time.perf_counter() - t0)
+        over = row["planning_time_s"] > cutoff or row["wall_s"] > cutoff + GRACE_S
+        row.update(outcome="timeout" if over else "ok", success=0.0 if over else row["success"])
+    except CaseTimeout:
+        row = {"outcome": "timeout", "success": 0.0, "error": f"stopped after {cutoff + GRACE_S:.0f} s"}
+    except Exception as e:             # noqa: BLE001 - any crash of a method is a result, not the end of the run
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        row = {"outcome": "crash", "success": 0.0, "error": f"{type(e).__name__}: {e}",
+               "trace": traceback.format_exc(limit=4)}
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    row.setdefault("wall_s", time.perf_counter() - t0)
+    return {**base, **row}
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(options: MethodOptions, cutoff: float, threads: int) -> None:
+    import torch
+    torch.set_num_threads(threads)
+    _WORKER.update(methods=MethodSet(options), cutoff=cutoff)
+
+
+def _worker_run(case: Case) -> dict:
+    return run_case(case, _WORKER["methods"], _WORKER["cutoff"])
+
+
+def run(cases: list[Case], store: Store, options: MethodOptions, cutoff: float = 180.0, workers: int = 1,
+        label: str = "bench") -> int:
+    """Plan every case not yet in the store (in `workers` processes); returns how many ran."""
+    todo = [c for c in cases if c.key not in store.rows]
+    prog = Progress(len(todo), label)
+    if not todo:
+        return 0
+    if workers <= 1:
+        methods = MethodSet(options)
+        for c in todo:
+            store.add(run_case(c, methods, cutoff))
+            prog.step(f"{c.method} {c.family} n={c.robots} v={c.variant} c={c.case}")
+        return len(todo)
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    ctx = multiprocessing.get_context("fork")
+    with ctx.Pool(workers, initializer=_worker_init, initargs=(options, cutoff, threads)) as pool:
+        for row in pool.imap_unordered(_worker_run, todo):
+            store.add(row)
+            prog.step(f"{row['method']} {row['family']} n={row['robots']} v={row['variant']} c={row['case']}")
+    return len(todo)
