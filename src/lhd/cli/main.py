@@ -411,6 +411,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_fields_parser(sub)
     _add_training_parsers(sub)
     _add_demo_parser(sub)
+    from lhd.cli.bench import add_bench_parser
+    add_bench_parser(sub)
     return p
 
 
