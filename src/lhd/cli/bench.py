@@ -64,7 +64,10 @@ def _table2_settings(args) -> dict:
         raise BenchUsageError(f"--robots and --cases must be positive and --variants in 1..{NUM_VARIANTS}")
     if s["cutoff"] <= 0 or args.workers < 1:
         raise BenchUsageError("--cutoff and --workers must be positive")
-    s["shard"] = parse_shard(args.shard) if args.shard else (1, 1)
+    try:
+        s["shard"] = parse_shard(args.shard) if args.shard else (1, 1)
+    except ValueError as e:
+        raise BenchUsageError(str(e)) from None
     eecbs = args.eecbs or os.environ.get("LHD_EECBS")
     if eecbs and not os.access(eecbs, os.X_OK):
         raise BenchUsageError(f"EECBS binary {eecbs!r} is not an executable file")

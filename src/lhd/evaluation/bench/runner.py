@@ -30,8 +30,11 @@ class Store:
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.rows: dict[str, dict] = {}
+        self._torn = False                  # the file ends inside a line: the next row starts a new one
         if self.path.exists():
-            for line in self.path.read_text().splitlines():
+            text = self.path.read_text()
+            self._torn = bool(text) and not text.endswith("\n")
+            for line in text.splitlines():
                 try:
                     row = json.loads(line)
                 except json.JSONDecodeError:
@@ -42,7 +45,8 @@ class Store:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.rows[row["key"]] = row
         with self.path.open("a") as f:
-            f.write(json.dumps(row) + "\n")
+            f.write(("\n" if self._torn else "") + json.dumps(row) + "\n")
+            self._torn = False
             f.flush()
 
 
@@ -80,12 +84,22 @@ def _alarm(signum, frame):
     raise CaseTimeout()
 
 
+def judge(plan, problem):
+    """The statuses of a plan's trajectory as validate_plan gives them here, whatever the plan says
+    of itself (no method grades itself)."""
+    from lhd.planning.trajectory import Trajectory
+    from lhd.planning.validation import validate_plan
+    return validate_plan(problem, Trajectory(plan.times(), plan.positions())).robots
+
+
 def plan_row(plan, problem, seconds: float) -> dict:
     """The measured part of a row: success from the validator's statuses, metrics, timings."""
     from lhd.evaluation.metrics import plan_metrics
     row = plan_metrics(problem.scene, plan)
-    row["robot_status"] = [r.status.value if r.status is not None else None for r in plan.robots]
-    row["success"] = float(plan.success and all(r.status is not None for r in plan.robots))
+    judged = judge(plan, problem)
+    row["robot_status"] = [r.status.value for r in judged]
+    row["success"] = float(all(r.success for r in judged))
+    row["self_reported_success"] = bool(plan.success)
     row["timings"] = {k: float(v) for k, v in plan.timings.items()}
     row["goal_time_s"] = float(plan.timings.get("goal_extraction", 0.0))
     row["wall_s"] = seconds

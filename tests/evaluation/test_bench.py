@@ -1,0 +1,172 @@
+"""lhd bench: files, resume, shards + merge, crash and timeout rows, the validator as the only judge,
+the table's marks, bad input."""
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from lhd.cli.main import main
+from lhd.evaluation.bench import methods as bench_methods
+from lhd.evaluation.bench import report, runner
+from lhd.planning.interface import Plan, RobotResult, RobotStatus
+from lhd.planning.trajectory import Trajectory
+from lhd.planning.validation import validate_plan
+
+
+class Straight:
+    """Every robot straight to its goal at once (no coordination): judged like any planner."""
+    name = "straight"
+
+    def plan(self, problem, seed=0):
+        from lhd.baselines.goals import true_goals
+        states = np.linspace(problem.starts, true_goals(problem), 20)
+        traj = Trajectory.from_states(states, 0.5)
+        return Plan(self.name, validate_plan(problem, traj).robots, {"total": 0.001})
+
+
+class Cheat:
+    """Claims success for a trajectory that drives every robot to one point (collisions)."""
+    name = "cheat"
+
+    def plan(self, problem, seed=0):
+        states = np.linspace(problem.starts, np.zeros_like(problem.starts), 10)
+        t = np.arange(10.0)
+        robots = tuple(RobotResult(i, "x", (0.0, 0.0), (0.0, 0.0), np.column_stack([t, states[:, i]]), True, (),
+                                   RobotStatus.REACHED) for i in range(problem.num_robots))
+        return Plan(self.name, robots, {"total": 0.001})
+
+
+class Crash:
+    name = "crash"
+
+    def plan(self, problem, seed=0):
+        raise RuntimeError("boom")
+
+
+class Sleepy:
+    name = "sleepy"
+
+    def plan(self, problem, seed=0):
+        time.sleep(30)
+
+
+@pytest.fixture(autouse=True)
+def extra_methods(monkeypatch):
+    monkeypatch.setitem(bench_methods.EXTRA, "straight", lambda opt: Straight())
+    monkeypatch.setitem(bench_methods.EXTRA, "cheat", lambda opt: Cheat())
+    monkeypatch.setitem(bench_methods.EXTRA, "crash", lambda opt: Crash())
+    monkeypatch.setitem(bench_methods.EXTRA, "sleepy", lambda opt: Sleepy())
+
+
+def bench(out, *extra, methods="lhd-oracle,eecbs-true,straight"):
+    return main(["bench", "table2", "--methods", methods, "--families", "drop_region", "--robots", "3",
+                 "--variants", "1", "--cases", "2", "--cutoff", "30", "--out", str(out), *extra])
+
+
+def rows_of(path):
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+def test_table2_writes_rows_table_and_plot_and_resumes(tmp_path, capsys):
+    assert bench(tmp_path) == 0
+    rows = rows_of(tmp_path / "table2.jsonl")
+    assert len(rows) == 6 and len({r["key"] for r in rows}) == 6
+    for r in rows:
+        for field in ("method", "family", "variant", "case", "robots", "robot_status", "machine", "outcome",
+                      "success", "planning_time_s", "path_length_m", "smoothness", "energy"):
+            assert field in r, field
+        assert len(r["robot_status"]) == 3 and r["outcome"] == "ok"
+    oracle = [r for r in rows if r["method"] == "lhd-oracle"]
+    assert all(r["success"] == 1.0 for r in oracle)
+    assert {r["solver"] for r in rows if r["method"] == "eecbs-true"} == {"eecbs-true"}
+    md = (tmp_path / "table2.md").read_text()
+    assert "## drop_region" in md and "| lhd-oracle | eecbs-true | straight |" in md and "`~x~`" in md
+    assert (tmp_path / "table2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "ETA" in capsys.readouterr().err
+    # resume: nothing new; a torn last line is re-planned, once
+    assert bench(tmp_path) == 0
+    assert len(rows_of(tmp_path / "table2.jsonl")) == 6
+    text = (tmp_path / "table2.jsonl").read_text().splitlines(keepends=True)
+    (tmp_path / "table2.jsonl").write_text("".join(text[:-1]) + text[-1][:20])
+    assert bench(tmp_path) == 0
+    store = runner.Store(tmp_path / "table2.jsonl")
+    assert len(store.rows) == 6 and set(store.rows) == {r["key"] for r in rows}
+
+
+def test_two_shards_merged_equal_one_run(tmp_path):
+    assert bench(tmp_path / "one", methods="lhd-oracle,straight") == 0
+    assert bench(tmp_path / "s1", "--shard", "1/2", methods="lhd-oracle,straight") == 0
+    assert bench(tmp_path / "s2", "--shard", "2/2", methods="lhd-oracle,straight") == 0
+    s1, s2 = rows_of(tmp_path / "s1" / "table2.jsonl"), rows_of(tmp_path / "s2" / "table2.jsonl")
+    assert len(s1) == len(s2) == 2 and not {r["key"] for r in s1} & {r["key"] for r in s2}
+    assert main(["bench", "merge", str(tmp_path / "s1"), str(tmp_path / "s2"), "--out", str(tmp_path / "m")]) == 0
+    one = {r["key"]: r for r in rows_of(tmp_path / "one" / "table2.jsonl")}
+    merged = {r["key"]: r for r in rows_of(tmp_path / "m" / "table2.jsonl")}
+    assert set(one) == set(merged)
+    for k in one:
+        assert one[k]["robot_status"] == merged[k]["robot_status"]
+        assert one[k]["path_length_m"] == pytest.approx(merged[k]["path_length_m"])
+    assert (tmp_path / "m" / "table2.md").exists() and (tmp_path / "m" / "table2.png").exists()
+
+
+def test_crash_and_cheat_are_recorded_and_the_run_goes_on(tmp_path):
+    assert bench(tmp_path, methods="crash,cheat,straight") == 0
+    rows = rows_of(tmp_path / "table2.jsonl")
+    crash = [r for r in rows if r["method"] == "crash"]
+    assert len(crash) == 2 and all(r["outcome"] == "crash" and "boom" in r["error"] and r["success"] == 0 for r in crash)
+    cheat = [r for r in rows if r["method"] == "cheat"]
+    assert all(r["success"] == 0 and r["self_reported_success"] for r in cheat)
+    assert all("robot_collision" in r["robot_status"] or "obstacle_collision" in r["robot_status"] for r in cheat)
+    assert len([r for r in rows if r["method"] == "straight"]) == 2
+    assert "0/2 solved, crash x2" in (tmp_path / "table2.md").read_text()
+
+
+def test_a_method_past_the_cutoff_is_stopped_as_a_timeout(tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, "GRACE_S", 0.5)
+    t0 = time.perf_counter()
+    assert main(["bench", "table2", "--methods", "sleepy,straight", "--families", "room", "--robots", "3",
+                 "--variants", "1", "--cases", "1", "--cutoff", "0.5", "--out", str(tmp_path)]) == 0
+    assert time.perf_counter() - t0 < 20
+    rows = {r["method"]: r for r in rows_of(tmp_path / "table2.jsonl")}
+    assert rows["sleepy"]["outcome"] == "timeout" and rows["sleepy"]["success"] == 0
+    assert rows["straight"]["outcome"] == "ok"
+
+
+def test_workers_plan_the_same_rows(tmp_path):
+    assert bench(tmp_path / "w2", "--workers", "2", methods="straight,crash") == 0
+    assert bench(tmp_path / "w1", methods="straight,crash") == 0
+    a = {r["key"]: (r["outcome"], r.get("robot_status")) for r in rows_of(tmp_path / "w2" / "table2.jsonl")}
+    b = {r["key"]: (r["outcome"], r.get("robot_status")) for r in rows_of(tmp_path / "w1" / "table2.jsonl")}
+    assert a == b and len(a) == 4
+
+
+def _row(method, success, t, n=3):
+    return {"method": method, "family": "room", "robots": n, "success": success, "planning_time_s": t,
+            "path_length_m": 10.0, "variant": 0, "case": 0, "outcome": "ok", "robot_status": []}
+
+
+def test_marks_grey_below_half_and_bold_best_of_the_reliable():
+    groups = {"a": [_row("a", 1.0, 0.5), _row("a", 1.0, 0.5)], "b": [_row("b", 1.0, 0.2), _row("b", 0.0, 9.0)],
+              "c": [_row("c", 0.0, 0.1), _row("c", 0.0, 0.1)], "d": [_row("d", 1.0, 0.1), _row("d", 0.0, 0.1)]}
+    cells = report._cells(groups, report.MAIN)
+    assert cells[("a", "success")] == "**1.00**" and cells[("a", "planning_time_s")] == "**0.50**"
+    assert cells[("b", "success")] == "0.50" and cells[("b", "planning_time_s")] == "0.20"   # S 0.5: neither
+    assert cells[("c", "success")] == "~0.00~" and cells[("c", "planning_time_s")] == "~-~"
+    assert cells[("d", "planning_time_s")] == "0.10"                    # faster, but S < 0.8: not bold
+
+
+@pytest.mark.parametrize("args", [
+    ["--methods", "nope"], ["--families", "kitchen"], ["--shard", "3/2"], ["--shard", "x"], ["--robots", "0"],
+    ["--eecbs", "/nonexistent/eecbs"], ["--variants", "13"]])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args):
+    assert main(["bench", "table2", "--out", str(tmp_path), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("lhd: error:")
+
+
+def test_merge_of_a_folder_without_rows_is_bad_input(tmp_path, capsys):
+    assert main(["bench", "merge", str(tmp_path)]) == 2
+    assert "no table2.jsonl" in capsys.readouterr().err
