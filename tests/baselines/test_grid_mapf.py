@@ -1,0 +1,80 @@
+"""The planning grid, the disc conflict, the focal CBS stand-in and the eecbs planner on it."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lhd.baselines.eecbs import EECBSPlanner
+from lhd.baselines.grid import pair_conflict, paths_to_states, planning_grid
+from lhd.baselines.mapf import FocalCBS, MAPFFailure, first_conflict
+from lhd.planning.interface import Problem, RobotStatus
+from lhd.scenes.geometry import Box
+from lhd.scenes.scene import make_scene
+
+R, D_SAFE = 0.05, 0.1
+
+
+def wall_scene(door: float = 0.3):
+    """A vertical wall at x = 0 with one door of the given width centred at y = 0."""
+    half = (2.0 - door) / 2
+    boxes = (Box(0.0, 1.0 - half / 2, 0.1, half), Box(0.0, -1.0 + half / 2, 0.1, half))
+    return make_scene(boxes, (64, 64), (), "wall")
+
+
+def test_grid_cells_are_free_exactly_where_a_robot_centre_keeps_r():
+    scene = wall_scene()
+    grid = planning_grid(scene, R)
+    rc = np.argwhere(~grid.blocked)
+    assert (scene.clearance(grid.centre(rc)) >= R).all()
+    blocked = np.argwhere(grid.blocked)
+    assert (scene.clearance(grid.centre(blocked)) < R).mean() > 0.95
+    for r, c in rc:                                    # every move between free cells is clear
+        for nb in grid.neighbours((int(r), int(c))):
+            a, b = grid.centre(np.array([[r, c]])), grid.centre(np.array([nb]))
+            assert scene.exact_clearance.segment(a, b)[0] >= R
+    assert not grid.blocked[15:17, 15:17].all()      # the door is open on the grid
+
+
+def test_disc_conflicts_see_neighbouring_cells_that_point_conflicts_miss():
+    grid = planning_grid(make_scene((), (64, 64), (), "empty"), R)
+    c = lambda r, col: grid.centre(np.array([r, col]))
+    assert pair_conflict(c(5, 5), c(5, 5), c(5, 6), c(5, 6), D_SAFE)           # side by side: 0.0625 apart
+    assert pair_conflict(c(5, 5), c(5, 5), c(6, 6), c(6, 6), D_SAFE)           # diagonal: 0.088
+    assert not pair_conflict(c(5, 5), c(5, 5), c(5, 7), c(5, 7), D_SAFE)       # two cells: 0.125
+    assert pair_conflict(c(5, 5), c(5, 6), c(5, 6), c(6, 6), D_SAFE)           # following round a corner
+    parallel = [[(5, k) for k in range(5, 10)], [(6, k) for k in range(5, 10)]]   # no vertex or swap conflict
+    (t, i, j), n = first_conflict(grid, parallel, D_SAFE)
+    assert (i, j) == (0, 1) and n == 1
+
+
+def test_focal_cbs_swaps_two_robots_through_a_door_without_a_disc_conflict():
+    scene = wall_scene(door=0.35)
+    grid = planning_grid(scene, R)
+    a, b = grid.cell_of(np.array([-0.5, 0.0])), grid.cell_of(np.array([0.5, 0.0]))
+    paths = FocalCBS(grid, D_SAFE).solve([a, b], [b, a], deadline=float("inf"))
+    assert paths[0][0] == a and paths[0][-1] == b and paths[1][-1] == a
+    assert first_conflict(grid, paths, D_SAFE) == (None, 0)
+    states = paths_to_states(grid, paths, np.array([[-0.5, 0.0], [0.5, 0.0]]), np.array([[0.5, 0.0], [-0.5, 0.0]]))
+    assert states.shape[1:] == (2, 2) and np.allclose(states[0], [[-0.5, 0.0], [0.5, 0.0]])
+
+
+def test_focal_cbs_reports_a_closed_map_and_a_spent_budget():
+    scene = wall_scene(door=0.0)
+    grid = planning_grid(scene, R)
+    a, b = grid.cell_of(np.array([-0.5, 0.0])), grid.cell_of(np.array([0.5, 0.0]))
+    with pytest.raises(MAPFFailure, match="no grid path"):
+        FocalCBS(grid, D_SAFE).solve([a], [b], deadline=float("inf"))
+    with pytest.raises(MAPFFailure, match="time budget"):
+        FocalCBS(planning_grid(wall_scene(0.35), R), D_SAFE).solve(
+            [a, b], [b, a], deadline=0.0)
+
+
+def test_eecbs_stand_in_plan_is_judged_by_the_validator():
+    scene = wall_scene(door=0.35)
+    starts, goals = [[-0.5, 0.3], [0.5, -0.3], [-0.5, -0.4]], [[0.6, -0.2], [-0.6, 0.3], [0.5, 0.5]]
+    plan = EECBSPlanner("true", time_budget=30).plan(Problem.from_goals(scene, starts, goals), seed=0)
+    assert plan.success and all(r.status == RobotStatus.REACHED for r in plan.robots)
+    wp = plan.robots[0].waypoints
+    speed = np.linalg.norm(np.diff(wp[:, 1:], axis=0), axis=1) / np.diff(wp[:, 0])
+    assert speed.max() <= 0.5 + 1e-9 and np.allclose(wp[-1, 1:], goals[0])
+    assert plan.info["solved"] and plan.timings["goal_extraction"] >= 0

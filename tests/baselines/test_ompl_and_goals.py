@@ -1,0 +1,75 @@
+"""The OMPL baselines (joint RRT-Connect, prioritised space-time RRT*) and goal extraction."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lhd.baselines.goals import extract_goals, region_point, true_goals
+from lhd.baselines.ompl_joint import JointRRTConnectPlanner
+from lhd.baselines.ompl_prioritised import PrioritisedRRTStarPlanner, SpaceTimeObstacles, synchronise
+from lhd.planning.interface import Problem, RobotStatus
+from lhd.planning.problems import sample_case
+from lhd.scenes.geometry import Box
+from lhd.scenes.objects import ObjectInstance
+from lhd.scenes.scene import make_scene
+
+pytest.importorskip("ompl")
+
+
+def swap_problem():
+    """Two robots swap sides through a 0.4-wide door in a wall at x = 0."""
+    boxes = (Box(0.0, 0.6, 0.1, 0.8), Box(0.0, -0.6, 0.1, 0.8))
+    scene = make_scene(boxes, (64, 64), (), "door")
+    return Problem.from_goals(scene, [[-0.5, 0.05], [0.5, -0.05]], [[0.5, 0.05], [-0.5, -0.05]])
+
+
+@pytest.mark.parametrize("cls", [JointRRTConnectPlanner, PrioritisedRRTStarPlanner])
+def test_ompl_planners_swap_two_robots_through_a_door(cls):
+    kw = {"chunk": 0.3} if cls is PrioritisedRRTStarPlanner else {}
+    plan = cls("true", time_budget=20, **kw).plan(swap_problem(), seed=1)
+    assert plan.success, [r.reasons for r in plan.robots]
+    assert all(r.status == RobotStatus.REACHED for r in plan.robots)
+    wp = plan.robots[0].waypoints
+    assert (np.linalg.norm(np.diff(wp[:, 1:], axis=0), axis=1) <= 0.5 * np.diff(wp[:, 0]) + 1e-9).all()
+
+
+def test_an_invalid_joint_goal_fails_the_plan_without_a_crash():
+    problem = swap_problem()
+    bad = Problem.from_goals(problem.scene, problem.starts, [[0.0, 0.6], [-0.5, 0.0]])   # inside the wall
+    plan = JointRRTConnectPlanner("true", time_budget=5).plan(bad)
+    assert not plan.info["solved"] and "collision" in plan.info["failure"] and not plan.success
+
+
+def test_space_time_obstacles_see_a_crossing_and_a_parked_robot():
+    obs = SpaceTimeObstacles(0.1)
+    obs.add(np.array([0.0, 1.0]), np.array([[-0.5, 0.0], [0.5, 0.0]]))      # crosses x = 0 at tau 0.5
+    assert not obs.clear(np.array([0.0, -0.5]), 0.0, np.array([0.0, 0.5]), 1.0)     # meets it at the origin
+    assert obs.clear(np.array([0.0, -0.5]), 0.0, np.array([0.0, -0.2]), 1.0)
+    assert not obs.can_park(np.array([0.5, 0.05]), 0.2)                     # it ends there later
+    assert obs.can_park(np.array([0.5, 0.5]), 0.2)
+    states = synchronise([(np.array([0.0, 1.0]), np.array([[0, 0], [1, 0]])), (np.array([0.0, 0.5]),
+                          np.array([[0, 1], [0, 2]]))])
+    assert states.shape == (3, 2, 2) and np.allclose(states[-1], [[1, 0], [0, 2]])
+
+
+def test_region_point_is_the_centroid_of_the_largest_region():
+    m = np.zeros((8, 8), bool)
+    m[0, 0] = True
+    m[4:6, 4:7] = True
+    from lhd.geometry.grid import grid_to_world
+    assert np.allclose(region_point(m), grid_to_world(np.array([4.5, 5.0]), (8, 8)))
+    assert region_point(np.zeros((8, 8), bool)) is None
+
+
+def test_true_goals_take_the_nearest_instance():
+    scene = make_scene((), (64, 64), (ObjectInstance("apple", 0.5, 0.5), ObjectInstance("apple", -0.5, -0.5)), "two")
+    problem = Problem.from_instructions(scene, [[-0.6, -0.3], [0.6, 0.2]], ["go to the apple", "go to the apple"])
+    assert np.allclose(true_goals(problem), [[-0.5, -0.5], [0.5, 0.5]])
+
+
+def test_grounding_goals_from_the_shipped_network_land_on_the_objects():
+    problem = sample_case("room", 2, 3, 0)
+    goals, seconds = extract_goals(problem, "grounding")
+    assert seconds > 0 and np.linalg.norm(goals - true_goals(problem), axis=1).max() < 0.05
+    with pytest.raises(ValueError, match="unknown goal source"):
+        extract_goals(problem, "lang-sam")
