@@ -44,7 +44,8 @@ class BaselinePlanner:
         check_starts(problem, robot.radius, robot.safe_distance)
         goals, goal_time = extract_goals(problem, self.goal_source, self.grounding)
         t1 = time.perf_counter()
-        info = {"goal_source": self.goal_source, "goals": np.round(goals, 6).tolist(), "seed": seed}
+        info = {"goal_source": self.goal_source, "goals": np.round(goals, 6).tolist(), "seed": seed,
+                "solver": getattr(self, "solver", self.method)}
         try:
             states = self.solve(problem, goals, t1 + max(self.time_budget - (t1 - t0), 0.0),
                                 np.random.default_rng(seed))

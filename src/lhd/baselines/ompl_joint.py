@@ -20,6 +20,7 @@ from lhd.planning.interface import Problem
 
 class JointRRTConnectPlanner(BaselinePlanner):
     method = "ompl-rrtc"
+    solver = "ompl RRTConnect (joint space)"
 
     def __init__(self, goal_source: str = "true", time_budget: float = 180.0, range_: float = 0.3, **kw):
         super().__init__(goal_source, time_budget, **kw)

@@ -101,6 +101,7 @@ def _goal_region(ob, si, goal: np.ndarray, start: np.ndarray, obstacles: SpaceTi
 
 class PrioritisedRRTStarPlanner(BaselinePlanner):
     method = "ompl-prrt"
+    solver = "ompl RRTstar (prioritised, space-time)"
 
     def __init__(self, goal_source: str = "true", time_budget: float = 180.0, range_: float = 0.25,
                  chunk: float = CHUNK, **kw):

@@ -103,7 +103,7 @@ def plan_row(plan, problem, seconds: float) -> dict:
     row["timings"] = {k: float(v) for k, v in plan.timings.items()}
     row["goal_time_s"] = float(plan.timings.get("goal_extraction", 0.0))
     row["wall_s"] = seconds
-    row["solver"] = getattr(plan, "planner", "")
+    row["solver"] = plan.info.get("solver", plan.planner)
     row["failure"] = plan.info.get("failure")
     return row
 
