@@ -170,3 +170,34 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args):
 def test_merge_of_a_folder_without_rows_is_bad_input(tmp_path, capsys):
     assert main(["bench", "merge", str(tmp_path)]) == 2
     assert "no table2.jsonl" in capsys.readouterr().err
+
+
+def test_ablation_rows_switch_one_heuristic_off(tmp_path):
+    methods = "lhd-oracle/full,lhd-oracle/no-heat-kernel,lhd-oracle/no-guidance"
+    assert main(["bench", "ablation", "--methods", methods, "--variants", "1", "--cases", "1",
+                 "--out", str(tmp_path)]) == 0
+    rows = {r["method"]: r for r in rows_of(tmp_path / "ablation.jsonl")}
+    assert set(rows) == set(methods.split(",")) and all(r["robots"] == 6 for r in rows.values())
+    assert rows["lhd-oracle/full"]["success"] == 1.0
+    md = (tmp_path / "ablation.md").read_text()
+    assert "## drop_region, 6 robots" in md and "| lhd-oracle/no-heat-kernel |" in md
+    planner = bench_methods.MethodSet(bench_methods.MethodOptions()).get("lhd-oracle/no-retreat")
+    assert planner.config.sampler.retreat_steps == 0 and planner.config.sampler.trust_region
+
+
+def test_gaussian_kernel_points_through_walls_at_the_goal():
+    from lhd.evaluation.bench.gaussian import gaussian_score
+    pts = np.array([[[0.0, 0.0], [1.0, 0.0]]])
+    s = gaussian_score(pts, np.array([[0.5, 0.0]]), np.array([0.5]))
+    assert np.allclose(s[0, 0, :, 0], [2.0, -2.0]) and np.allclose(s[..., 1], 0.0)
+
+
+def test_table3_problems_share_nine_instructions(tmp_path):
+    from lhd.evaluation.bench.experiments import Case
+    problem = Case("table3", "lhd-learned", "conveyor", 0, 0, 15).problem()
+    assert problem.num_robots == 15 and len({t.instruction for t in problem.tasks}) == 9
+    assert len(problem.scene.objects) == 15
+    assert main(["bench", "table3", "--methods", "lhd-oracle", "--families", "conveyor", "--robots", "15",
+                 "--variants", "1", "--cases", "1", "--out", str(tmp_path)]) == 0
+    md = (tmp_path / "table3.md").read_text()
+    assert "current one" in md and "| 15 | S |" in md

@@ -12,8 +12,9 @@ from lhd.scenes.families import NUM_VARIANTS
 
 FAMILIES = ("drop_region", "conveyor", "room", "shelf")
 TABLE2_ROBOTS = (3, 6, 9)
-QUICK = {"robots": (3, 6), "variants": 1, "cases": 1, "cutoff": 8.0,
-         "methods": ("lhd-learned", "lhd-oracle", "eecbs", "ompl-rrtc", "ompl-prrt")}
+TABLE3_ROBOTS = (15, 20, 25, 30)
+SHARED_KINDS = 9
+QUICK_CUTOFF = 8.0        # seconds per case with --quick
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,8 @@ class Case:
         return self.case
 
     def problem(self):
+        if self.experiment == "table3":
+            return shared_instruction_case(self.family, self.variant, self.robots, self.case)
         from lhd.planning.problems import sample_case
         return sample_case(self.family, self.variant, self.robots, self.case)
 
@@ -46,6 +49,44 @@ def table2_cases(methods, families=FAMILIES, robots=TABLE2_ROBOTS, variants: int
     """The paper's Table II: families x robots x variants x cases, every method on the same problems.
     Ordered problem by problem (all methods of one problem together), so shards stay balanced."""
     return [Case("table2", m, f, v, c, n) for f in families for n in robots for v in range(variants)
+            for c in range(cases) for m in methods]
+
+
+def shared_instruction_case(family: str, variant: int, num_robots: int, case: int, kinds: int = SHARED_KINDS):
+    """Table III's problem: `num_robots` robots over `kinds` shared instructions (robot i: kind i % kinds),
+    each robot's goal an instance of its kind placed as the prior work places goals (so a kind has as
+    many instances as robots). The current success rule judges each robot against the nearest
+    reachable instance of its kind (no shared-goal rule yet)."""
+    import zlib
+    import numpy as np
+    from lhd.planning.interface import Problem, Task
+    from lhd.planning.problems import CLEARANCE, EXTENT, SEPARATION
+    from lhd.scenes.families import variant_boxes
+    from lhd.scenes.instructions import instruction
+    from lhd.scenes.objects import CATALOGUE, ObjectInstance
+    from lhd.scenes.scene import make_scene, sample_free_points
+    rng = np.random.default_rng([3, zlib.crc32(family.encode()), variant, num_robots, case])
+    boxes = variant_boxes(family, variant)
+    starts = sample_free_points(boxes, num_robots, rng, CLEARANCE, SEPARATION, EXTENT)
+    goals = sample_free_points(boxes, num_robots, rng, CLEARANCE, SEPARATION, EXTENT)
+    names = [CATALOGUE[k].name for k in rng.permutation(len(CATALOGUE))[:kinds]]
+    texts = {k: instruction(k, rng) for k in names}
+    objs = tuple(ObjectInstance(names[i % kinds], float(g[0]), float(g[1])) for i, g in enumerate(goals))
+    scene = make_scene(boxes, (64, 64), objs, f"{family}-{variant}-shared{kinds}", seed=case)
+    return Problem(scene, starts, tuple(Task(instruction=texts[names[i % kinds]]) for i in range(num_robots)))
+
+
+def table3_cases(methods, families=FAMILIES, robots=TABLE3_ROBOTS, variants: int = NUM_VARIANTS,
+                 cases: int = 10) -> list[Case]:
+    """The paper's Table III: 15-30 robots over 9 shared instructions, per family."""
+    return [Case("table3", m, f, v, c, n) for f in families for n in robots for v in range(variants)
+            for c in range(cases) for m in methods]
+
+
+def ablation_cases(methods, families=("drop_region",), robots=(6,), variants: int = NUM_VARIANTS,
+                   cases: int = 10) -> list[Case]:
+    """The paper's ablation (6 robots, Drop-Region) plus one row per sampler heuristic switched off."""
+    return [Case("ablation", m, f, v, c, n) for f in families for n in robots for v in range(variants)
             for c in range(cases) for m in methods]
 
 

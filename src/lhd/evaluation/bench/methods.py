@@ -3,8 +3,10 @@
 lhd-learned, lhd-oracle: HeatDiffusionPlanner on the learned field (the shipped checkpoint or
 --checkpoint) and on the exact heat field. Baselines, each with its goal source as a suffix
 (-true: the object's true position; -grounding: lhd's grounding head, lhd.baselines.goals):
-eecbs-*, ompl-rrtc-* (joint RRT-Connect), ompl-prrt-* (prioritised RRT*). Group names expand:
-lhd, eecbs, ompl, baselines, all.
+eecbs-*, ompl-rrtc-* (joint RRT-Connect), ompl-prrt-* (prioritised RRT*). Ablation rows:
+lhd-oracle/ROW and lhd-learned/ROW for ROW in ABLATIONS (a sampler switch off; no-heat-kernel: the
+same sampler on an obstacle-free Gaussian kernel, oracle only). Group names expand: lhd, eecbs,
+ompl, baselines, ablation, all (lhd and the baselines).
 
 One `MethodSet` per process builds each method on first use and shares the learned network
 between lhd-learned and the grounding goal extraction.
@@ -18,11 +20,20 @@ from lhd.baselines.goals import GOAL_SOURCES
 LHD = ("lhd-learned", "lhd-oracle")
 BASELINE_KINDS = ("eecbs", "ompl-rrtc", "ompl-prrt")
 BASELINES = tuple(f"{k}-{g}" for k in BASELINE_KINDS for g in GOAL_SOURCES)
-METHODS = LHD + BASELINES
+# ablation rows: SamplerConfig switches off (None: the obstacle-free Gaussian kernel, lhd.evaluation.bench.gaussian)
+ABLATIONS = {"full": {}, "no-heat-kernel": None, "no-guidance": {"barrier_gain": 0.0},
+             "no-trust-region": {"trust_region": False}, "no-obstacle-shield": {"obstacle_shield": False},
+             "no-pair-shield": {"pair_shield": False}, "no-pursuit": {"pursuit": 0.0}, "no-swirl": {"swirl": 0.0},
+             "no-noise": {"noise_scale": 0.0}, "no-retreat": {"retreat_steps": 0},
+             "no-settling": {"settle_steps": 0}, "no-second-pass": {"restarts": 0}}
+ABLATION_METHODS = tuple(f"{base}/{a}" for base in LHD for a in ABLATIONS
+                         if not (a == "no-heat-kernel" and base == "lhd-learned"))
+METHODS = LHD + BASELINES + ABLATION_METHODS
 GROUPS = {"lhd": LHD, "eecbs": tuple(m for m in BASELINES if m.startswith("eecbs-")),
           "ompl": tuple(m for m in BASELINES if m.startswith("ompl-")),
           "ompl-rrtc": ("ompl-rrtc-true", "ompl-rrtc-grounding"),
-          "ompl-prrt": ("ompl-prrt-true", "ompl-prrt-grounding"), "baselines": BASELINES, "all": METHODS}
+          "ompl-prrt": ("ompl-prrt-true", "ompl-prrt-grounding"), "baselines": BASELINES,
+          "ablation": ABLATION_METHODS, "all": LHD + BASELINES}
 EXTRA: dict = {}       # name -> factory(MethodOptions) -> Planner: methods added by a caller (tests)
 
 
@@ -82,6 +93,8 @@ class MethodSet:
             return HeatDiffusionPlanner(self.learned_provider())
         if name == "lhd-oracle":
             return HeatDiffusionPlanner()
+        if name in ABLATION_METHODS:
+            return self._ablation(name)
         kind, _, source = name.rpartition("-")
         if name not in BASELINES:
             raise MethodError(f"unknown method {name!r}")
@@ -97,6 +110,20 @@ class MethodSet:
         from lhd.baselines.ompl_prioritised import PrioritisedRRTStarPlanner
         return PrioritisedRRTStarPlanner(chunk=opt.prrt_chunk, **kw)
 
+    def _ablation(self, name: str):
+        """lhd with one heuristic of the sampler switched off, or on the Gaussian kernel."""
+        from dataclasses import replace
+        from lhd.config import PlannerConfig, SamplerConfig
+        from lhd.planning.heat_planner import HeatDiffusionPlanner
+        base, _, row = name.partition("/")
+        switches = ABLATIONS[row]
+        if switches is None:
+            from lhd.evaluation.bench.gaussian import GaussianFieldProvider
+            return HeatDiffusionPlanner(GaussianFieldProvider())
+        config = PlannerConfig(sampler=replace(SamplerConfig(), **switches))
+        provider = self.learned_provider() if base == "lhd-learned" else None
+        return HeatDiffusionPlanner(provider, config)
+
     def warm(self, name: str, problem) -> None:
         """Untimed set-up before a method's first case (or a map's, for the oracle): model loading,
         the first network call, the oracle's per-map solver set-up, the grounding head's first call."""
@@ -110,7 +137,7 @@ class MethodSet:
         if name in self.warmed:
             return
         self.warmed.add(name)
-        if name == "lhd-learned":
+        if name.split("/")[0] == "lhd-learned":
             planner.plan(problem, seed=0)
         elif getattr(planner, "grounding", None) is not None:
             planner.grounding(problem)

@@ -144,12 +144,49 @@ def table2_plot(rows: list[dict], path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def table3_markdown(rows: list[dict]) -> str:
+    """Table III's layout: per method, rows n x (S, T), one column per family."""
+    families = [f for f in ("drop_region", "conveyor", "room", "shelf") if any(r["family"] == f for r in rows)]
+    out = ["# Table III: scaling to 15-30 robots over 9 shared instructions", "",
+           "Success rule: the current one (each robot within eps of the nearest reachable instance of its "
+           "object, collision-free); the shared-goal rule of the scaling issue has not landed. " + LEGEND, "",
+           _provenance(rows), ""]
+    for m in sorted({r["method"] for r in rows}, key=_method_order):
+        out += [f"## {m}", "", "| n | metric | " + " | ".join(families) + " |", "|---|---|" + "---|" * len(families)]
+        for n in sorted({r["robots"] for r in rows}):
+            sel = {f: [r for r in rows if r["method"] == m and r["family"] == f and r["robots"] == n] for f in families}
+            for k, (key, label, fmt, _) in enumerate(MAIN[:2]):
+                vals = [summary(sel[f], key) for f in families]
+                out.append(f"| {n if k == 0 else ''} | {label} | "
+                           + " | ".join("-" if math.isnan(v) else fmt.format(v) for v in vals) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+def ablation_markdown(rows: list[dict]) -> str:
+    """One row per method (a sampler heuristic off, or the Gaussian kernel), per family and n."""
+    out = ["# Ablation: lhd with one part switched off", "", LEGEND, "", _provenance(rows), ""]
+    methods = sorted({r["method"] for r in rows}, key=_method_order)
+    for f in sorted({r["family"] for r in rows}):
+        for n in sorted({r["robots"] for r in rows if r["family"] == f}):
+            groups = {m: [r for r in rows if r["method"] == m and r["family"] == f and r["robots"] == n] for m in methods}
+            cells = _cells(groups, MAIN)
+            out += [f"## {f}, {n} robots", "", "| method | S | T (s) | L (m) | outcomes |", "|---|---|---|---|---|"]
+            out += [f"| {m} | " + " | ".join(cells[(m, k)] for k, *_ in MAIN) + f" | {outcome_counts(groups[m])} |"
+                    for m in methods if groups[m]]
+            out.append("")
+    return "\n".join(out)
+
+
+REPORTS = {"table2": table2_markdown, "table3": table3_markdown, "ablation": ablation_markdown}
+
+
 def write_reports(experiment: str, rows: list[dict], out: Path) -> list[Path]:
     """DIR/EXPERIMENT.md and DIR/EXPERIMENT.png of the rows."""
-    if experiment != "table2":
+    if experiment not in REPORTS:
         raise ValueError(f"no report for experiment {experiment!r}")
     md, png = out / f"{experiment}.md", out / f"{experiment}.png"
-    atomic_write_text(md, table2_markdown(rows) + "\n")
+    atomic_write_text(md, REPORTS[experiment](rows) + "\n")
     table2_plot(rows, png)
     return [md, png]
 
