@@ -201,3 +201,17 @@ def test_table3_problems_share_nine_instructions(tmp_path):
                  "--variants", "1", "--cases", "1", "--out", str(tmp_path)]) == 0
     md = (tmp_path / "table3.md").read_text()
     assert "current one" in md and "| 15 | S |" in md
+
+
+def test_table4_renders_each_layout_in_every_style(tmp_path, capsys):
+    from lhd.evaluation.bench.experiments import SHIFTS, Case
+    a, b = Case("table4", "m", "room", 1, 0, 3, "default").problem(), Case("table4", "m", "room", 1, 0, 3, "dark").problem()
+    assert np.allclose(a.starts, b.starts) and a.scene.boxes == b.scene.boxes
+    assert not np.array_equal(a.scene.image, b.scene.image)
+    assert main(["bench", "table4", "--methods", "lhd-oracle", "--robots", "3", "--variants", "1",
+                 "--out", str(tmp_path)]) == 0
+    rows = rows_of(tmp_path / "table4.jsonl")
+    assert sorted(r["style"] for r in rows) == sorted(SHIFTS) and len({r["key"] for r in rows}) == 5
+    assert "| 3 robots, lhd-oracle | 1.00 | 1.00 | 1.00 | 1.00 | 1.00 |" in (tmp_path / "table4.md").read_text()
+    assert main(["bench", "table4", "--checkpoint", str(tmp_path / "nope"), "--out", str(tmp_path)]) == 2
+    assert "is not a folder" in capsys.readouterr().err

@@ -2,7 +2,7 @@
 
     lhd bench table2 [--methods ...] [--families ...] [--robots ...] [--cases N] [--variants N]
                      [--quick] [--out DIR] [--workers N] [--shard I/N] [--cutoff S] [--eecbs PATH]
-    lhd bench table3 | ablation [the same options]
+    lhd bench table3 | table4 | ablation [the same options; table4: --checkpoint A,B]
     lhd bench merge DIR... [--out DIR]
 
 Bad input: one line on stderr and exit status 2.
@@ -27,12 +27,15 @@ DEFAULTS = {   # experiment -> (methods, families, robots); --quick: robots, var
                          "robots": (3, 6), "variants": 1, "cases": 1}},
     "table3": {"methods": ("lhd-learned",), "families": None, "robots": (15, 20, 25, 30),
                "quick": {"robots": (15,), "variants": 1, "cases": 1}},
+    "table4": {"methods": None, "families": None, "robots": (3, 6, 9), "variants": 50, "cases": 1,
+               "quick": {"robots": (3,), "variants": 4}},
     "ablation": {"methods": ("ablation",), "families": ("drop_region",), "robots": (6,),
                  "quick": {"methods": ("lhd-oracle/full", "lhd-oracle/no-heat-kernel", "lhd-oracle/no-guidance",
                                        "lhd-oracle/no-retreat"), "variants": 2, "cases": 1}},
 }
 HELP = {"table2": "Table II: lhd against the baselines on the four families",
         "table3": "Table III: 15-30 robots over 9 shared instructions (learned field, current success rule)",
+        "table4": "Table IV: visual shifts on unseen layouts, one row per --checkpoint A,B",
         "ablation": "ablation: lhd with one sampler heuristic off, or on an obstacle-free Gaussian kernel"}
 
 
@@ -49,7 +52,8 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shard", default=None, help="run slice I of N (1-based), e.g. 2/8, for job arrays")
     p.add_argument("--cutoff", type=float, default=None, help="seconds per case (default 180; --quick 8)")
     p.add_argument("--eecbs", default=None, help="official EECBS binary (default $LHD_EECBS, else the stand-in)")
-    p.add_argument("--checkpoint", default=None, help="learned field checkpoint (default: the shipped one)")
+    p.add_argument("--checkpoint", default=None,
+                   help="learned field checkpoint (default: the shipped one); table4: A,B for one row each")
     p.set_defaults(func=cmd_bench)
 
 
@@ -72,20 +76,32 @@ def _settings(args) -> dict:
     from lhd.scenes.families import FAMILIES as FAMILY_NAMES, NUM_VARIANTS
     d = DEFAULTS[args.experiment]
     q = d["quick"] if args.quick else {}
-    s = {"methods": expand_methods(args.methods or q.get("methods", d["methods"])),
+    methods = args.methods or q.get("methods", d["methods"]) or _checkpoint_methods(args.checkpoint)
+    s = {"methods": expand_methods(methods),
          "families": list(args.families or d["families"] or FAMILIES),
          "robots": list(args.robots or q.get("robots", d["robots"])),
-         "variants": args.variants or q.get("variants", NUM_VARIANTS),
-         "cases": args.cases or q.get("cases", 10),
+         "variants": args.variants or q.get("variants", d.get("variants", NUM_VARIANTS)),
+         "cases": args.cases or q.get("cases", d.get("cases", 10)),
          "cutoff": args.cutoff or (QUICK_CUTOFF if args.quick else 180.0)}
     bad = [f for f in s["families"] if f not in FAMILY_NAMES]
     if bad:
         raise BenchUsageError(f"unknown family {bad[0]!r} (choose from {', '.join(FAMILY_NAMES)})")
-    if any(n < 1 for n in s["robots"]) or s["cases"] < 1 or not 1 <= s["variants"] <= NUM_VARIANTS:
+    top = s["variants"] if args.experiment == "table4" else NUM_VARIANTS        # table4: unseen layouts
+    if any(n < 1 for n in s["robots"]) or s["cases"] < 1 or not 1 <= s["variants"] <= top:
         raise BenchUsageError(f"--robots and --cases must be positive and --variants in 1..{NUM_VARIANTS}")
     if s["cutoff"] <= 0 or args.workers < 1:
         raise BenchUsageError("--cutoff and --workers must be positive")
     return s
+
+
+def _checkpoint_methods(checkpoints: str | None) -> list[str]:
+    """table4's rows: lhd-learned@PATH for each of --checkpoint A,B (default: the shipped checkpoint)."""
+    from lhd.planning.learned import SHIPPED_CHECKPOINT
+    paths = [p for p in (checkpoints or str(SHIPPED_CHECKPOINT)).split(",") if p]
+    missing = [p for p in paths if not Path(p).is_dir()]
+    if missing:
+        raise BenchUsageError(f"checkpoint {missing[0]!r} is not a folder")
+    return [f"lhd-learned@{Path(p).resolve()}" for p in paths]
 
 
 def _shard_and_binary(args) -> tuple[tuple[int, int], str | None]:

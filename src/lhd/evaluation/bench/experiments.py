@@ -14,6 +14,7 @@ FAMILIES = ("drop_region", "conveyor", "room", "shelf")
 TABLE2_ROBOTS = (3, 6, 9)
 TABLE3_ROBOTS = (15, 20, 25, 30)
 SHARED_KINDS = 9
+SHIFTS = ("default", "light", "dark", "texture", "clutter")
 QUICK_CUTOFF = 8.0        # seconds per case with --quick
 
 
@@ -25,10 +26,12 @@ class Case:
     variant: int
     case: int
     robots: int
+    style: str = "default"          # the image's rendering (table4's visual shifts)
 
     @property
     def key(self) -> str:
-        return f"{self.experiment}|{self.method}|{self.family}|{self.variant}|{self.robots}|{self.case}"
+        tail = "" if self.style == "default" else f"|{self.style}"
+        return f"{self.experiment}|{self.method}|{self.family}|{self.variant}|{self.robots}|{self.case}{tail}"
 
     @property
     def seed(self) -> int:
@@ -37,11 +40,17 @@ class Case:
     def problem(self):
         if self.experiment == "table3":
             return shared_instruction_case(self.family, self.variant, self.robots, self.case)
+        if self.experiment == "table4":
+            return shifted_case(self.family, self.variant, self.robots, self.style)
         from lhd.planning.problems import sample_case
         return sample_case(self.family, self.variant, self.robots, self.case)
 
     def meta(self) -> dict:
         return {**asdict(self), "seed": self.seed}
+
+    @property
+    def problem_key(self) -> tuple:
+        return (self.experiment, self.family, self.variant, self.case, self.robots, self.style)
 
 
 def table2_cases(methods, families=FAMILIES, robots=TABLE2_ROBOTS, variants: int = NUM_VARIANTS,
@@ -90,6 +99,27 @@ def ablation_cases(methods, families=("drop_region",), robots=(6,), variants: in
             for c in range(cases) for m in methods]
 
 
+def shifted_case(family: str, layout: int, num_robots: int, style: str):
+    """Table IV's problem: unseen random layout `layout` of `family` (lhd.planning.problems.unseen_case),
+    its image rendered in `style` (the geometry, objects and starts unchanged)."""
+    from dataclasses import replace
+    from lhd.planning.interface import Problem
+    from lhd.planning.problems import unseen_case
+    from lhd.scenes.render import render
+    base = unseen_case(family, layout, num_robots)
+    sc = base.scene
+    image = render(sc.boxes, sc.objects, sc.shape, seed=100_000 + layout, style=style)
+    return Problem(replace(sc, image=image), base.starts, base.tasks)
+
+
+def table4_cases(methods, families=FAMILIES, robots=TABLE2_ROBOTS, variants: int = 50, cases: int = 1,
+                 styles=SHIFTS) -> list[Case]:
+    """The paper's Table IV: `variants` unseen random layouts (layout i on family i % 4 of `families`) in
+    every rendering style, at each team size; one method per checkpoint (lhd-learned@PATH)."""
+    return [Case("table4", m, families[i % len(families)], i, 0, n, st) for n in robots for i in range(variants)
+            for st in styles for m in methods]
+
+
 def parse_shard(text: str) -> tuple[int, int]:
     """'I/N' (1 <= I <= N) -> (I, N); ValueError with the rule otherwise."""
     try:
@@ -105,5 +135,5 @@ def shard(cases: list[Case], i: int, n: int) -> list[Case]:
     """Slice I of N (1-based): every N-th problem starting at the I-th, all methods of a problem together."""
     problems: dict = {}
     for c in cases:
-        problems.setdefault((c.experiment, c.family, c.variant, c.case, c.robots), []).append(c)
+        problems.setdefault(c.problem_key, []).append(c)
     return [c for k, group in enumerate(problems.values()) if k % n == i - 1 for c in group]

@@ -6,7 +6,8 @@ lhd-learned, lhd-oracle: HeatDiffusionPlanner on the learned field (the shipped 
 eecbs-*, ompl-rrtc-* (joint RRT-Connect), ompl-prrt-* (prioritised RRT*). Ablation rows:
 lhd-oracle/ROW and lhd-learned/ROW for ROW in ABLATIONS (a sampler switch off; no-heat-kernel: the
 same sampler on an obstacle-free Gaussian kernel, oracle only). Group names expand: lhd, eecbs,
-ompl, baselines, ablation, all (lhd and the baselines).
+ompl, baselines, ablation, all (lhd and the baselines). lhd-learned@PATH: the learned field of the
+checkpoint at PATH (table4's rows).
 
 One `MethodSet` per process builds each method on first use and shares the learned network
 between lhd-learned and the grounding goal extraction.
@@ -56,7 +57,7 @@ def expand_methods(names) -> list[str]:
         for name in filter(None, (s.strip() for s in str(raw).split(","))):
             group = GROUPS.get(name, (name,))
             for m in group:
-                if m not in METHODS and m not in EXTRA:
+                if m not in METHODS and m not in EXTRA and not m.startswith("lhd-learned@"):
                     known = ", ".join(list(METHODS) + list(EXTRA) + list(GROUPS))
                     raise MethodError(f"unknown method {m!r} (known: {known})")
                 if m not in out:
@@ -95,6 +96,9 @@ class MethodSet:
             return HeatDiffusionPlanner()
         if name in ABLATION_METHODS:
             return self._ablation(name)
+        if name.startswith("lhd-learned@"):
+            from lhd.planning.learned import LearnedFieldProvider
+            return HeatDiffusionPlanner(LearnedFieldProvider(name.partition("@")[2]))
         kind, _, source = name.rpartition("-")
         if name not in BASELINES:
             raise MethodError(f"unknown method {name!r}")
@@ -137,7 +141,7 @@ class MethodSet:
         if name in self.warmed:
             return
         self.warmed.add(name)
-        if name.split("/")[0] == "lhd-learned":
+        if name.split("/")[0].split("@")[0] == "lhd-learned":
             planner.plan(problem, seed=0)
         elif getattr(planner, "grounding", None) is not None:
             planner.grounding(problem)

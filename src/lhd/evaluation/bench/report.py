@@ -178,7 +178,25 @@ def ablation_markdown(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-REPORTS = {"table2": table2_markdown, "table3": table3_markdown, "ablation": ablation_markdown}
+def table4_markdown(rows: list[dict]) -> str:
+    """Table IV's layout: one row per checkpoint and team size, one column per rendering style (S)."""
+    from lhd.evaluation.bench.experiments import SHIFTS
+    styles = [st for st in SHIFTS if any(r.get("style", "default") == st for r in rows)]
+    layouts = len({r["variant"] for r in rows})
+    out = ["# Table IV: success rate under visual domain shifts", "",
+           f"Unseen random layouts ({layouts}), each rendered in every style; S over all cases "
+           "(the lhd-learned@PATH rows name their checkpoint).", "",
+           _provenance(rows), "", "| setting | " + " | ".join(styles) + " |", "|---|" + "---|" * len(styles)]
+    for m in sorted({r["method"] for r in rows}):
+        for n in sorted({r["robots"] for r in rows if r["method"] == m}):
+            vals = [summary([r for r in rows if r["method"] == m and r["robots"] == n
+                             and r.get("style", "default") == st], "success") for st in styles]
+            out.append(f"| {n} robots, {m} | " + " | ".join("-" if math.isnan(v) else f"{v:.2f}" for v in vals) + " |")
+    return "\n".join(out)
+
+
+REPORTS = {"table2": table2_markdown, "table3": table3_markdown, "table4": table4_markdown,
+           "ablation": ablation_markdown}
 
 
 def write_reports(experiment: str, rows: list[dict], out: Path) -> list[Path]:
