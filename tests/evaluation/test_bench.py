@@ -181,8 +181,9 @@ def test_ablation_rows_switch_one_heuristic_off(tmp_path):
     assert rows["lhd-oracle/full"]["success"] == 1.0
     md = (tmp_path / "ablation.md").read_text()
     assert "## drop_region, 6 robots" in md and "| lhd-oracle/no-heat-kernel |" in md
-    planner = bench_methods.MethodSet(bench_methods.MethodOptions()).get("lhd-oracle/no-retreat")
-    assert planner.config.sampler.retreat_steps == 0 and planner.config.sampler.trust_region
+    planner = bench_methods.MethodSet(bench_methods.MethodOptions()).get("lhd-oracle/no-robot-coordination")
+    sampler = planner.config.sampler
+    assert sampler.retreat_steps == 0 and not sampler.pair_shield and sampler.barrier_gain == 0 and sampler.trust_region
 
 
 def test_gaussian_kernel_points_through_walls_at_the_goal():

@@ -30,8 +30,8 @@ DEFAULTS = {   # experiment -> (methods, families, robots); --quick: robots, var
     "table4": {"methods": None, "families": None, "robots": (3, 6, 9), "variants": 50, "cases": 1,
                "quick": {"robots": (3,), "variants": 4}},
     "ablation": {"methods": ("ablation",), "families": ("drop_region",), "robots": (6,),
-                 "quick": {"methods": ("lhd-oracle/full", "lhd-oracle/no-heat-kernel", "lhd-oracle/no-guidance",
-                                       "lhd-oracle/no-retreat"), "variants": 2, "cases": 1}},
+                 "quick": {"methods": ("lhd-oracle/full", "lhd-oracle/no-heat-kernel-no-shield",
+                                       "lhd-oracle/no-robot-coordination", "lhd-oracle/no-retreat"), "variants": 2, "cases": 1}},
 }
 HELP = {"table2": "Table II: lhd against the baselines on the four families",
         "table3": "Table III: 15-30 robots over 9 shared instructions (learned field, current success rule)",

@@ -4,7 +4,7 @@ lhd-learned, lhd-oracle: HeatDiffusionPlanner on the learned field (the shipped 
 --checkpoint) and on the exact heat field. Baselines, each with its goal source as a suffix
 (-true: the object's true position; -grounding: lhd's grounding head, lhd.baselines.goals):
 eecbs-*, ompl-rrtc-* (joint RRT-Connect), ompl-prrt-* (prioritised RRT*). Ablation rows:
-lhd-oracle/ROW and lhd-learned/ROW for ROW in ABLATIONS (a sampler switch off; no-heat-kernel: the
+lhd-oracle/ROW and lhd-learned/ROW for ROW in ABLATIONS (sampler switches off; no-heat-kernel*: the
 same sampler on an obstacle-free Gaussian kernel, oracle only). Group names expand: lhd, eecbs,
 ompl, baselines, ablation, all (lhd and the baselines). lhd-learned@PATH: the learned field of the
 checkpoint at PATH (table4's rows).
@@ -21,14 +21,20 @@ from lhd.baselines.goals import GOAL_SOURCES
 LHD = ("lhd-learned", "lhd-oracle")
 BASELINE_KINDS = ("eecbs", "ompl-rrtc", "ompl-prrt")
 BASELINES = tuple(f"{k}-{g}" for k in BASELINE_KINDS for g in GOAL_SOURCES)
-# ablation rows: SamplerConfig switches off (None: the obstacle-free Gaussian kernel, lhd.evaluation.bench.gaussian)
-ABLATIONS = {"full": {}, "no-heat-kernel": None, "no-guidance": {"barrier_gain": 0.0},
-             "no-trust-region": {"trust_region": False}, "no-obstacle-shield": {"obstacle_shield": False},
-             "no-pair-shield": {"pair_shield": False}, "no-pursuit": {"pursuit": 0.0}, "no-swirl": {"swirl": 0.0},
-             "no-noise": {"noise_scale": 0.0}, "no-retreat": {"retreat_steps": 0},
-             "no-settling": {"settle_steps": 0}, "no-second-pass": {"restarts": 0}}
+# ablation rows: (kernel, SamplerConfig switches); "gaussian": the obstacle-free kernel (lhd.evaluation.bench.gaussian).
+# The paper's two rows, as lhd without its safety layers would be: no heat kernel (and no obstacle shield),
+# no inter-robot guidance (and no pair shield or retreat); then each heuristic alone.
+ABLATIONS = {"full": ("heat", {}),
+             "no-heat-kernel": ("gaussian", {}), "no-heat-kernel-no-shield": ("gaussian", {"obstacle_shield": False}),
+             "no-guidance": ("heat", {"barrier_gain": 0.0}),
+             "no-robot-coordination": ("heat", {"barrier_gain": 0.0, "pair_shield": False, "retreat_steps": 0}),
+             "no-trust-region": ("heat", {"trust_region": False}), "no-obstacle-shield": ("heat", {"obstacle_shield": False}),
+             "no-pair-shield": ("heat", {"pair_shield": False}), "no-pursuit": ("heat", {"pursuit": 0.0}),
+             "no-swirl": ("heat", {"swirl": 0.0}), "no-noise": ("heat", {"noise_scale": 0.0}),
+             "no-retreat": ("heat", {"retreat_steps": 0}), "no-settling": ("heat", {"settle_steps": 0}),
+             "no-second-pass": ("heat", {"restarts": 0})}
 ABLATION_METHODS = tuple(f"{base}/{a}" for base in LHD for a in ABLATIONS
-                         if not (a == "no-heat-kernel" and base == "lhd-learned"))
+                         if not (ABLATIONS[a][0] == "gaussian" and base == "lhd-learned"))
 METHODS = LHD + BASELINES + ABLATION_METHODS
 GROUPS = {"lhd": LHD, "eecbs": tuple(m for m in BASELINES if m.startswith("eecbs-")),
           "ompl": tuple(m for m in BASELINES if m.startswith("ompl-")),
@@ -120,11 +126,11 @@ class MethodSet:
         from lhd.config import PlannerConfig, SamplerConfig
         from lhd.planning.heat_planner import HeatDiffusionPlanner
         base, _, row = name.partition("/")
-        switches = ABLATIONS[row]
-        if switches is None:
-            from lhd.evaluation.bench.gaussian import GaussianFieldProvider
-            return HeatDiffusionPlanner(GaussianFieldProvider())
+        kernel, switches = ABLATIONS[row]
         config = PlannerConfig(sampler=replace(SamplerConfig(), **switches))
+        if kernel == "gaussian":
+            from lhd.evaluation.bench.gaussian import GaussianFieldProvider
+            return HeatDiffusionPlanner(GaussianFieldProvider(), config)
         provider = self.learned_provider() if base == "lhd-learned" else None
         return HeatDiffusionPlanner(provider, config)
 
