@@ -111,6 +111,8 @@ class SamplerConfig:
     trust_region: bool = True     # cap the drift at max_step and the step at step_cap * max_step (off: Eq. 4 as is)
     obstacle_shield: bool = True  # hold back steps that would touch an obstacle (off: the validator will see it)
     pair_shield: bool = True      # hold back the lower-priority robot of a pair that would come closer than d_safe
+    tail_pursuit: bool = False    # the pursuit floor only in the field's far tail, sigma^2 |s| > tail_ratio sigma
+    tail_ratio: float = 0.5       # ... (near the level's mode the drift is Gaussian; a floor there makes robots orbit it)
 
     def validate(self) -> "SamplerConfig":
         positive = ("step_scale", "max_step", "goal_eps", "max_speed")
@@ -122,6 +124,8 @@ class SamplerConfig:
                optional=optional)
         if self.d_margin_factor < 1.0:
             raise ConfigError("d_margin_factor must be >= 1 (d_margin slightly larger than d_safe)")
+        if not self.tail_ratio > 0:
+            raise ConfigError(f"tail_ratio must be positive, got {self.tail_ratio}")
         if self.step_cap < 1.0 or self.shield_slack < 1.0:
             raise ConfigError(f"step_cap and shield_slack must be >= 1, got {self.step_cap}, {self.shield_slack}")
         return self

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from lhd.config import PlannerConfig
+from lhd.config import METRES_PER_UNIT, PlannerConfig, SamplerConfig
 from lhd.fields import FieldProvider, ScoreFields
 from lhd.geometry.clearance import Clearance, GridClearance
 from lhd.geometry.grid import cell_size
@@ -21,6 +21,13 @@ from lhd.planning.interface import Plan, Problem
 from lhd.planning.sampler import LangevinSampler, SampleResult, annealed_langevin
 from lhd.planning.trajectory import Trajectory
 from lhd.planning.validation import check_start_clearance, check_starts, validate_plan
+from lhd.scenes.scene import Scene
+
+
+def max_speed_units(cfg: SamplerConfig, scene: Scene) -> float:
+    """The speed limit in units/s on this scene: `max_speed` is given in units of the paper's 18 m
+    map (0.5 units/s = 4.5 m/s), so every scene gets the same speed in m/s."""
+    return cfg.max_speed * METRES_PER_UNIT / scene.metres_per_unit
 
 
 class HeatDiffusionPlanner:
@@ -41,7 +48,7 @@ class HeatDiffusionPlanner:
                                   self.shield_clearance(problem, fields), fields.goal_regions)
         result, passes = self.sample(sampler, problem, np.random.default_rng(seed))
         t2 = time.perf_counter()
-        trajectory = Trajectory.from_states(result.states, sampler_cfg.max_speed, result.arrived)
+        trajectory = Trajectory.from_states(result.states, max_speed_units(sampler_cfg, problem.scene), result.arrived)
         validation = validate_plan(problem, trajectory, robot, sampler_cfg.goal_eps)
         t3 = time.perf_counter()
         timings = {"fields": t1 - t0, "sampling": t2 - t1, "validation": t3 - t2, "total": t3 - t0}
@@ -51,7 +58,7 @@ class HeatDiffusionPlanner:
                 "sampling_passes": passes, "shield_holds": result.held, "seed": seed, "field": self.provider.name,
                 "validated": list(validation.checked), "levels": int(len(fields.sigma)),
                 "config": self.config.to_dict()}
-        return Plan(self.name, validation.robots, timings, info)
+        return Plan(self.name, validation.robots, timings, info, problem.scene.workspace)
 
     def shield_clearance(self, problem: Problem, fields: ScoreFields) -> Clearance:
         """The obstacles the sampler's shield sees: the scene's exact boxes where the fields came from

@@ -12,6 +12,7 @@ from typing import Protocol, Sequence
 
 import numpy as np
 
+from lhd.geometry.grid import Workspace
 from lhd.scenes.scene import Scene
 from lhd.scenes.tasks import ProblemError, Task  # noqa: F401  (part of the planner contract)
 
@@ -70,6 +71,7 @@ class Plan:
     robots: tuple[RobotResult, ...]
     timings: dict[str, float] = field(default_factory=dict)   # seconds: fields, sampling, validation, total
     info: dict = field(default_factory=dict)
+    workspace: Workspace = field(default_factory=Workspace)     # the scene's rectangle and its metres
 
     @property
     def success(self) -> bool:
@@ -87,14 +89,25 @@ class Plan:
         return self.robots[0].waypoints[:, 0]
 
     def to_dict(self) -> dict:
+        """plan.json: positions in workspace units (start, goal, waypoints [t, x, y]) and in metres
+        (start_m, goal_m, waypoints_m [t, x_m, y_m]), with the workspace that relates the two."""
+        ws = self.workspace
+        metres = lambda p: np.round(ws.to_metres(p), 6).tolist()       # noqa: E731
         return {
             "planner": self.planner,
             "team_success": self.success,
             "timings": {k: float(v) for k, v in self.timings.items()},
+            "workspace": {"extent_units": list(ws.extent), "size_m": list(ws.size_m),
+                          "metres_per_unit": ws.metres_per_unit, "origin_m": list(ws.origin_m),
+                          "positions": "units: the workspace rectangle, longer side [-1, 1]; *_m: metres, "
+                                       "m = origin_m + metres_per_unit * units; t in seconds"},
             "robots": [{
                 "id": r.robot, "instruction": r.task, "start": list(r.start),
                 "goal": None if r.goal is None else list(r.goal),
+                "start_m": metres(r.start), "goal_m": None if r.goal is None else metres(r.goal),
                 "waypoints": np.round(r.waypoints, 6).tolist(),
+                "waypoints_m": np.round(np.column_stack([r.waypoints[:, 0], ws.to_metres(r.waypoints[:, 1:])]),
+                                        6).tolist(),
                 "success": r.success, "status": None if r.status is None else r.status.value,
                 "reasons": list(r.reasons)} for r in self.robots],
             "info": self.info,

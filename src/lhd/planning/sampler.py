@@ -43,6 +43,7 @@ import numpy as np
 
 from lhd.config import RobotConfig, SamplerConfig
 from lhd.geometry.clearance import Clearance
+from lhd.geometry.grid import cell_size
 from lhd.geometry.distance import norm, pair_candidates, pair_min_distance, upper_pairs
 from lhd.geometry.readout import bilinear_weights, read
 
@@ -241,7 +242,7 @@ class LangevinSampler:
         self.d_margin = cfg.d_margin_factor * self.d_safe
         self.arrive_tol = cfg.goal_eps / 2 if cfg.arrive_tol is None else cfg.arrive_tol
         self.settle_tol = cfg.goal_eps / 5 if cfg.settle_tol is None else cfg.settle_tol
-        self.half_cell = 0.5 * min(2.0 / w, 2.0 / h)    # units: the slide's finite-difference half-width
+        self.half_cell = 0.5 * min(cell_size((h, w)))    # units: the slide's finite-difference half-width
 
     def arrived_at(self, readout: tuple, tol: float | None = None) -> np.ndarray:
         """(N,) at the minimum of its field, sigma_min^2 |s| < tol (arrive_tol), and on its goal region."""
@@ -269,9 +270,12 @@ class LangevinSampler:
         cfg, x, arrived = self.cfg, state.x, state.arrived
         alpha = cfg.step_scale * self.sigma[level]                                    # alpha_t = c sigma_t
         s = read(self.flat[level], self.offset, *state.readout)                       # s(x, t)
+        floor = np.where(arrived, 0.0, cfg.pursuit * cfg.max_step)
+        if cfg.tail_pursuit:                     # near the level's mode the drift is Gaussian: no floor
+            floor = np.where(norm(s) * self.sigma[level] ** 2 > cfg.tail_ratio * self.sigma[level], floor, 0.0)
         s = np.where((state.retreat > 0)[:, None], -s, s)
         max_step = cfg.max_step if cfg.trust_region else np.inf
-        drift = langevin_drift(s, alpha, max_step, np.where(arrived, 0.0, cfg.pursuit * cfg.max_step))
+        drift = langevin_drift(s, alpha, max_step, floor)
         rank = priority_rank(arrived)
         sep = separations(x)
         push, turn = interaction_displacement(x, rank, self.d_margin, cfg.barrier_gain, cfg.yield_weight,

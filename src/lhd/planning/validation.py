@@ -52,9 +52,11 @@ def check_starts(problem: Problem, radius: float, d_safe: float) -> None:
         raise ProblemError("the number of robots must be positive")
     if s.shape != (problem.num_robots, 2):
         raise ProblemError(f"got {len(s)} starts for {problem.num_robots} robots")
-    for i, p in enumerate(s):
-        if not np.all(np.isfinite(p)) or np.any(np.abs(p) > 1.0):
-            raise ProblemError(f"start of robot {i} ({p[0]:.3f}, {p[1]:.3f}) is outside the workspace [-1, 1]^2")
+    ws = problem.scene.workspace
+    for i in np.flatnonzero(~ws.contains(s)):
+        p = s[i]
+        raise ProblemError(f"start of robot {i} ({p[0]:.3f}, {p[1]:.3f}) is outside the workspace "
+                           f"[{-ws.half_width:g}, {ws.half_width:g}] x [{-ws.half_height:g}, {ws.half_height:g}]")
     if problem.scene.has_geometry:
         check_start_clearance(s, problem.scene.clearance, radius, "is inside an obstacle or the border")
     if len(s) > 1:

@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
+from lhd.config import PlannerConfig, RobotConfig
 from lhd.geometry.grid import grid_to_world
 from lhd.scenes.geometry import mask_to_boxes
 from lhd.scenes.objects import KINDS, ObjectInstance
@@ -128,18 +130,74 @@ def read_movingai_map(path: str | Path) -> np.ndarray:
     return np.array([[c not in MOVINGAI_PASSABLE for c in r] for r in rows], dtype=bool)
 
 
-def movingai_scene(path: str | Path, resolution: int | None = None) -> Scene:
-    """Scene of a MovingAI map; the map fills [-1, 1]^2; `resolution` sets a finer heat grid."""
+GRID_LIMIT = 512          # largest heat grid side (cells); a map larger than this is refused
+
+
+def movingai_cells_per_cell(map_shape: tuple[int, int], cells_per_cell: int | None = None,
+                            target_side: int = 160) -> int:
+    """k, the heat-grid cells per map cell: odd, so that every map cell's centre is a grid cell's centre
+    (the cell a robot of radius r < cell / 2 stands on stays free, and so does every one-cell passage:
+    its centre line is a chain of grid-cell centres half a cell from the walls); by default the largest
+    odd k with k * max(H, W) <= target_side, but at least 3 where that fits GRID_LIMIT (with one grid
+    cell per map cell the field at a junction of one-cell aisles is too coarse: measured on
+    warehouse-10-20-10-2-1, a robot ran into an aisle corner and stayed there), never above GRID_LIMIT."""
+    side = max(map_shape)
+    if side > GRID_LIMIT:
+        raise SceneError(f"the map is {map_shape[1]}x{map_shape[0]} cells, larger than the heat grid's limit of "
+                         f"{GRID_LIMIT} cells a side")
+    if cells_per_cell is None:
+        k = max(3 if 3 * side <= GRID_LIMIT else 1, target_side // side)
+        return k if k % 2 else k - 1
+    if cells_per_cell < 1 or cells_per_cell % 2 == 0:
+        raise SceneError(f"grid cells per map cell must be an odd whole number >= 1, got {cells_per_cell}")
+    if cells_per_cell * side > GRID_LIMIT:
+        raise SceneError(f"{cells_per_cell} grid cells per map cell make a {cells_per_cell * side}-cell grid, "
+                         f"above the limit of {GRID_LIMIT}")
+    return cells_per_cell
+
+
+def movingai_scene(path: str | Path, cells_per_cell: int | None = None, cell_size_m: float = 1.0,
+                   target_side: int = 160) -> Scene:
+    """Scene of a MovingAI map as it is (any size and aspect, no padding): square cells of cell_size_m
+    metres, the longer side spanning [-1, 1] units; the heat grid has k = movingai_cells_per_cell(...)
+    cells per map cell. Metres: x = column * cell_size_m from the left edge, y up from the bottom edge."""
+    if not cell_size_m > 0:
+        raise SceneError(f"the cell size must be positive metres, got {cell_size_m}")
     m = read_movingai_map(path)
     h, w = m.shape
-    if h != w:
-        pad = max(h, w)
-        full = np.ones((pad, pad), dtype=bool)
-        full[:h, :w] = m
-        m = full
+    k = movingai_cells_per_cell(m.shape, cells_per_cell, target_side)
     boxes = tuple(mask_to_boxes(m))
-    n = resolution or m.shape[0]
-    return Scene(Path(path).stem, (n, n), boxes, (), render(boxes, (), (n, n)))
+    shape = (k * h, k * w)
+    return Scene(Path(path).stem, shape, boxes, (), render(boxes, (), shape),
+                 metres_per_unit=max(h, w) * cell_size_m / 2, origin_m=(w * cell_size_m / 2, h * cell_size_m / 2))
+
+
+def grid_map_config(cfg: PlannerConfig, map_shape: tuple[int, int], radius: float) -> PlannerConfig:
+    """The planner's settings on a grid map of map_shape cells for a robot of `radius` units.
+
+    The heat margin adapts to the map's cell c (= 2 / max(H, W) units): the insulators are inflated
+    by r + margin with margin = min(0.03, 0.6 r) as on the paper's maps, but at most 0.45 c - r, so that
+    the inflation stays under half a cell and every one-cell passage a robot of radius r < c / 2 fits
+    through keeps its centre line free (with an odd number of grid cells per map cell, that line is a
+    chain of grid-cell centres). The sampler's lengths follow the cell: a step is at most 0.3 c (the
+    paper maps' 0.02 when c is larger), the noise cap and the barrier gain shrink with it (the gain
+    also with d_safe, so that the push at d_margin stays about one step), the step counts grow by the
+    same factor, and the goal tolerance eps is at most half a cell. The pursuit floor acts only in the
+    field's far tail (tail_pursuit): measured on room-32-32-4, robots otherwise orbit a level's mode near
+    their goal (path / 8-connected shortest path, median of 10 agents: 1.51 -> 1.26)."""
+    c = 2.0 / max(map_shape)
+    default = min(0.03, 0.6 * radius)
+    margin = default if radius >= 0.5 * c else max(0.0, min(default, 0.45 * c - radius))
+    robot = replace(cfg.robot, radius=radius, heat_margin=margin)
+    sm = cfg.sampler
+    scale = min(1.0, 0.3 * c / sm.max_step)
+    d_safe = robot.safe_distance
+    sampler = replace(sm, max_step=sm.max_step * scale, noise_cap=sm.noise_cap * scale,
+                      barrier_gain=sm.barrier_gain * scale * min(1.0, d_safe / RobotConfig().safe_distance),
+                      steps_per_level=int(np.ceil(sm.steps_per_level / scale)),
+                      settle_steps=int(np.ceil(sm.settle_steps / scale)), goal_eps=min(sm.goal_eps, 0.5 * c),
+                      tail_pursuit=True)
+    return replace(cfg, robot=robot, sampler=sampler).validate()
 
 
 def read_movingai_scen(path: str | Path, map_shape: tuple[int, int], count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -169,7 +227,6 @@ def read_movingai_scen(path: str | Path, map_shape: tuple[int, int], count: int)
         if not (cells[k, 0::2] < w).all() or not (cells[k, 1::2] < h).all() or (cells[k] < 0).any():
             raise SceneError(f"{path}: line {n}: a start or goal cell lies outside the {w}x{h} map")
     sx, sy, gx, gy = cells.T
-    side = max(map_shape)
-    starts = grid_to_world(np.stack([sy, sx], -1), (side, side))
-    goals = grid_to_world(np.stack([gy, gx], -1), (side, side))
+    starts = grid_to_world(np.stack([sy, sx], -1), map_shape)
+    goals = grid_to_world(np.stack([gy, gx], -1), map_shape)
     return starts, goals
