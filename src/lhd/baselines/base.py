@@ -3,7 +3,7 @@
 A baseline implements `solve(problem, goals, deadline, rng) -> states (T, N, 2)` (synchronised
 waypoints, any spacing) or raises; `BaselinePlanner.plan` does the rest the same way for all:
 the starts are checked, the goals extracted (timed on their own), the waypoints time-stamped at
-the same max_speed as lhd's (each step as long as its fastest robot needs), and the trajectory
+the same speed limit as lhd's (max_speed_units: each step as long as its fastest robot needs), and the trajectory
 judged by `validate_plan` against the problem alone. A solver that fails returns its starts as
 the trajectory, so every robot is judged (GOAL_NOT_REACHED) and the reason is kept in info.
 """
@@ -15,6 +15,7 @@ import numpy as np
 
 from lhd.baselines.goals import GroundingGoals, extract_goals
 from lhd.config import PlannerConfig
+from lhd.planning.heat_planner import max_speed_units
 from lhd.planning.interface import Plan, Problem
 from lhd.planning.trajectory import Trajectory
 from lhd.planning.validation import check_starts, validate_plan
@@ -57,7 +58,7 @@ class BaselinePlanner:
         if len(states) == 1:
             trajectory = Trajectory(np.zeros(1), states)
         else:
-            trajectory = Trajectory.from_states(states, sampler.max_speed)
+            trajectory = Trajectory.from_states(states, max_speed_units(sampler, problem.scene))
         validation = validate_plan(problem, trajectory, robot, sampler.goal_eps)
         t3 = time.perf_counter()
         info["validated"] = list(validation.checked)
