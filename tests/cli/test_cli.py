@@ -76,10 +76,19 @@ def test_plan_movingai_with_scenario(tmp_path, capsys):
 
 
 def test_strict_exits_3_when_the_team_fails(tmp_path, capsys):
-    # two robots sent to the same apple: both cannot stand on it
-    code, out, err = run(["plan", "--family", "empty", "--starts", "-0.5,0", "0.5,0",
-                          "--goals-xy", "0,0.5", "0,0.5", "--out", str(tmp_path), "--no-gif", "--strict"], capsys)
+    # two robots sent to the one apple: both cannot stand on it (each one's goal is the apple itself)
+    code, out, err = run(["plan", "--family", "empty", "--field", "oracle", "--starts", "-0.5,0", "0.5,0",
+                          "--instructions", "go to the apple", "go to the apple", "--out", str(tmp_path),
+                          "--no-gif", "--strict"], capsys)
     assert code == 3, err
+
+
+def test_two_point_goals_closer_than_d_safe_are_refused_before_planning(tmp_path, capsys):
+    code, out, err = run(["plan", "--family", "empty", "--starts", "-0.5,0", "0.5,0",
+                          "--goals-xy", "0,0.5", "0.05,0.5", "--out", str(tmp_path), "--no-gif"], capsys)
+    assert code == 2 and err.count("\n") == 1
+    assert "goals of robots 0 and 1 are 0.050 apart, closer than d_safe" in err
+    assert not (tmp_path / "plan.json").exists()
 
 
 def test_fields_png_and_npz(tmp_path, capsys):

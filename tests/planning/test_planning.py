@@ -152,9 +152,14 @@ def test_larger_radius_closes_doors():
     scene = benchmark_scene("room", 0)                      # doors 0.28 wide
     cfg = PlannerConfig(robot=RobotConfig(radius=0.16, heat_margin=0.0))
     problem = Problem.from_goals(scene, [[-0.6, 0.6]], [[0.6, -0.6]])
-    plan = HeatDiffusionPlanner(config=cfg).plan(problem)
-    assert not plan.success
-    assert any("reachable" in r or "connected" in r for r in plan.robots[0].reasons)
+    import re
+    with pytest.raises(ProblemError, match="cannot reach its goal") as e:
+        HeatDiffusionPlanner(config=cfg).plan(problem)
+    width, r_max = map(float, re.search(r"narrows to ([\d.]+) m .* below ([\d.]+) m would pass", str(e.value)).groups())
+    assert 0.28 * 9 - 2 * 2 / 64 * 9 <= width <= 0.28 * 9 and r_max == pytest.approx(width / 2, abs=0.01)
+    # the radius it names passes: the same robot a little smaller reaches the goal
+    smaller = PlannerConfig(robot=RobotConfig(radius=0.95 * r_max / 9, heat_margin=0.0))
+    assert HeatDiffusionPlanner(config=smaller).plan(problem).success
 
 
 def test_impossible_settings_are_rejected():

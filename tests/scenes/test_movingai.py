@@ -10,9 +10,11 @@ from tests.scenes.movingai_files import (ROOM_12, ROOM_12_AGENTS, ROOM_12_DOORS,
                                          room_files, wide_files)
 
 
-def centre(row: float, col: float, side: int) -> np.ndarray:
-    """Workspace position (x, y) of map cell (row, col) of a side x side grid filling [-1, 1]^2."""
-    return np.array([-1 + (col + 0.5) * 2 / side, 1 - (row + 0.5) * 2 / side])
+def centre(row: float, col: float, side: int, height: int | None = None) -> np.ndarray:
+    """Workspace position (x, y) of map cell (row, col) of a map `side` cells wide (and `height`
+    high, default square): square cells of 2 / side units, the map centred on the origin."""
+    height = side if height is None else height
+    return np.array([-1 + (col + 0.5) * 2 / side, height / side - (row + 0.5) * 2 / side])
 
 
 def test_room_map_cells_and_one_cell_doors_stay_open(tmp_path):
@@ -20,8 +22,10 @@ def test_room_map_cells_and_one_cell_doors_stay_open(tmp_path):
     m = read_movingai_map(path)
     assert m.shape == (12, 12)
     assert np.array_equal(m, np.array([[c in "@T" for c in r] for r in ROOM_12]))   # 'G', 'S' passable
-    s = movingai_scene(path, 48)
-    assert s.shape == (48, 48)
+    s = movingai_scene(path, 5)
+    assert s.shape == (60, 60) and movingai_scene(path).shape == (12 * 13, 12 * 13)   # odd cells per cell
+    with pytest.raises(SceneError, match="odd whole number"):
+        movingai_scene(path, 4)
     assert np.array_equal(rasterise_boxes(s.boxes, (12, 12)), m)
     # each door is a whole cell wide: its centre is half a cell (1/12 unit) from the walls beside it
     for row, col in ROOM_12_DOORS:
@@ -43,21 +47,28 @@ def test_room_scenario_gives_cell_centres_of_the_first_agents(tmp_path):
         read_movingai_scen(scen, (12, 12), 4)
 
 
-def test_non_square_map_is_padded_with_obstacles_below(tmp_path):
+def test_non_square_map_is_taken_as_it_is(tmp_path):
     path, scen = wide_files(tmp_path)
     m = read_movingai_map(path)
     assert m.shape == (6, 18)                              # rows = height, columns = width
     assert m[1, 8] and not m[3, 8] and not m[1, 1]         # the 'T' wall, its door, a hall cell
-    s = movingai_scene(path)
-    assert s.shape == (18, 18)
-    full = rasterise_boxes(s.boxes, (18, 18))
-    assert np.array_equal(full[:6], m) and full[6:].all()
-    # cells are squares of the longer side: 2/18 units
+    s = movingai_scene(path, 3, cell_size_m=0.5)
+    assert s.shape == (18, 54)                             # no padding: 3 grid cells per map cell
+    assert np.array_equal(rasterise_boxes(s.boxes, (6, 18)), m)
+    ws = s.workspace                                        # [-1, 1] x [-1/3, 1/3] units, 9 m x 3 m
+    assert (ws.half_width, ws.half_height) == (1.0, pytest.approx(1 / 3))
+    assert ws.size_m == pytest.approx((9.0, 3.0))
+    np.testing.assert_allclose(ws.to_metres([[-1, -1 / 3], [1, 1 / 3]]), [[0, 0], [9, 3]], atol=1e-12)
+    # cells are squares of 2/18 units
     starts, goals = read_movingai_scen(scen, m.shape, 2)
     sx, sy, gx, gy = WIDE_AGENTS[0]
-    np.testing.assert_allclose(starts[0], centre(sy, sx, 18))
-    np.testing.assert_allclose(goals[0], centre(gy, gx, 18))
+    np.testing.assert_allclose(starts[0], centre(sy, sx, 18, 6))
+    np.testing.assert_allclose(goals[0], centre(gy, gx, 18, 6))
     assert s.clearance(starts)[0] > 0 and s.clearance(goals).min() > 0
+    big = tmp_path / "big.map"
+    big.write_text(map_text(["." * 600] * 2))
+    with pytest.raises(SceneError, match="larger than the heat grid's limit of 512"):
+        movingai_scene(big)
 
 
 def test_comments_blank_lines_case_and_odd_whitespace_are_accepted(tmp_path):
@@ -68,7 +79,7 @@ def test_comments_blank_lines_case_and_odd_whitespace_are_accepted(tmp_path):
     scen = "version 1\n\n# bucket map w h sx sy gx gy len\n0 odd.map 18 6 2 2 15 3 13.4\n"
     (tmp_path / "odd.scen").write_text(scen)
     starts, goals = read_movingai_scen(tmp_path / "odd.scen", (6, 18), 1)
-    np.testing.assert_allclose(goals[0], centre(3, 15, 18))
+    np.testing.assert_allclose(goals[0], centre(3, 15, 18, 6))
 
 
 OK_HEAD = ("type octile", "height 6", "width 18", "map")

@@ -42,10 +42,16 @@ def _add_scene_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--image", help="top-down RGB image (PNG) of the user's scene")
     g.add_argument("--mask", help="obstacle mask PNG, same size as --image (dark = obstacle)")
     g.add_argument("--goals", help="goals JSON: [{\"kind\": \"apple\", \"x\": 0.5, \"y\": -0.2}, ...]")
-    g.add_argument("--movingai", help="MovingAI .map grid (obstacles only)")
+    g.add_argument("--movingai", help="MovingAI .map grid (obstacles only), any size up to 512 cells a side")
+    g.add_argument("--cell-size", type=float, default=1.0, help="MovingAI: metres per map cell (default 1)")
     g.add_argument("--resolution", type=int, default=None,
-                   help="grid resolution HxH (families: default 64; MovingAI: default 4 cells per map cell, max 128)")
-    p.add_argument("--robot-radius", type=float, default=None, help="robot radius r in units (d_safe = 2r); default 0.05")
+                   help="heat grid side (families: H x H, default 64, at most 512; MovingAI: the largest odd number "
+                        "of grid cells per map cell that fits this side, default 160, at least 3 where 3 fit 512)")
+    r = p.add_mutually_exclusive_group()
+    r.add_argument("--robot-radius", type=float, default=None, help="robot radius r in units (d_safe = 2r); default 0.05")
+    r.add_argument("--robot-radius-m", type=float, default=None, help="robot radius in metres")
+    r.add_argument("--robot-radius-cells", type=float, default=None,
+                   help="MovingAI: robot radius in map cells (default 0.25 on MovingAI maps)")
 
 
 def _config(args) -> PlannerConfig:
@@ -58,11 +64,36 @@ def _config(args) -> PlannerConfig:
         raise UsageError(str(e)) from None
 
 
+def _scene_config(args, cfg: PlannerConfig, scene) -> PlannerConfig:
+    """The settings for this scene: the radius in metres or map cells converted to units; on a
+    MovingAI map the heat margin, step lengths and eps follow its cell (grid_map_config)."""
+    from lhd.scenes.user import grid_map_config, read_movingai_map
+    radius = cfg.robot.radius
+    if args.robot_radius_m is not None:
+        radius = args.robot_radius_m / scene.metres_per_unit
+    if getattr(args, "movingai", None):
+        map_shape = read_movingai_map(args.movingai).shape
+        cells = 0.25 if args.robot_radius is None and args.robot_radius_m is None else None
+        cells = args.robot_radius_cells if args.robot_radius_cells is not None else cells
+        if cells is not None:
+            radius = cells * 2.0 / max(map_shape)
+        try:
+            return grid_map_config(cfg, map_shape, radius)
+        except ConfigError as e:
+            raise UsageError(str(e)) from None
+    if args.robot_radius_cells is not None:
+        raise UsageError("--robot-radius-cells needs a grid map (--movingai); give --robot-radius-m or --robot-radius")
+    try:
+        return cfg.with_robot_radius(radius).validate()
+    except ConfigError as e:
+        raise UsageError(str(e)) from None
+
+
 def _load_scene(args, robots_for_case: int | None = None):
     """(scene, case problem or None)."""
     from lhd.scenes.families import UnknownMapError, check_family
     from lhd.scenes.scene import Scene, SceneError, benchmark_scene
-    from lhd.scenes.user import movingai_scene, scene_from_files
+    from lhd.scenes.user import GRID_LIMIT, movingai_scene, scene_from_files
     sources = [bool(args.family), bool(args.scene), bool(args.mask or args.image), bool(args.movingai)]
     if sum(sources) > 1:
         raise UsageError("give one scene: --family, --scene, --image/--mask/--goals or --movingai")
@@ -77,15 +108,12 @@ def _load_scene(args, robots_for_case: int | None = None):
                 return image_scene(read_image(args.image), objects, Path(args.image).stem), None
             return scene_from_files(args.image, args.mask, args.goals), None
         if args.movingai:
-            from lhd.scenes.user import read_movingai_map
-            side = max(read_movingai_map(args.movingai).shape)
-            res = args.resolution or min(4 * side, 128)
-            return movingai_scene(args.movingai, res), None
+            return movingai_scene(args.movingai, cell_size_m=args.cell_size, target_side=args.resolution or 160), None
         family = args.family or "room"
         check_family(family)
         res = args.resolution or 64
-        if res < 16:
-            raise UsageError(f"--resolution must be at least 16, got {res}")
+        if not 16 <= res <= GRID_LIMIT:
+            raise UsageError(f"--resolution must be between 16 and {GRID_LIMIT}, got {res}")
         if robots_for_case is not None:
             from lhd.planning.problems import sample_case
             prob = sample_case(family, args.variant, robots_for_case, args.seed, res)
@@ -148,7 +176,7 @@ def _problem(args, cfg: PlannerConfig) -> Problem:
 def _summary(plan) -> str:
     from lhd.evaluation.metrics import path_lengths
     rows = [f"{'robot':>5}  {'task':<34} {'ok':<3} {'length m':>8}  reason"]
-    for r, length in zip(plan.robots, path_lengths(plan.positions())):
+    for r, length in zip(plan.robots, path_lengths(plan.positions(), plan.workspace.metres_per_unit)):
         rows.append(f"{r.robot:>5}  {r.task[:34]:<34} {'yes' if r.success else 'NO':<3} {length:8.2f}  "
                     f"{'; '.join(r.reasons)}")
     t = plan.timings
@@ -221,6 +249,7 @@ def _make_planner(args, cfg, problem: Problem):
 def cmd_plan(args) -> int:
     cfg = _config(args)
     problem = _problem(args, cfg)
+    cfg = _scene_config(args, cfg, problem.scene)
     planner = _make_planner(args, cfg, problem)
     try:
         plan = planner.plan(problem, seed=args.seed)
@@ -239,6 +268,7 @@ def cmd_fields(args) -> int:
     import io
     cfg = _config(args)
     scene, _ = _load_scene(args)
+    cfg = _scene_config(args, cfg, scene)
     if args.goal_xy:
         task = Task(goal=_xy(args.goal_xy, "--goal-xy"))
     else:
@@ -262,7 +292,8 @@ def cmd_fields(args) -> int:
         buf = io.BytesIO()
         extra = {"reachable": f.reachable[0]} if f.reachable is not None else {"predicted_obstacles": f.obstacles}
         np.savez_compressed(buf, sigma=f.sigma, score=score, mask=scene.mask, inflated=blocked,
-                            sources=f.sources[0], extent=np.array([-1.0, 1.0, -1.0, 1.0]), **extra)
+                            sources=f.sources[0], extent=np.array(scene.workspace.extent),
+                            metres_per_unit=scene.metres_per_unit, origin_m=np.array(scene.origin_m), **extra)
         atomic_write_bytes(args.npz, buf.getvalue())
     print(f"wrote {args.out}" + (f" and {args.npz}" if args.npz else ""))
     return 0

@@ -20,7 +20,7 @@ from lhd.heat.oracle import OracleFieldProvider
 from lhd.planning.interface import Plan, Problem
 from lhd.planning.sampler import LangevinSampler, SampleResult, annealed_langevin
 from lhd.planning.trajectory import Trajectory
-from lhd.planning.validation import check_start_clearance, check_starts, validate_plan
+from lhd.planning.validation import check_problem, check_start_clearance, validate_plan
 from lhd.scenes.scene import Scene
 
 
@@ -41,7 +41,7 @@ class HeatDiffusionPlanner:
     def plan(self, problem: Problem, seed: int = 0) -> Plan:
         robot, sampler_cfg = self.config.robot, self.config.sampler
         t0 = time.perf_counter()
-        check_starts(problem, robot.radius, robot.safe_distance)
+        check_problem(problem, robot)
         fields = self.provider.fields(problem.scene, problem.tasks)
         t1 = time.perf_counter()
         sampler = LangevinSampler(fields.score, fields.sigma, fields.target_of_robot, sampler_cfg, robot,

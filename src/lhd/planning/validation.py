@@ -19,13 +19,13 @@ stands, with status NOT_VALIDATED.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import ndimage
 
 from lhd.config import RobotConfig
-from lhd.geometry.grid import nearest_free_cell, world_to_grid
+from lhd.geometry.grid import cell_centres, grid_to_world, nearest_free_cell, world_to_grid
 from lhd.planning.interface import Problem, ProblemError, RobotResult, RobotStatus
 from lhd.planning.trajectory import Trajectory
 from lhd.scenes.geometry import inflate_mask
@@ -66,6 +66,90 @@ def check_starts(problem: Problem, radius: float, d_safe: float) -> None:
         if d[i, j] < d_safe:
             raise ProblemError(f"starts of robots {min(i, j)} and {max(i, j)} are {d[i, j]:.3f} apart, "
                                f"closer than d_safe = {d_safe}")
+
+
+def check_point_goals(problem: Problem, robot: RobotConfig) -> None:
+    """Raise ProblemError naming the first goal given as a point that lies outside the workspace, on or
+    closer than r to an obstacle, or closer than d_safe to another robot's point goal."""
+    idx = [i for i, t in enumerate(problem.tasks) if t.goal is not None]
+    if not idx:
+        return
+    goals = np.array([problem.tasks[i].goal for i in idx], dtype=float)
+    ws, scene = problem.scene.workspace, problem.scene
+    for k in np.flatnonzero(~ws.contains(goals)):
+        raise ProblemError(f"goal of robot {idx[k]} ({goals[k, 0]:.3f}, {goals[k, 1]:.3f}) is outside the workspace")
+    if scene.has_geometry:
+        c = scene.clearance(goals)
+        for k in np.flatnonzero(c < robot.radius):
+            raise ProblemError(f"goal of robot {idx[k]} ({goals[k, 0]:.3f}, {goals[k, 1]:.3f}) is inside an obstacle "
+                               f"or the border (clearance {c[k]:.3f} < robot radius {robot.radius})")
+    if len(goals) > 1:
+        d = np.linalg.norm(goals[:, None] - goals[None], axis=-1) + np.diag(np.full(len(goals), np.inf))
+        a, b = np.unravel_index(np.argmin(d), d.shape)
+        if d[a, b] < robot.safe_distance:
+            raise ProblemError(f"goals of robots {idx[min(a, b)]} and {idx[max(a, b)]} are {d[a, b]:.3f} apart, "
+                               f"closer than d_safe = {robot.safe_distance}: both cannot stand there")
+
+
+def check_problem(problem: Problem, robot: RobotConfig) -> None:
+    """Everything that can be known before planning, each a ProblemError of one line: the starts
+    (check_starts), goals given as points (check_point_goals) and, where the scene has geometry,
+    that each robot's disc can reach an instance of its goal (check_reachable)."""
+    check_starts(problem, robot.radius, robot.safe_distance)
+    check_point_goals(problem, robot)
+    if problem.scene.has_geometry:
+        check_reachable(problem, robot)
+
+
+def check_reachable(problem: Problem, robot: RobotConfig) -> None:
+    """Raise ProblemError for the first robot whose start is connected to no goal candidate for a robot
+    of this radius, naming the narrowest passage on its widest way and the largest radius that passes."""
+    for i in range(problem.num_robots):
+        cands = goal_candidates(problem, i)
+        if len(cands) and not connected_goals(problem.scene, problem.starts[i], cands, robot).any():
+            raise ProblemError(f"robot {i} ({problem.tasks[i].label}) cannot reach its goal: "
+                               + widest_way(problem.scene, problem.starts[i], cands, robot))
+
+
+def widest_way(scene: Scene, start: np.ndarray, goals: np.ndarray, robot: RobotConfig) -> str:
+    """Where the way from start (2,) to the nearest-connected of goals (k, 2) is narrowest, in words:
+    the bottleneck rho* = max over 4-connected grid paths of the least cell-centre clearance on them
+    (a robot passes where its inflation r + margin < rho*), found by bisection over thresholds."""
+    shape = scene.shape
+    clr = scene.clearance(cell_centres(shape))
+    cells = np.clip(np.round(world_to_grid(np.vstack([start[None], goals]), shape)).astype(int), 0, np.array(shape) - 1)
+    s, g = tuple(cells[0]), [tuple(c) for c in cells[1:]]
+
+    def joined(rho: float) -> np.ndarray | None:
+        labels, _ = ndimage.label(clr >= rho)
+        hit = [labels[c] for c in g if labels[s] and labels[c] == labels[s]]
+        return (labels == labels[s]) if hit else None
+
+    values = np.unique(clr[clr > 0])
+    lo, hi = 0, len(values) - 1
+    if not len(values) or joined(values[0]) is None:
+        return "no free path connects its start to any of its goals"
+    while lo < hi:                                   # the largest threshold that still joins them
+        mid = (lo + hi + 1) // 2
+        lo, hi = (mid, hi) if joined(values[mid]) is not None else (lo, mid - 1)
+    rho = values[lo]
+    region = joined(rho)
+    at = np.argwhere(region & (clr == rho))[0]
+    where = scene.workspace.to_metres(grid_to_world(at, shape))
+    m = scene.metres_per_unit
+    r_max = largest_radius(rho, robot)
+    return (f"its widest way narrows to {2 * rho * m:.2f} m at ({where[0]:.2f}, {where[1]:.2f}) m, closed by this "
+            f"robot's insulators ({robot.inflation * m:.3f} m: radius {robot.radius * m:.3f} m + heat margin); "
+            f"a radius below {r_max * m:.3f} m would pass")
+
+
+def largest_radius(rho: float, robot: RobotConfig) -> float:
+    """The largest radius whose inflation (radius + its heat margin) stays below rho (units)."""
+    lo, hi = 0.0, rho
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if replace(robot, radius=max(mid, 1e-12)).inflation < rho else (lo, mid)
+    return lo
 
 
 # -- collisions --------------------------------------------------------------------------------

@@ -17,9 +17,6 @@ from lhd.planning.trajectory import resample_uniform  # noqa: E402
 from lhd.geometry.grid import cell_centres  # noqa: E402
 from lhd.scenes.scene import Scene  # noqa: E402
 
-EXTENT = (-1, 1, -1, 1)
-
-
 def _colours(n: int):
     cmap = plt.get_cmap("tab10" if n <= 10 else "hsv")
     return [cmap(i if n <= 10 else i / n) for i in range(n)]
@@ -32,13 +29,20 @@ def _save(fig, path: str | Path, dpi: int = 120) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def _figsize(scene: Scene, side: float) -> tuple[float, float]:
+    """(width, height) inches of a figure whose longer side is `side`, in the workspace's aspect."""
+    ws = scene.workspace
+    return side * ws.half_width, side * ws.half_height + 0.4
+
+
 def _base(ax, scene: Scene) -> None:
-    ax.imshow(scene.image, extent=EXTENT, origin="upper", interpolation="nearest")
+    ax.imshow(scene.image, extent=scene.workspace.extent, origin="upper", interpolation="nearest")
     for b in scene.boxes:
         x0, y0, x1, y1 = b.bounds
         ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="k", lw=0.6, alpha=0.6))
-    ax.set_xlim(-1, 1)
-    ax.set_ylim(-1, 1)
+    xmin, xmax, ymin, ymax = scene.workspace.extent
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal")
     ax.set_xticks([])
     ax.set_yticks([])
@@ -46,7 +50,7 @@ def _base(ax, scene: Scene) -> None:
 
 def plot_plan(scene: Scene, plan: Plan, path: str | Path, radius: float = 0.05) -> None:
     """Map, trajectories, start dots and goal markers; failed robots dashed."""
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig, ax = plt.subplots(figsize=_figsize(scene, 6))
     _base(ax, scene)
     cols = _colours(plan.num_robots)
     for r, c in zip(plan.robots, cols):
@@ -70,7 +74,7 @@ def animate_plan(scene: Scene, plan: Plan, path: str | Path, radius: float = 0.0
     t, p = resample_uniform(times, pos, dt)
     cols = _colours(plan.num_robots)
     images = []
-    fig, ax = plt.subplots(figsize=(4, 4))
+    fig, ax = plt.subplots(figsize=_figsize(scene, 4))
     for k in range(len(t)):
         ax.clear()
         _base(ax, scene)
@@ -98,16 +102,18 @@ def plot_fields(scene: Scene, sigma: np.ndarray, score: np.ndarray, levels, path
     score (L, H, W, 2) units^-1 for one instruction.
     """
     levels = list(levels)
-    fig, axes = plt.subplots(1, len(levels), figsize=(4 * len(levels), 4.2))
+    w, h = _figsize(scene, 4)
+    fig, axes = plt.subplots(1, len(levels), figsize=(w * len(levels), h))
     axes = np.atleast_1d(axes)
     c = cell_centres(score.shape[1:3])
     for ax, lvl in zip(axes, levels):
         s = score[lvl]
         mag = np.linalg.norm(s, axis=-1)
         _base(ax, scene)
-        ax.imshow(np.log10(mag * sigma[lvl] + 1e-6), extent=EXTENT, origin="upper", cmap="magma", alpha=0.55)
+        extent = scene.workspace.extent
+        ax.imshow(np.log10(mag * sigma[lvl] + 1e-6), extent=extent, origin="upper", cmap="magma", alpha=0.55)
         if insulated is not None:
-            ax.imshow(np.ma.masked_where(~insulated, insulated), extent=EXTENT, origin="upper", cmap="gray",
+            ax.imshow(np.ma.masked_where(~insulated, insulated), extent=extent, origin="upper", cmap="gray",
                       alpha=0.35, vmin=0, vmax=1)
         n = s / np.maximum(mag[..., None], 1e-12)
         sl = (slice(None, None, stride), slice(None, None, stride))
