@@ -41,6 +41,8 @@ class RobotConfig:
     radius: float = 0.05          # robot disk radius r (units)
     d_safe: float | None = None   # minimum centre distance between robots; None -> 2 r
     heat_margin: float | None = None  # insulators are inflated by radius + heat_margin; None -> min(0.03, 0.6 r)
+    inflation_cap: float | None = None  # ... but by at most max(r, this) (units): on a grid map 0.45 cell, so that
+                                        # every one-cell passage a robot of r < cell / 2 fits through stays open
 
     @property
     def safe_distance(self) -> float:
@@ -49,13 +51,15 @@ class RobotConfig:
     @property
     def inflation(self) -> float:
         margin = min(0.03, 0.6 * self.radius) if self.heat_margin is None else self.heat_margin
-        return self.radius + margin
+        if self.inflation_cap is None:
+            return self.radius + margin
+        return min(self.radius + margin, max(self.radius, self.inflation_cap))
 
     def validate(self) -> "RobotConfig":
         if isinstance(self.radius, (int, float)) and not self.radius > 0:
             raise ConfigError(f"robot radius must be positive, got {self.radius}")
-        return _check(self, positive=("radius", "d_safe"), non_negative=("heat_margin",),
-                      optional=("d_safe", "heat_margin"))
+        return _check(self, positive=("radius", "d_safe", "inflation_cap"), non_negative=("heat_margin",),
+                      optional=("d_safe", "heat_margin", "inflation_cap"))
 
 
 @dataclass(frozen=True)

@@ -75,6 +75,42 @@ def test_plan_movingai_with_scenario(tmp_path, capsys):
         assert r["goal"] == pytest.approx([-1 + (gx + 0.5) / 6, 1 - (gy + 0.5) / 6])
 
 
+def test_plan_a_wide_movingai_map_in_cells_and_metres(tmp_path, capsys):
+    """18 x 6 cells of 2 m, radius 0.3 cells: planned as it is (no padding), plan.json in metres."""
+    from tests.scenes.movingai_files import WIDE_AGENTS, wide_files
+    path, scen = wide_files(tmp_path)
+    code, out, err = run(["plan", "--movingai", str(path), "--scen", str(scen), "--robots", "2", "--cell-size", "2",
+                          "--robot-radius-cells", "0.3", "--out", str(tmp_path / "o"), "--no-gif", "--strict"], capsys)
+    assert code == 0, err + out
+    d = json.loads((tmp_path / "o" / "plan.json").read_text())
+    assert d["workspace"]["size_m"] == pytest.approx([36.0, 12.0])
+    for r, (sx, sy, gx, gy) in zip(d["robots"], WIDE_AGENTS):      # cell centres in metres, y up from the bottom
+        assert r["start_m"] == pytest.approx([2 * (sx + 0.5), 2 * (6 - sy - 0.5)], abs=1e-5)
+        assert r["goal_m"] == pytest.approx([2 * (gx + 0.5), 2 * (6 - gy - 0.5)], abs=1e-5)
+    assert d["info"]["config"]["robot"]["radius"] == pytest.approx(0.3 * 2 / 18)
+
+
+def test_movingai_bad_inputs_exit_2_with_one_line_before_planning(tmp_path, capsys):
+    from tests.scenes.movingai_files import map_text, wide_files
+    path, _ = wide_files(tmp_path)
+    out = str(tmp_path / "o")
+    # the door of the wide map is one cell: a robot of 0.6 cells does not fit; the line names it
+    code, _, err = run(["plan", "--movingai", str(path), "--starts", "-0.7,0.0", "--goals-xy", "0.7,0.0",
+                        "--robot-radius-cells", "0.6", "--out", out, "--no-gif"], capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    assert "cannot reach its goal" in err and "narrows to 1.00 m at (8.50, 2.50) m" in err
+    assert "a radius below 0.500 m would pass" in err                # the door is one 1 m cell
+    # a goal on the wall
+    code, _, err = run(["plan", "--movingai", str(path), "--starts", "-0.7,0.0", "--goals-xy", "-0.05,0.2",
+                        "--out", out, "--no-gif"], capsys)
+    assert code == 2 and "goal of robot 0" in err and "inside an obstacle" in err and err.count("\n") == 1
+    big = tmp_path / "big.map"
+    big.write_text(map_text(["." * 513] * 3))
+    code, _, err = run(["plan", "--movingai", str(big), "--starts", "0,0", "--goals-xy", "0.5,0", "--out", out], capsys)
+    assert code == 2 and "larger than the heat grid's limit of 512" in err and err.count("\n") == 1
+    assert not (tmp_path / "o" / "plan.json").exists()
+
+
 def test_strict_exits_3_when_the_team_fails(tmp_path, capsys):
     # two robots sent to the one apple: both cannot stand on it (each one's goal is the apple itself)
     code, out, err = run(["plan", "--family", "empty", "--field", "oracle", "--starts", "-0.5,0", "0.5,0",

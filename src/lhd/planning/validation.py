@@ -133,8 +133,8 @@ def widest_way(scene: Scene, start: np.ndarray, goals: np.ndarray, robot: RobotC
         mid = (lo + hi + 1) // 2
         lo, hi = (mid, hi) if joined(values[mid]) is not None else (lo, mid - 1)
     rho = values[lo]
-    region = joined(rho)
-    at = np.argwhere(region & (clr == rho))[0]
+    narrow = np.argwhere(joined(rho) & (clr == rho))             # the cells where the widest way is narrowest
+    at = narrow[np.argmin(np.linalg.norm(narrow - narrow.mean(axis=0), axis=1))]
     where = scene.workspace.to_metres(grid_to_world(at, shape))
     m = scene.metres_per_unit
     r_max = largest_radius(rho, robot)

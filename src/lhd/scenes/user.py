@@ -175,20 +175,19 @@ def movingai_scene(path: str | Path, cells_per_cell: int | None = None, cell_siz
 def grid_map_config(cfg: PlannerConfig, map_shape: tuple[int, int], radius: float) -> PlannerConfig:
     """The planner's settings on a grid map of map_shape cells for a robot of `radius` units.
 
-    The heat margin adapts to the map's cell c (= 2 / max(H, W) units): the insulators are inflated
-    by r + margin with margin = min(0.03, 0.6 r) as on the paper's maps, but at most 0.45 c - r, so that
-    the inflation stays under half a cell and every one-cell passage a robot of radius r < c / 2 fits
-    through keeps its centre line free (with an odd number of grid cells per map cell, that line is a
-    chain of grid-cell centres). The sampler's lengths follow the cell: a step is at most 0.3 c (the
+    The heat margin adapts to the map's cell c (= 2 / max(H, W) units), not the grid to the margin (a
+    finer grid costs heat-solve time and would still lose a passage once r + margin reaches c / 2): the
+    insulators are inflated by r + margin with margin = min(0.03, 0.6 r) as on the paper's maps, but by
+    at most max(r, 0.45 c) (RobotConfig.inflation_cap), so that every one-cell passage a robot of radius
+    r < c / 2 fits through keeps its centre line free (with an odd number of grid cells per map cell,
+    that line is a chain of grid-cell centres). The sampler's lengths follow the cell: a step is at most 0.3 c (the
     paper maps' 0.02 when c is larger), the noise cap and the barrier gain shrink with it (the gain
     also with d_safe, so that the push at d_margin stays about one step), the step counts grow by the
     same factor, and the goal tolerance eps is at most half a cell. The pursuit floor acts only in the
     field's far tail (tail_pursuit): measured on room-32-32-4, robots otherwise orbit a level's mode near
     their goal (path / 8-connected shortest path, median of 10 agents: 1.51 -> 1.26)."""
     c = 2.0 / max(map_shape)
-    default = min(0.03, 0.6 * radius)
-    margin = default if radius >= 0.5 * c else max(0.0, min(default, 0.45 * c - radius))
-    robot = replace(cfg.robot, radius=radius, heat_margin=margin)
+    robot = replace(cfg.robot, radius=radius, inflation_cap=0.45 * c)
     sm = cfg.sampler
     scale = min(1.0, 0.3 * c / sm.max_step)
     d_safe = robot.safe_distance

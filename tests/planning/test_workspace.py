@@ -1,0 +1,65 @@
+"""Non-square scenes end to end: a generated 3:1 map through fields, planning, plots, plan.json and metrics."""
+import json
+
+import numpy as np
+import pytest
+
+from lhd.evaluation.metrics import plan_metrics
+from lhd.heat.oracle import OracleFieldProvider
+from lhd.planning.heat_planner import HeatDiffusionPlanner
+from lhd.planning.interface import Problem, ProblemError, Task
+from lhd.scenes.geometry import Box
+from lhd.scenes.objects import ObjectInstance
+from lhd.scenes.scene import Scene, make_scene
+from lhd.visualisation.plots import animate_plan, plot_fields, plot_plan
+
+
+@pytest.fixture(scope="module")
+def wide():
+    """A 3:1 corridor map, [-1, 1] x [-1/3, 1/3] units, 54 m x 18 m (metres_per_unit 27): a wall
+    across the middle with a door at its top end, an apple on the right and a pear on the left."""
+    walls = [Box(0.0, -0.12, 0.08, 0.44)]                    # y in [-0.34, 0.1]: the door is y > 0.1
+    objects = (ObjectInstance("apple", 0.7, 0.0), ObjectInstance("pear", -0.7, 0.1))
+    scene = make_scene(walls, (32, 96), objects, "wide")
+    return Scene(scene.name, scene.shape, scene.boxes, scene.objects, scene.image, metres_per_unit=27.0,
+                 origin_m=(27.0, 9.0))
+
+
+def test_the_workspace_of_a_3_to_1_grid(wide):
+    ws = wide.workspace
+    assert ws.extent == pytest.approx((-1.0, 1.0, -1 / 3, 1 / 3)) and ws.size_m == pytest.approx((54.0, 18.0))
+    assert wide.clearance(np.array([[0.0, 1 / 3 - 0.01]]))[0] == pytest.approx(0.01)   # the top border is at 1/3
+    f = OracleFieldProvider().fields(wide, [Task(instruction="go to the apple")])
+    assert f.score.shape[2:4] == (32, 96) and f.reachable[0].sum() > 0.5 * (~f.insulated).sum()
+
+
+def test_plan_through_the_door_with_metres_in_plan_json(wide, tmp_path):
+    problem = Problem.from_instructions(wide, [[-0.7, -0.15], [0.7, -0.2]], ["go to the apple", "go to the pear"])
+    plan = HeatDiffusionPlanner().plan(problem, seed=0)
+    assert plan.success, [r.reasons for r in plan.robots]
+    for r in plan.robots:                                   # each went through the door, y > 0.1, at x = 0
+        crossing = r.waypoints[np.argmin(np.abs(r.waypoints[:, 1])), 2]
+        assert crossing > 0.1
+    d = json.loads(json.dumps(plan.to_dict()))
+    assert d["workspace"]["size_m"] == [54.0, 18.0] and d["workspace"]["metres_per_unit"] == 27.0
+    wp, wp_m = np.array(d["robots"][0]["waypoints"]), np.array(d["robots"][0]["waypoints_m"])
+    np.testing.assert_allclose(wp_m[:, 1:], 27.0 * wp[:, 1:] + [27.0, 9.0], atol=3e-5)   # both rounded to 1e-6
+    np.testing.assert_allclose(d["robots"][0]["start_m"], [27.0 * -0.7 + 27.0, 27.0 * -0.15 + 9.0])
+    m = plan_metrics(wide, plan)
+    assert m["path_length_m"] == pytest.approx(27.0 * np.mean(
+        [np.linalg.norm(np.diff(r.waypoints[:, 1:], axis=0), axis=1).sum() for r in plan.robots]))
+    assert 0 < m["min_obstacle_distance_m"] < 27 / 3
+    plot_plan(wide, plan, tmp_path / "plan.png")
+    animate_plan(wide, plan, tmp_path / "plan.gif", frames=4)
+    f = OracleFieldProvider().fields(wide, [Task(instruction="go to the apple")])
+    plot_fields(wide, f.sigma, f.score[:, 0], [0, 10], tmp_path / "fields.png", f.insulated)
+    from PIL import Image
+    w, h = Image.open(tmp_path / "plan.png").size
+    assert w > 2 * h                                        # drawn in the map's aspect
+    assert (tmp_path / "plan.gif").stat().st_size > 0 and (tmp_path / "fields.png").stat().st_size > 0
+
+
+def test_a_start_outside_the_rectangle_is_refused(wide):
+    problem = Problem.from_instructions(wide, [[0.5, 0.5]], ["go to the apple"])   # y = 0.5 > 1/3
+    with pytest.raises(ProblemError, match=r"outside the workspace \[-1, 1\] x \[-0.333333, 0.333333\]"):
+        HeatDiffusionPlanner().plan(problem)
