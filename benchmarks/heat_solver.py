@@ -10,11 +10,17 @@ Errors against the reference: relative L1 error of u (max over levels) and the
 u-weighted relative error of the score grad log u where u > 1e-8 max u (mean over levels).
 
     python benchmarks/heat_solver.py [--family room --variant 3 --repeats 20]
+    python benchmarks/heat_solver.py --sizes 64 128 256 512    # time and memory by grid size
+
+--sizes: the same map rasterised at each size, each in a fresh process (so its peak resident memory
+is its own): the solver's set-up (insulators, factorisations), the first solve (which binds the
+per-level programs), the median of warm solves of one source set, and the process's peak memory.
 """
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.sparse.linalg import expm_multiply
@@ -60,13 +66,51 @@ def timed(fn, repeats: int) -> float:
     return float(np.median(best))
 
 
+def size_row(family: str, variant: int, n: int, repeats: int) -> dict:
+    """Timings (s) and peak memory (GB) of the solver on an n x n grid of the map (this process)."""
+    import resource
+    scene = benchmark_scene(family, variant, resolution=n)
+    cfg = HeatConfig()
+    times = HeatSchedule.from_config(cfg).times
+    ins = inflate_mask(scene.mask, scene.bounds, RobotConfig().inflation)
+    u0 = splat_sources(np.array([o.position for o in scene.instances("apple")]), ins)[None]
+    t0 = time.perf_counter()
+    solver = SplitHeatSolver(ins, *cell_size(scene.shape), cfg)
+    t1 = time.perf_counter()
+    solver.solve(u0, times)
+    t2 = time.perf_counter()
+    warm = timed(lambda: solver.solve(u0, times), repeats)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6          # kB -> GB (Linux)
+    return {"n": n, "setup": t1 - t0, "first": t2 - t1, "warm": warm, "peak_gb": peak}
+
+
+def size_table(family: str, variant: int, sizes: list[int], repeats: int) -> None:
+    import json
+    import subprocess
+    import sys
+    print(f"map {family}-{variant}, one source set ('go to the apple'), {HeatConfig().num_levels} levels; "
+          f"each size in its own process")
+    print("| grid | set-up s | first solve s | warm solve s (median of {0}) | peak memory GB |".format(repeats))
+    print("|---|---|---|---|---|")
+    for n in sizes:
+        code = (f"import json, sys; sys.path.insert(0, {str(Path(__file__).resolve().parent)!r}); "
+                f"from heat_solver import size_row; print(json.dumps(size_row({family!r}, {variant}, {n}, {repeats})))")
+        r = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                      check=True).stdout.splitlines()[-1])
+        print(f"| {n} x {n} | {r['setup']:.3f} | {r['first']:.3f} | {r['warm']:.3f} | {r['peak_gb']:.2f} |", flush=True)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--family", default="room")
     p.add_argument("--variant", type=int, default=3)
     p.add_argument("--repeats", type=int, default=20, help="timed solves of ours per round")
     p.add_argument("--rounds", type=int, default=7, help="interleaved rounds (explicit once, ours --repeats times)")
+    p.add_argument("--sizes", type=int, nargs="+", default=None, help="time and memory at these grid sizes instead")
     args = p.parse_args()
+    if args.sizes:
+        size_table(args.family, args.variant, args.sizes, min(args.repeats, 5))
+        return
     scene = benchmark_scene(args.family, args.variant)
     cfg = HeatConfig()
     times = HeatSchedule.from_config(cfg).times

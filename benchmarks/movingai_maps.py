@@ -30,6 +30,7 @@ from common import Progress  # noqa: E402
 
 from lhd.config import PlannerConfig  # noqa: E402
 from lhd.evaluation.metrics import path_lengths  # noqa: E402
+from lhd.geometry.grid import grid_to_world  # noqa: E402
 from lhd.io import atomic_write_text  # noqa: E402
 from lhd.planning.heat_planner import HeatDiffusionPlanner  # noqa: E402
 from lhd.planning.interface import Problem  # noqa: E402
@@ -100,6 +101,13 @@ def map_row(map_path: Path, agents: int, plans: int, radius_cells: float, prog: 
     cfg = grid_map_config(PlannerConfig(), blocked.shape, radius_cells * 2.0 / max(blocked.shape))
     ours = connected_robots(Problem.from_goals(scene, starts, goals), cfg.robot)
     bfs = np.array([bfs_connected(blocked, (sy, sx), (gy, gx)) for sx, sy, gx, gy in cells])
+    # the scenarios connect every agent; random pairs of free cells also test cut-off ones
+    free = np.argwhere(~blocked)
+    rng = np.random.default_rng(0)
+    pairs = free[rng.integers(0, len(free), (n, 2))]                                   # (n, 2, (row, col))
+    centres = grid_to_world(pairs.astype(float), blocked.shape)
+    ours_r = connected_robots(Problem.from_goals(scene, centres[:, 0], centres[:, 1]), cfg.robot)
+    bfs_r = np.array([bfs_connected(blocked, tuple(a), tuple(b)) for a, b in pairs])
     planner = HeatDiffusionPlanner(config=cfg)
     planner.provider.warm_up(scene)
     ok, ratio, secs = [], [], []
@@ -116,6 +124,7 @@ def map_row(map_path: Path, agents: int, plans: int, radius_cells: float, prog: 
         prog.step(f"{map_path.stem} agent {i}")
     return {"map": map_path.stem, "size": f"{blocked.shape[1]}x{blocked.shape[0]}", "grid": f"{scene.shape[1]}x{scene.shape[0]}",
             "agents": n, "agree": int((ours == bfs).sum()), "connected": int(bfs.sum()),
+            "pairs_agree": int((ours_r == bfs_r).sum()), "pairs_connected": int(bfs_r.sum()),
             "plans": len(ok), "success": int(sum(ok)), "ratio_median": float(np.median(ratio)) if ratio else float("nan"),
             "ratio_max": float(np.max(ratio)) if ratio else float("nan"), "time_median": float(np.median(secs))}
 
@@ -135,11 +144,13 @@ def main() -> None:
     rows = [map_row(m, args.agents, args.plans, args.radius_cells, prog) for m in maps]
     lines = [f"radius {args.radius_cells} cells, cell 1 m, oracle field; connectivity: first {args.agents} agents of "
              f"random-1 vs 4-connected BFS on the .map; plans: first {args.plans} agents, one robot each",
-             "", "| map | cells | heat grid | agents | verdicts equal to BFS | connected (BFS) | plans | success | "
-             "length / 8-connected shortest (median, max) | median plan time s |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "", "| map | cells | heat grid | agents | verdicts equal to BFS | connected (BFS) | random free-cell pairs: "
+             "equal to BFS, connected | plans | success | length / 8-connected shortest (median, max) | "
+             "median plan time s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['map']} | {r['size']} | {r['grid']} | {r['agents']} | {r['agree']}/{r['agents']} | "
-                     f"{r['connected']} | {r['plans']} | {r['success']}/{r['plans']} | {r['ratio_median']:.3f}, "
+                     f"{r['connected']} | {r['pairs_agree']}/{r['agents']}, {r['pairs_connected']} | "
+                     f"{r['plans']} | {r['success']}/{r['plans']} | {r['ratio_median']:.3f}, "
                      f"{r['ratio_max']:.3f} | {r['time_median']:.2f} |")
     text = "\n".join(lines)
     print(text)
