@@ -116,6 +116,8 @@ class SamplerConfig:
     obstacle_shield: bool = True  # hold back steps that would touch an obstacle (off: the validator will see it)
     pair_shield: bool = True      # hold back the lower-priority robot of a pair that would come closer than d_safe
     tail_pursuit: bool = False    # the pursuit floor only in the field's far tail, sigma^2 |s| > tail_ratio sigma
+    anneal_field: bool = True     # the drift reads the level's field (Eq. 3); False: always the smallest level's
+                                  # (Varadhan: its direction is the geodesic one), the schedule then sets the noise
     tail_ratio: float = 0.5       # ... (near the level's mode the drift is Gaussian; a floor there makes robots orbit it)
 
     def validate(self) -> "SamplerConfig":

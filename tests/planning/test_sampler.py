@@ -141,3 +141,22 @@ def test_switching_a_shield_off_lets_the_validator_see_the_collision():
 def test_schedule_walks_the_levels_down_then_settles_at_the_smallest():
     cfg = SamplerConfig(steps_per_level=2, settle_steps=3)
     assert level_schedule(3, cfg) == [2, 2, 1, 1, 0, 0, 0, 0, 0]
+
+
+def test_without_annealing_each_robot_reads_the_smallest_level_its_heat_has_reached():
+    """anneal_field=False: the drift reads level 0 unless its heat has not reached the robot
+    (sigma^2 |s| below REACHED, where the solver's tail floors u), then the next level up."""
+    from lhd.planning.sampler import REACHED
+    sigma = np.array([0.05, 0.2, 0.5])
+    score = np.zeros((3, 1, 16, 16, 2))
+    score[1, ..., 0] = 1.0                     # level 1: a field along +x everywhere
+    score[2, ..., 1] = 1.0                     # level 2: along +y
+    score[0, :, :8, :, 0] = -30.0              # level 0 reaches only the top half (rows 0..7), along -x
+    sampler = LangevinSampler(score, sigma, np.zeros(2, int), SamplerConfig(anneal_field=False), RobotConfig(), OPEN)
+    x = np.array([[0.1, 0.5], [0.1, -0.5]])                 # top half, bottom half
+    level, s = sampler.reached_field(sampler.state_at(x).readout)
+    assert list(level) == [0, 1] and s[0, 0] < 0 < s[1, 0]
+    assert 30.0 * 0.05 ** 2 > REACHED > 0.0
+    out = sampler.step(sampler.state_at(x), 2, np.random.default_rng(0))   # at level 2 yet no robot goes +y
+    assert out.state.x[0, 0] < x[0, 0] and out.state.x[1, 0] > x[1, 0]
+    assert np.all(np.abs(out.state.x[:, 1] - x[:, 1]) < 0.01)

@@ -204,6 +204,9 @@ def _off_diagonal(n: int) -> np.ndarray:
     return a
 
 
+REACHED = 1e-6       # units: below this sigma^2 |s| a level's heat has not reached a robot (reached_field)
+
+
 # -- the stepper -------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class SamplerState:
@@ -253,6 +256,20 @@ class LangevinSampler:
             return at_minimum
         return at_minimum & self.region[idx + self.offset[:, None]].any(axis=1)
 
+    def reached_field(self, readout: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(level (N,), score (N, 2)): for each robot the smallest level whose heat has reached it,
+        sigma_l^2 |s_l| >= REACHED (units; the solver's tail floors u far out, and s = 0 there)."""
+        level = np.zeros(len(self.offset), dtype=int)
+        s = read(self.flat[0], self.offset, *readout)
+        for lvl in range(1, len(self.sigma)):
+            low = norm(s) * self.sigma[level] ** 2 < REACHED
+            if not low.any():
+                break
+            idx, wts = readout
+            s[low] = read(self.flat[lvl], self.offset[low], idx[low], wts[low])
+            level[low] = lvl
+        return level, s
+
     def state_at(self, x: np.ndarray, stall: np.ndarray | None = None,
                  retreat: np.ndarray | None = None) -> SamplerState:
         readout = bilinear_weights(x, self.shape)
@@ -269,13 +286,18 @@ class LangevinSampler:
         """Eq. 3 at level `level` (index into sigma) as its stages (module docstring)."""
         cfg, x, arrived = self.cfg, state.x, state.arrived
         alpha = cfg.step_scale * self.sigma[level]                                    # alpha_t = c sigma_t
-        s = read(self.flat[level], self.offset, *state.readout)                       # s(x, t)
+        if cfg.anneal_field:
+            field_level = np.full(len(x), level)
+            s = read(self.flat[level], self.offset, *state.readout)                   # s(x, t)
+        else:
+            field_level, s = self.reached_field(state.readout)
+        sig = self.sigma[field_level][:, None]
         floor = np.where(arrived, 0.0, cfg.pursuit * cfg.max_step)
         if cfg.tail_pursuit:                     # near the level's mode the drift is Gaussian: no floor
-            floor = np.where(norm(s) * self.sigma[level] ** 2 > cfg.tail_ratio * self.sigma[level], floor, 0.0)
+            floor = np.where(norm(s) * sig[:, 0] ** 2 > cfg.tail_ratio * sig[:, 0], floor, 0.0)
         s = np.where((state.retreat > 0)[:, None], -s, s)
         max_step = cfg.max_step if cfg.trust_region else np.inf
-        drift = langevin_drift(s, alpha, max_step, floor)
+        drift = langevin_drift(s, cfg.step_scale * sig, max_step, floor)
         rank = priority_rank(arrived)
         sep = separations(x)
         push, turn = interaction_displacement(x, rank, self.d_margin, cfg.barrier_gain, cfg.yield_weight,

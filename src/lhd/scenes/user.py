@@ -183,9 +183,13 @@ def grid_map_config(cfg: PlannerConfig, map_shape: tuple[int, int], radius: floa
     that line is a chain of grid-cell centres). The sampler's lengths follow the cell: a step is at most 0.3 c (the
     paper maps' 0.02 when c is larger), the noise cap and the barrier gain shrink with it (the gain
     also with d_safe, so that the push at d_margin stays about one step), the step counts grow by the
-    same factor, and the goal tolerance eps is at most half a cell. The pursuit floor acts only in the
-    field's far tail (tail_pursuit): measured on room-32-32-4, robots otherwise orbit a level's mode near
-    their goal (path / 8-connected shortest path, median of 10 agents: 1.51 -> 1.26)."""
+    same factor, and the goal tolerance eps is at most half a cell. The drift reads the smallest
+    level's field at every step (anneal_field=False: by Varadhan's formula its direction is the
+    geodesic one, and the implicit solver's tail reaches the whole free space), and the pursuit floor
+    acts only in its far tail (tail_pursuit). Measured on room-32-32-4 (path / 8-connected shortest
+    path, median of 10 single-robot agents): the paper's annealed drift 1.51 (robots walk to each
+    level's mode, which walls displace from the goal, and orbit it), with tail_pursuit 1.26, with
+    both 0.99; not the paper's Algorithm 1 (the schedule then sets only the noise)."""
     c = 2.0 / max(map_shape)
     robot = replace(cfg.robot, radius=radius, inflation_cap=0.45 * c)
     sm = cfg.sampler
@@ -195,7 +199,7 @@ def grid_map_config(cfg: PlannerConfig, map_shape: tuple[int, int], radius: floa
                       barrier_gain=sm.barrier_gain * scale * min(1.0, d_safe / RobotConfig().safe_distance),
                       steps_per_level=int(np.ceil(sm.steps_per_level / scale)),
                       settle_steps=int(np.ceil(sm.settle_steps / scale)), goal_eps=min(sm.goal_eps, 0.5 * c),
-                      tail_pursuit=True)
+                      tail_pursuit=True, anneal_field=False)
     return replace(cfg, robot=robot, sampler=sampler).validate()
 
 
