@@ -151,7 +151,7 @@ def main() -> None:
         lines.append(f"| {r['map']} | {r['size']} | {r['grid']} | {r['agents']} | {r['agree']}/{r['agents']} | "
                      f"{r['connected']} | {r['pairs_agree']}/{r['agents']}, {r['pairs_connected']} | "
                      f"{r['plans']} | {r['success']}/{r['plans']} | {r['ratio_median']:.3f}, "
-                     f"{r['ratio_max']:.3f} | {r['time_median']:.2f} |")
+                     f"{r['ratio_max']:.4f} | {r['time_median']:.2f} |")
     text = "\n".join(lines)
     print(text)
     atomic_write_text(Path(args.out) / "movingai_maps.md", text + "\n")
