@@ -216,3 +216,33 @@ def test_table4_renders_each_layout_in_every_style(tmp_path, capsys):
     assert "| 3 robots, lhd-oracle | 1.00 | 1.00 | 1.00 | 1.00 | 1.00 |" in (tmp_path / "table4.md").read_text()
     assert main(["bench", "table4", "--checkpoint", str(tmp_path / "nope"), "--out", str(tmp_path)]) == 2
     assert "is not a folder" in capsys.readouterr().err
+
+
+def test_reachability_sealed_apple_lhd_reaches_the_open_one_nearest_goal_baseline_does_not(tmp_path):
+    from lhd.config import RobotConfig
+    from lhd.planning.problems import reachability_case
+    from lhd.planning.validation import connected_goals
+    problem = reachability_case("drop_region", 3, 0)
+    sealed, open_ = (np.array(o.position) for o in problem.scene.objects[:2])
+    assert [o.kind for o in problem.scene.objects[:2]] == ["apple", "apple"]
+    assert connected_goals(problem.scene, problem.starts[0], np.stack([sealed, open_]), RobotConfig()).tolist() \
+        == [False, True]
+    assert main(["bench", "reachability", "--methods", "lhd-oracle,eecbs-true", "--robots", "3", "--cases", "4",
+                 "--cutoff", "8", "--out", str(tmp_path)]) == 0
+    rows = rows_of(tmp_path / "reachability.jsonl")
+    assert len(rows) == 8 and {r["family"] for r in rows} == {"drop_region", "conveyor", "room", "shelf"}
+    nearest = {r["case"]: r["sealed_nearest"] for r in rows}
+    assert nearest == {0: True, 1: True, 2: True, 3: False}          # trials 0-2: the baselines get the sealed apple
+    by = {(r["method"], r["case"]): r["robot_status"][0] for r in rows}
+    assert all(by[("lhd-oracle", t)] == "reached" for t in range(4))
+    assert [by[("eecbs-true", t)] == "reached" for t in range(4)] == [False, False, False, True]
+    md = (tmp_path / "reachability.md").read_text()
+    assert "sealed one in 3 of 4 problems" in md and "| lhd-oracle | 1.00 |" in md and "| eecbs-true | 0.25 |" in md
+    assert (tmp_path / "reachability.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_robot0_counts_only_validated_arrivals_within_the_cutoff():
+    rows = [{"outcome": "ok", "robot_status": ["reached", "robot_collision"]},
+            {"outcome": "timeout", "robot_status": ["reached"]}, {"outcome": "crash"},
+            {"outcome": "ok", "robot_status": ["goal_not_reached"]}]
+    assert report.robot0_reached(rows) == 0.25 and np.isnan(report.robot0_reached([]))

@@ -2,7 +2,8 @@
 
     lhd bench table2 [--methods ...] [--families ...] [--robots ...] [--cases N] [--variants N]
                      [--quick] [--out DIR] [--workers N] [--shard I/N] [--cutoff S] [--eecbs PATH]
-    lhd bench table3 | table4 | ablation [the same options; table4: --checkpoint A,B]
+    lhd bench table3 | table4 | reachability | ablation [the same options; table4: --checkpoint A,B;
+                     reachability: --cases N trials per team size]
     lhd bench merge DIR... [--out DIR]
 
 Bad input: one line on stderr and exit status 2.
@@ -29,6 +30,8 @@ DEFAULTS = {   # experiment -> (methods, families, robots); --quick: robots, var
                "quick": {"robots": (15,), "variants": 1, "cases": 1}},
     "table4": {"methods": None, "families": None, "robots": (3, 6, 9), "variants": 50, "cases": 1,
                "quick": {"robots": (3,), "variants": 4}},
+    "reachability": {"methods": ("lhd", "eecbs-true", "ompl-rrtc-true", "ompl-prrt-true"), "families": None,
+                     "robots": (3, 6, 9), "cases": 50, "quick": {"cases": 4}},
     "ablation": {"methods": ("ablation",), "families": ("drop_region",), "robots": (6,),
                  "quick": {"methods": ("lhd-oracle/full", "lhd-oracle/no-heat-kernel-no-shield",
                                        "lhd-oracle/no-robot-coordination", "lhd-oracle/no-retreat"), "variants": 2, "cases": 1}},
@@ -36,6 +39,7 @@ DEFAULTS = {   # experiment -> (methods, families, robots); --quick: robots, var
 HELP = {"table2": "Table II: lhd against the baselines on the four families",
         "table3": "Table III: 15-30 robots over 9 shared instructions (learned field, current success rule)",
         "table4": "Table IV: visual shifts on unseen layouts, one row per --checkpoint A,B",
+        "reachability": "reachability: one of two apples sealed, lhd against the baselines given the nearest one",
         "ablation": "ablation: lhd with one sampler heuristic off, or on an obstacle-free Gaussian kernel"}
 
 
@@ -45,7 +49,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--families", nargs="+", default=None, help="default: all four (ablation: drop_region)")
     p.add_argument("--robots", nargs="+", type=int, default=None, help="team sizes")
     p.add_argument("--variants", type=int, default=None, help="variants per family, the first N (default 12)")
-    p.add_argument("--cases", type=int, default=None, help="random cases per variant (default 10)")
+    p.add_argument("--cases", type=int, default=None, help="random cases per variant (default 10; reachability: trials per team size, 50)")
     p.add_argument("--quick", action="store_true", help="a small subset for a first look (minutes)")
     p.add_argument("--out", default="bench-results", help="output folder (default bench-results)")
     p.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
@@ -58,7 +62,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
 
 
 def add_bench_parser(subparsers) -> argparse.ArgumentParser:
-    """Register `lhd bench` (table2, table3, ablation, merge) on an argparse subparsers object."""
+    """Register `lhd bench` (table2, table3, table4, reachability, ablation, merge) on an argparse subparsers object."""
     pb = subparsers.add_parser("bench", help="run the paper's benchmark tables (resumable; docs/bench.md)")
     exp = pb.add_subparsers(dest="experiment", required=True)
     for name in DEFAULTS:

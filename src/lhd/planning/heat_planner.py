@@ -20,7 +20,7 @@ from lhd.heat.oracle import OracleFieldProvider
 from lhd.planning.interface import Plan, Problem
 from lhd.planning.sampler import LangevinSampler, SampleResult, annealed_langevin
 from lhd.planning.trajectory import Trajectory
-from lhd.planning.validation import check_problem, check_start_clearance, validate_plan
+from lhd.planning.validation import check_problem, check_start_clearance, task_groups, tolerance, validate_plan
 from lhd.scenes.scene import Scene
 
 
@@ -44,8 +44,12 @@ class HeatDiffusionPlanner:
         check_problem(problem, robot)
         fields = self.provider.fields(problem.scene, problem.tasks)
         t1 = time.perf_counter()
+        groups = task_groups(problem)
+        reach = np.array([tolerance(groups, i, robot, sampler_cfg.goal_eps)[0] - 0.5 * sampler_cfg.goal_eps
+                          if (groups == groups[i]).sum() > 1
+                          else 0.0 for i in range(problem.num_robots)])
         sampler = LangevinSampler(fields.score, fields.sigma, fields.target_of_robot, sampler_cfg, robot,
-                                  self.shield_clearance(problem, fields), fields.goal_regions)
+                                  self.shield_clearance(problem, fields), fields.goal_regions, groups, reach)
         result, passes = self.sample(sampler, problem, np.random.default_rng(seed))
         t2 = time.perf_counter()
         trajectory = Trajectory.from_states(result.states, max_speed_units(sampler_cfg, problem.scene), result.arrived)

@@ -6,6 +6,9 @@ apart, goals pairwise > 0.15 apart. Room maps: each robot's goal lies in a
 quadrant adjacent to its start's (the SMD protocol), so it must use a door.
 Goals are goal objects of distinct kinds (instructions "go to the <kind>"); past
 the catalogue size, goals are given as coordinates.
+
+reachability_case: the paper's reachability test (two identical objects, one sealed in a walled
+pocket), used by `lhd bench reachability` and benchmarks/learned_planner.py.
 """
 from __future__ import annotations
 
@@ -14,9 +17,10 @@ import zlib
 import numpy as np
 
 from lhd.planning.interface import Problem, Task
-from lhd.scenes.families import random_boxes, variant_boxes, variant_params
+from lhd.scenes.families import NUM_VARIANTS, random_boxes, variant_boxes, variant_params
 from lhd.scenes.instructions import instruction
 from lhd.scenes.objects import CATALOGUE, ObjectInstance
+from lhd.scenes.pockets import sealed_layout
 from lhd.scenes.scene import make_scene, sample_free_points
 
 CLEARANCE, SEPARATION, EXTENT = 0.16, 0.15, 0.9
@@ -69,3 +73,26 @@ def case_on_boxes(boxes, num_robots: int, rng: np.random.Generator, resolution: 
         scene = make_scene(boxes, (resolution, resolution), (), name, seed=image_seed)
         tasks = tuple(Task(goal=(float(g[0]), float(g[1]))) for g in goals)
     return Problem(scene, starts, tasks)
+
+
+def reachability_case(family: str, n: int, trial: int) -> Problem:
+    """Variant trial % 12 of `family` with a pocket holding one apple (scene.objects[0]), a second
+    apple outside (objects[1]), and N - 1 other objects; robot 0: 'go to the apple', the others one
+    distinct object each. A draw in which a robot's start is cut off from its goal (the pocket can
+    close an aisle) is drawn again: the test is whether robots choose the reachable apple, on
+    problems that have one."""
+    from lhd.planning.validation import connected_robots
+    rng = np.random.default_rng([7, zlib.crc32(family.encode()), n, trial])
+    kinds = [k.name for k in CATALOGUE if k.name != "apple"]
+    for _ in range(20):
+        others = [kinds[i] for i in rng.permutation(len(kinds))[: n - 1]]
+        boxes, objects = sealed_layout(variant_boxes(family, trial % NUM_VARIANTS), "apple", others, rng)
+        scene = make_scene(boxes, (64, 64), objects, f"{family}-{trial % NUM_VARIANTS}-pocket", seed=trial)
+        goals = np.array([o.position for o in objects[1:]])
+        starts = sample_free_points(boxes, n, rng, CLEARANCE, SEPARATION, EXTENT, avoid=goals,
+                                    region=lambda p: np.max(np.abs(p - objects[0].position)) > 0.3)
+        tasks = [Task(instruction="go to the apple")] + [Task(instruction=f"go to the {k}") for k in others]
+        problem = Problem(scene, starts, tuple(tasks))
+        if connected_robots(problem).all():
+            return problem
+    raise RuntimeError(f"no connected reachability case for {family} trial {trial} in 20 draws")

@@ -91,14 +91,18 @@ def interaction_cost(x: np.ndarray, d_margin: float) -> float:
 
 def interaction_displacement(x: np.ndarray, rank: np.ndarray, d_margin: float, gain: float,
                              yield_weight: float, swirl: float,
-                             separation: tuple[np.ndarray, np.ndarray] | None = None
-                             ) -> tuple[np.ndarray, np.ndarray]:
+                             separation: tuple[np.ndarray, np.ndarray] | None = None,
+                             packing: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Displacements (N, 2) from -grad c_int: the push -gain grad c_int (units; each pair's part
     split by priority, the higher-priority robot taking yield_weight of it, 1/2 each at 0.5), and
     its `swirl` share turned to the right, so that two robots that meet head-on circle past each
-    other instead of stopping face to face. `separation`: separations(x) when the caller has it."""
+    other instead of stopping face to face. `separation`: separations(x) when the caller has it;
+    `packing` (N, N) bool: pairs left out (robots packing around their shared goal: the pair shield
+    alone keeps them d_safe apart)."""
     diff, d = separations(x) if separation is None else separation
     near = (d < d_margin) & _off_diagonal(len(x))
+    if packing is not None:
+        near &= ~packing
     if not near.any():
         return np.zeros_like(x), np.zeros_like(x)
     d = np.where(near, d, 1.0)
@@ -196,6 +200,25 @@ def deadlock_retreat(x: np.ndarray, new: np.ndarray, arrived: np.ndarray, rank: 
     return stall, retreat
 
 
+def contact_arrival(x: np.ndarray, arrived: np.ndarray, d_est: np.ndarray, group: np.ndarray, reach: np.ndarray,
+                    d_margin: float) -> np.ndarray:
+    """(N,) arrived, extended to the robots of a shared goal (reach (N,) > 0: their packing radius, units)
+    that stand within reach of their field's minimum (distance estimate d_est (N,)) and within d_margin
+    of an arrived robot of their group (N,): the spot beside it is theirs (repeated along chains)."""
+    cand = (reach > 0) & ~arrived & (d_est < reach)
+    if not cand.any():
+        return arrived
+    _, d = separations(x)
+    near_same = (d < d_margin) & (group[:, None] == group[None, :]) & _off_diagonal(len(x))
+    arrived = arrived.copy()
+    for _ in range(len(x)):
+        new = cand & ~arrived & (near_same & arrived[None, :]).any(axis=1)
+        if not new.any():
+            break
+        arrived |= new
+    return arrived
+
+
 @functools.lru_cache(maxsize=16)
 def _off_diagonal(n: int) -> np.ndarray:
     """(n, n) bool, False on the diagonal (read-only)."""
@@ -234,8 +257,12 @@ class LangevinSampler:
     """
 
     def __init__(self, score: np.ndarray, sigma: np.ndarray, target: np.ndarray, cfg: SamplerConfig,
-                 robot: RobotConfig, clearance: Clearance, goal_region: np.ndarray | None = None):
+                 robot: RobotConfig, clearance: Clearance, goal_region: np.ndarray | None = None,
+                 group: np.ndarray | None = None, reach: np.ndarray | None = None):
         self.cfg, self.robot, self.clearance, self.sigma = cfg, robot, clearance, sigma
+        n = len(target)
+        self.group = np.arange(n) if group is None else np.asarray(group)       # robots sharing a goal
+        self.reach = np.zeros(n) if reach is None else np.asarray(reach, dtype=float)   # their packing radius
         n_lvl, k_t, h, w, _ = score.shape
         self.shape = (h, w)
         self.flat = score.reshape(n_lvl, k_t * h * w, 2)
@@ -248,13 +275,34 @@ class LangevinSampler:
         self.half_cell = 0.5 * min(cell_size((h, w)))    # units: the slide's finite-difference half-width
 
     def arrived_at(self, readout: tuple, tol: float | None = None) -> np.ndarray:
-        """(N,) at the minimum of its field, sigma_min^2 |s| < tol (arrive_tol), and on its goal region."""
+        """(N,) at the minimum of its field, sigma_min^2 |s| < tol (arrive_tol), and on its goal region;
+        for a robot of a shared goal also at a sink, not a saddle between two instances (at_sink)."""
         idx, wts = readout
         at_minimum = norm(read(self.flat[0], self.offset, idx, wts)) * self.sigma[0] ** 2 < \
             (self.arrive_tol if tol is None else tol)
+        if self.reach.any():
+            at_minimum &= (self.reach == 0) | self.at_sink(idx)
         if self.region is None:
             return at_minimum
         return at_minimum & self.region[idx + self.offset[:, None]].any(axis=1)
+
+    def at_sink(self, idx: np.ndarray) -> np.ndarray:
+        """(N,) the smallest level's score on the 4 read-out cells (N, 4) points into them (a sink):
+        sum_k s_k . (c - c_k) > 0 with c their centre; between two instances it points out (a saddle)."""
+        s = self.flat[0][idx + self.offset[:, None]]                                  # (N, 4, 2)
+        h, w = self.shape
+        rc = np.stack([idx // w, idx % w], axis=-1).astype(float)                     # (N, 4, (row, col))
+        toward = np.stack([rc[..., 1] - rc[..., 1].mean(1, keepdims=True),
+                           rc[..., 0].mean(1, keepdims=True) - rc[..., 0]], axis=-1)  # (x, y) to the centre, reversed
+        return (s * -toward).sum(axis=(1, 2)) > 0
+
+    def packing(self, arrived: np.ndarray) -> np.ndarray | None:
+        """(N, N) pairs of one shared goal of which a robot has arrived (None when no goal is shared)."""
+        if not self.reach.any():
+            return None
+        shared = self.reach > 0
+        same = (self.group[:, None] == self.group[None, :]) & shared[:, None] & shared[None, :]
+        return same & (arrived[:, None] | arrived[None, :])
 
     def reached_field(self, readout: tuple) -> tuple[np.ndarray, np.ndarray]:
         """(level (N,), score (N, 2)): for each robot the smallest level whose heat has reached it,
@@ -274,13 +322,18 @@ class LangevinSampler:
                  retreat: np.ndarray | None = None) -> SamplerState:
         readout = bilinear_weights(x, self.shape)
         zeros = np.zeros(len(x), dtype=int)
-        return SamplerState(x, self.arrived_at(readout), zeros if stall is None else stall,
+        arrived = self.arrived_at(readout)
+        if self.reach.any():
+            d_est = norm(read(self.flat[0], self.offset, *readout)) * self.sigma[0] ** 2
+            arrived = contact_arrival(x, arrived, d_est, self.group, self.reach, self.d_margin)
+        return SamplerState(x, arrived, zeros if stall is None else stall,
                             zeros if retreat is None else retreat, readout)
 
     def settled(self, state: SamplerState) -> bool:
-        """Every robot arrived, and within settle_tol of its field's minimum."""
-        return bool(state.arrived.all() and (self.settle_tol >= self.arrive_tol
-                                             or self.arrived_at(state.readout, self.settle_tol).all()))
+        """Every robot arrived, and within settle_tol of its field's minimum (a robot of a shared goal:
+        arrived, its spot is beside the others)."""
+        return bool(state.arrived.all() and (self.settle_tol >= self.arrive_tol or (
+            self.arrived_at(state.readout, self.settle_tol) | (self.reach > 0)).all()))
 
     def step(self, state: SamplerState, level: int, rng: np.random.Generator) -> StepOutput:
         """Eq. 3 at level `level` (index into sigma) as its stages (module docstring)."""
@@ -301,7 +354,7 @@ class LangevinSampler:
         rank = priority_rank(arrived)
         sep = separations(x)
         push, turn = interaction_displacement(x, rank, self.d_margin, cfg.barrier_gain, cfg.yield_weight,
-                                              cfg.swirl, sep)
+                                              cfg.swirl, sep, self.packing(arrived))
         noise = langevin_noise(alpha, cfg, arrived, rng)
         new = x + cap_norm(drift + push + turn + noise, cfg.step_cap * max_step)
         held = 0

@@ -30,6 +30,7 @@ from lhd.planning.interface import Problem, ProblemError, RobotResult, RobotStat
 from lhd.planning.trajectory import Trajectory
 from lhd.scenes.geometry import inflate_mask
 from lhd.scenes.scene import Scene
+from lhd.scenes.instructions import InstructionError, parse_instruction
 from lhd.scenes.tasks import task_sources
 
 
@@ -97,6 +98,7 @@ def check_problem(problem: Problem, robot: RobotConfig) -> None:
     that each robot's disc can reach an instance of its goal (check_reachable)."""
     check_starts(problem, robot.radius, robot.safe_distance)
     check_point_goals(problem, robot)
+    check_shared_goals(problem, robot)
     if problem.scene.has_geometry:
         check_reachable(problem, robot)
 
@@ -270,6 +272,61 @@ def nearest_goal(final: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray,
     return candidates[k], float(d[k])
 
 
+# -- shared goals ------------------------------------------------------------------------------
+def task_groups(problem: Problem) -> np.ndarray:
+    """(N,) group of each robot: robots whose instructions name the same object kind (from the words
+    alone), or whose goal points are equal, share a goal."""
+    keys: dict = {}
+    out = []
+    for t in problem.tasks:
+        try:
+            key = ("goal", t.goal) if t.goal is not None else ("kind", parse_instruction(t.instruction))
+        except InstructionError as e:
+            raise ProblemError(str(e)) from None
+        out.append(keys.setdefault(key, len(keys)))
+    return np.array(out)
+
+
+def packing_rings(k: int) -> int:
+    """Rings of a hexagonal packing that hold k robots around an object: ring j holds 6 j spots, so
+    j(k) = the smallest j with 1 + 3 j (j + 1) >= k (0 for a single robot)."""
+    j = 0
+    while 1 + 3 * j * (j + 1) < k:
+        j += 1
+    return j
+
+
+def packing_radius(k: int, d_safe: float, eps: float) -> float:
+    """The distance from its object within which each of k robots sharing it succeeds:
+    R(k) = eps + j(k) d_safe (packing_rings; R(1) = eps, the single-robot rule)."""
+    return eps + packing_rings(k) * d_safe
+
+
+def free_spots(scene: Scene, centre: np.ndarray, k: int, robot: RobotConfig) -> int:
+    """How many spots d_safe apart (a hexagonal lattice on the object) within j(k) d_safe of the object a
+    robot's disc fits on (clearance >= r)."""
+    j, d = packing_rings(k), robot.safe_distance
+    a, b = np.meshgrid(np.arange(-2 * j - 1, 2 * j + 2), np.arange(-2 * j - 1, 2 * j + 2))
+    pts = centre + d * np.stack([a + 0.5 * b, b * np.sqrt(3) / 2], axis=-1).reshape(-1, 2)
+    pts = pts[np.linalg.norm(pts - centre, axis=1) <= j * d + 1e-9]
+    return int((scene.clearance(pts) >= robot.radius).sum()) if scene.has_geometry else len(pts)
+
+
+def check_shared_goals(problem: Problem, robot: RobotConfig) -> None:
+    """Raise ProblemError where more robots share an object than spots fit around its nearest instance."""
+    groups = task_groups(problem)
+    for g in np.unique(groups):
+        members = np.flatnonzero(groups == g)
+        cands = goal_candidates(problem, members[0])
+        if len(members) < 2 or not len(cands):
+            continue
+        spots = max(free_spots(problem.scene, c, len(members), robot) for c in cands)
+        if spots < len(members):
+            raise ProblemError(f"{len(members)} robots share the goal of robot {members[0]} "
+                               f"({problem.tasks[members[0]].label}), but only {spots} spots d_safe = "
+                               f"{robot.safe_distance} apart fit around it")
+
+
 # -- the judge ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Validation:
@@ -278,8 +335,9 @@ class Validation:
 
 
 def _goal_verdict(problem: Problem, i: int, final: np.ndarray, arrived: bool | None, robot: RobotConfig,
-                  goal_eps: float) -> tuple[np.ndarray | None, list[str], RobotStatus | None]:
-    """(goal judged against, reasons, failure status or None) of robot i's end position."""
+                  goal_eps: tuple[float, str]) -> tuple[np.ndarray | None, list[str], RobotStatus | None]:
+    """(goal judged against, reasons, failure status or None) of robot i's end position; goal_eps: its
+    tolerance and its name (tolerance)."""
     cands = goal_candidates(problem, i)
     if problem.scene.has_geometry and len(cands):
         ok = connected_goals(problem.scene, problem.starts[i], cands, robot)
@@ -292,9 +350,17 @@ def _goal_verdict(problem: Problem, i: int, final: np.ndarray, arrived: bool | N
             return None, [], RobotStatus.NOT_VALIDATED
         return None, ["did not settle at the field's goal"], RobotStatus.GOAL_NOT_REACHED
     goal, dist = nearest_goal(final, cands)
-    if dist > goal_eps:
-        return goal, [f"goal not reached: final distance {dist:.3f} > eps = {goal_eps}"], RobotStatus.GOAL_NOT_REACHED
+    if dist > goal_eps[0]:
+        return goal, [f"goal not reached: final distance {dist:.3f} > {goal_eps[1]} = {goal_eps[0]:.3f}"], \
+            RobotStatus.GOAL_NOT_REACHED
     return goal, [], None
+
+
+def tolerance(groups: np.ndarray, i: int, robot: RobotConfig, goal_eps: float) -> tuple[float, str]:
+    """(robot i's tolerance, its name): eps alone, or the packing radius R(k) when k robots share its goal."""
+    k = int((groups == groups[i]).sum())
+    return (goal_eps, "eps") if k == 1 else (packing_radius(k, robot.safe_distance, goal_eps),
+                                             f"the packing radius R({k})")
 
 
 def validate_plan(problem: Problem, trajectory: Trajectory, robot: RobotConfig | None = None,
@@ -305,10 +371,11 @@ def validate_plan(problem: Problem, trajectory: Trajectory, robot: RobotConfig |
     scene = problem.scene
     obst = obstacle_violations(scene, states, times, robot.radius) if scene.has_geometry else [[] for _ in range(n)]
     pair = pair_violations(states, times, robot.safe_distance)
-    results, all_goals = [], True
+    results, all_goals, groups = [], True, task_groups(problem)
     for i, task in enumerate(problem.tasks):
         arrived = None if trajectory.arrived is None else bool(trajectory.arrived[i])
-        goal, goal_reasons, goal_status = _goal_verdict(problem, i, states[-1, i], arrived, robot, goal_eps)
+        goal, goal_reasons, goal_status = _goal_verdict(problem, i, states[-1, i], arrived, robot,
+                                                        tolerance(groups, i, robot, goal_eps))
         all_goals &= goal is not None or goal_status == RobotStatus.UNREACHABLE_GOAL
         status = (RobotStatus.OBSTACLE_COLLISION if obst[i] else RobotStatus.ROBOT_COLLISION if pair[i]
                   else goal_status or RobotStatus.REACHED)

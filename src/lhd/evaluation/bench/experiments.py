@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 from lhd.scenes.families import NUM_VARIANTS
 
 FAMILIES = ("drop_region", "conveyor", "room", "shelf")
@@ -42,8 +44,20 @@ class Case:
             return shared_instruction_case(self.family, self.variant, self.robots, self.case)
         if self.experiment == "table4":
             return shifted_case(self.family, self.variant, self.robots, self.style)
+        if self.experiment == "reachability":
+            from lhd.planning.problems import reachability_case
+            return reachability_case(self.family, self.robots, self.case)
         from lhd.planning.problems import sample_case
         return sample_case(self.family, self.variant, self.robots, self.case)
+
+    def facts(self, problem) -> dict:
+        """What a row records of its problem beyond the key: for reachability, whether the apple
+        nearest robot 0's start (the one every baseline is given) is the sealed one."""
+        if self.experiment != "reachability":
+            return {}
+        from lhd.baselines.goals import true_goals
+        sealed = np.asarray(problem.scene.objects[0].position)
+        return {"sealed_nearest": bool(np.allclose(true_goals(problem)[0], sealed))}
 
     def meta(self) -> dict:
         return {**asdict(self), "seed": self.seed}
@@ -67,7 +81,6 @@ def shared_instruction_case(family: str, variant: int, num_robots: int, case: in
     many instances as robots). The current success rule judges each robot against the nearest
     reachable instance of its kind (no shared-goal rule yet)."""
     import zlib
-    import numpy as np
     from lhd.planning.interface import Problem, Task
     from lhd.planning.problems import CLEARANCE, EXTENT, SEPARATION
     from lhd.scenes.families import variant_boxes
@@ -97,6 +110,15 @@ def ablation_cases(methods, families=("drop_region",), robots=(6,), variants: in
     """The paper's ablation (6 robots, Drop-Region) plus one row per sampler heuristic switched off."""
     return [Case("ablation", m, f, v, c, n) for f in families for n in robots for v in range(variants)
             for c in range(cases) for m in methods]
+
+
+def reachability_cases(methods, families=FAMILIES, robots=TABLE2_ROBOTS, variants: int = NUM_VARIANTS,
+                       cases: int = 50) -> list[Case]:
+    """The paper's reachability chart: `cases` trials per team size, trial t on family t % len(families),
+    variant t % 12, one of two apples sealed (lhd.planning.problems.reachability_case); `variants`
+    is unused (each trial picks its own)."""
+    return [Case("reachability", m, families[t % len(families)], t % NUM_VARIANTS, t, n) for n in robots
+            for t in range(cases) for m in methods]
 
 
 def shifted_case(family: str, layout: int, num_robots: int, style: str):

@@ -121,6 +121,14 @@ def _provenance(rows: list[dict]) -> str:
             f"machines: {'; '.join(machines)}; planners: {', '.join(solvers)}.")
 
 
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
 def table2_plot(rows: list[dict], path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -138,10 +146,7 @@ def table2_plot(rows: list[dict], path: Path) -> None:
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("success rate S")
     axes[0][-1].legend(fontsize=7, loc="lower left")
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    _save(fig, path)
 
 
 def table3_markdown(rows: list[dict]) -> str:
@@ -195,8 +200,70 @@ def table4_markdown(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def robot0_reached(rows: list[dict]) -> float:
+    """Share of the rows in which robot 0 (sent to the duplicated object) reached its goal as the
+    validator judges it: within eps of a reachable instance, collision-free, within the cutoff."""
+    hits = [r.get("outcome") == "ok" and r.get("robot_status", [None])[0] == "reached" for r in rows]
+    return float(np.mean(hits)) if hits else math.nan
+
+
+def _two_places(value):
+    """A cell function: value(rows) as x.xx, '-' where there are no rows."""
+    return lambda rows: "-" if math.isnan(v := value(rows)) else f"{v:.2f}"
+
+
+def _method_by_n(rows: list[dict], cell) -> list[str]:
+    """A table: one row per method, one column per team size, `cell(rows)` in each."""
+    robots = sorted({r["robots"] for r in rows})
+    out = ["| method | " + " | ".join(f"N = {n}" for n in robots) + " |", "|---|" + "---|" * len(robots)]
+    for m in sorted({r["method"] for r in rows}, key=_method_order):
+        out.append(f"| {m} | " + " | ".join(cell([r for r in rows if r["method"] == m and r["robots"] == n])
+                                            for n in robots) + " |")
+    return out
+
+
+def reachability_markdown(rows: list[dict]) -> str:
+    """The paper's reachability chart as tables: robot 0's share, team success, outcomes, per N."""
+    problems = {(r["robots"], r["case"]): r.get("sealed_nearest") for r in rows}
+    sealed = sum(1 for v in problems.values() if v)
+    return "\n".join([
+        "# Reachability: two identical objects, one sealed in a walled pocket", "",
+        "Robot 0 is sent to 'the apple' (one apple inside a closed ring of walls, one outside), the other "
+        "robots to one distinct object each. Baselines are given the apple nearest robot 0's start; it is "
+        f"the sealed one in {sealed} of {len(problems)} problems. Every plan is judged by validate_plan.", "",
+        _provenance(rows), "", "## Robot 0 reaches the open apple (share of trials)", "",
+        *_method_by_n(rows, _two_places(robot0_reached)), "",
+        "## Team success S (every robot reached, collision-free)", "",
+        *_method_by_n(rows, _two_places(lambda rr: summary(rr, "success"))), "",
+        "## Outcomes (failure statuses counted once per trial)", "", *_method_by_n(rows, outcome_counts)])
+
+
+def reachability_plot(rows: list[dict], path: Path) -> None:
+    """Bars per team size: each method's share of trials in which robot 0 reaches the open apple, and
+    (grey) the share in which the nearest apple is the open one, what a nearest-instance planner can reach."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    robots = sorted({r["robots"] for r in rows})
+    methods = sorted({r["method"] for r in rows}, key=_method_order)
+    width = 0.8 / (len(methods) + 1)
+    fig, ax = plt.subplots(figsize=(1.5 + 1.6 * len(robots), 3.6))
+    for k, m in enumerate(methods):
+        ys = [robot0_reached([r for r in rows if r["method"] == m and r["robots"] == n]) for n in robots]
+        ax.bar(np.arange(len(robots)) + k * width, ys, width, label=m)
+    open_nearest = [1 - np.mean([bool(r.get("sealed_nearest")) for r in rows if r["robots"] == n]) for n in robots]
+    ax.bar(np.arange(len(robots)) + len(methods) * width, open_nearest, width, color="0.75",
+           label="nearest apple is the open one")
+    ax.set_xticks(np.arange(len(robots)) + 0.4 - width / 2, [f"N = {n}" for n in robots])
+    ax.set(ylabel="robot 0 reaches the open apple", ylim=(0, 1.05))
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.grid(alpha=0.3, axis="y")
+    _save(fig, path)
+
+
 REPORTS = {"table2": table2_markdown, "table3": table3_markdown, "table4": table4_markdown,
-           "ablation": ablation_markdown}
+           "ablation": ablation_markdown, "reachability": reachability_markdown}
+PLOTS = {"reachability": reachability_plot}          # the others: table2_plot (success per family and n)
 
 
 def write_reports(experiment: str, rows: list[dict], out: Path) -> list[Path]:
@@ -205,7 +272,7 @@ def write_reports(experiment: str, rows: list[dict], out: Path) -> list[Path]:
         raise ValueError(f"no report for experiment {experiment!r}")
     md, png = out / f"{experiment}.md", out / f"{experiment}.png"
     atomic_write_text(md, REPORTS[experiment](rows) + "\n")
-    table2_plot(rows, png)
+    PLOTS.get(experiment, table2_plot)(rows, png)
     return [md, png]
 
 

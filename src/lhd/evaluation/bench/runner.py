@@ -115,6 +115,7 @@ def run_case(case: Case, methods: MethodSet, cutoff: float) -> dict:
     old = signal.signal(signal.SIGALRM, _alarm)
     try:
         problem = case.problem()
+        base.update(case.facts(problem))
         methods.warm(case.method, problem)
         t0 = time.perf_counter()
         signal.setitimer(signal.ITIMER_REAL, cutoff + GRACE_S)
