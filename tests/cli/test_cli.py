@@ -111,12 +111,19 @@ def test_movingai_bad_inputs_exit_2_with_one_line_before_planning(tmp_path, caps
     assert not (tmp_path / "o" / "plan.json").exists()
 
 
-def test_strict_exits_3_when_the_team_fails(tmp_path, capsys):
-    # two robots sent to the one apple: both cannot stand on it (each one's goal is the apple itself)
-    code, out, err = run(["plan", "--family", "empty", "--field", "oracle", "--starts", "-0.5,0", "0.5,0",
-                          "--instructions", "go to the apple", "go to the apple", "--out", str(tmp_path),
-                          "--no-gif", "--strict"], capsys)
+def test_strict_exits_3_when_the_team_fails(tmp_path, capsys, monkeypatch):
+    """A sampler that leaves every robot at its start: the team fails, plan.json is still written,
+    and --strict turns that into exit status 3 (0 without it)."""
+    import lhd.planning.heat_planner as hp
+    from lhd.planning.sampler import SampleResult
+    monkeypatch.setattr(hp, "annealed_langevin", lambda sampler, starts, rng: SampleResult(
+        np.stack([starts, starts]), np.array([0]), np.zeros(len(starts), bool), 0))
+    args = ["plan", "--family", "empty", "--field", "oracle", "--starts", "-0.5,0", "0.5,0", "--goals-xy", "0,0.5",
+            "0.5,0.5", "--out", str(tmp_path), "--no-gif"]
+    code, out, err = run(args + ["--strict"], capsys)
     assert code == 3, err
+    assert json.loads((tmp_path / "plan.json").read_text())["team_success"] is False
+    assert run(args, capsys)[0] == 0
 
 
 def test_two_point_goals_closer_than_d_safe_are_refused_before_planning(tmp_path, capsys):
