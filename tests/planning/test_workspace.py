@@ -63,3 +63,15 @@ def test_a_start_outside_the_rectangle_is_refused(wide):
     problem = Problem.from_instructions(wide, [[0.5, 0.5]], ["go to the apple"])   # y = 0.5 > 1/3
     with pytest.raises(ProblemError, match=r"outside the workspace \[-1, 1\] x \[-0.333333, 0.333333\]"):
         HeatDiffusionPlanner().plan(problem)
+
+
+def test_the_learned_field_plans_on_a_3_to_1_image(wide):
+    """The network on a 32 x 96 image (its coordinate channels span the rectangle): both robots through
+    the door to their objects, judged against the true walls."""
+    from lhd.planning.learned import LearnedFieldProvider
+    from lhd.scenes.scene import make_scene as make
+    scene = make(wide.boxes, (64, 192), wide.objects, "wide-64")
+    problem = Problem.from_instructions(scene, [[-0.7, -0.15], [0.7, -0.2]], ["go to the apple", "go to the pear"])
+    plan = HeatDiffusionPlanner(LearnedFieldProvider()).plan(problem, seed=0)
+    assert plan.success, [r.reasons for r in plan.robots]
+    assert plan.info["field"] == "learned" and "obstacles" in plan.info["validated"]

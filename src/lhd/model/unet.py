@@ -35,6 +35,7 @@ import torch.nn as nn
 import torch.nn.functional as F_
 
 from lhd.config import ModelConfig
+from lhd.geometry.grid import half_extent
 from lhd.geometry.readout import bilinear_grid
 
 
@@ -151,10 +152,12 @@ class ScoreNet(nn.Module):
 
     # -- the three stages ------------------------------------------------------------------
     def encode(self, image: torch.Tensor) -> ImageFeatures:
-        """image (B, 3, H, W) in [0, 1]; H, W divisible by 2^(levels-1)."""
+        """image (B, 3, H, W) in [0, 1]; H, W divisible by 2^(levels-1). The coordinate channels are
+        the cell centres in workspace units (lhd.geometry.grid: [-a, a] x [-b, b], the longer side [-1, 1])."""
         b, _, hh, ww = image.shape
-        ys = torch.linspace(1 - 1 / hh, -1 + 1 / hh, hh, device=image.device, dtype=image.dtype)
-        xs = torch.linspace(-1 + 1 / ww, 1 - 1 / ww, ww, device=image.device, dtype=image.dtype)
+        a, bb = half_extent((hh, ww))
+        ys = torch.linspace(bb * (1 - 1 / hh), -bb * (1 - 1 / hh), hh, device=image.device, dtype=image.dtype)
+        xs = torch.linspace(-a * (1 - 1 / ww), a * (1 - 1 / ww), ww, device=image.device, dtype=image.dtype)
         coords = torch.stack(torch.meshgrid(xs, ys, indexing="xy"), dim=0).expand(b, 2, hh, ww)
         h = self.stem(torch.cat([image * 2 - 1, coords], dim=1))
         skips = []
