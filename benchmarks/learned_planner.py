@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import io
 import sys
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -35,40 +34,18 @@ from common import Results, failure_counts, run_cases  # noqa: E402
 from lhd.io import atomic_write_bytes, atomic_write_text  # noqa: E402
 from lhd.heat.oracle import OracleFieldProvider  # noqa: E402
 from lhd.planning.heat_planner import HeatDiffusionPlanner
-from lhd.planning.validation import connected_robots  # noqa: E402
 from lhd.planning.interface import Problem, Task  # noqa: E402
 from lhd.planning.learned import LearnedFieldProvider  # noqa: E402
-from lhd.planning.problems import CLEARANCE, EXTENT, SEPARATION, sample_case, unseen_case  # noqa: E402
+from lhd.planning.problems import (CLEARANCE, EXTENT, SEPARATION, reachability_case, sample_case,  # noqa: E402
+                                   unseen_case)
 from lhd.scenes.families import NUM_VARIANTS, variant_boxes  # noqa: E402
 from lhd.scenes.instructions import HELD_OUT_PARAPHRASES, TEMPLATES, parse_instruction  # noqa: E402
 from lhd.scenes.objects import CATALOGUE, ObjectInstance  # noqa: E402
-from lhd.scenes.pockets import sealed_layout  # noqa: E402
 from lhd.scenes.scene import make_scene, sample_free_points  # noqa: E402
 
 FAMILIES = ("drop_region", "conveyor", "room", "shelf")
 SECTIONS = ("heldout", "unseen", "reachability", "paraphrases", "shifts", "latency")
 STYLES = ("light", "dark", "texture", "clutter")
-
-
-def reachability_case(family: str, n: int, trial: int) -> Problem:
-    """Variant trial % 12 of `family` with a pocket holding one apple, a second apple outside, and
-    N - 1 other objects; robot 0: 'go to the apple', the others one distinct object each. A draw
-    in which a robot's start is cut off from its goal (the pocket can close an aisle) is drawn
-    again: the test is whether robots choose the reachable apple, on problems that have one."""
-    rng = np.random.default_rng([7, zlib.crc32(family.encode()), n, trial])
-    kinds = [k.name for k in CATALOGUE if k.name != "apple"]
-    for _ in range(20):
-        others = [kinds[i] for i in rng.permutation(len(kinds))[: n - 1]]
-        boxes, objects = sealed_layout(variant_boxes(family, trial % NUM_VARIANTS), "apple", others, rng)
-        scene = make_scene(boxes, (64, 64), objects, f"{family}-{trial % NUM_VARIANTS}-pocket", seed=trial)
-        goals = np.array([o.position for o in objects[1:]])
-        starts = sample_free_points(boxes, n, rng, CLEARANCE, SEPARATION, EXTENT, avoid=goals,
-                                    region=lambda p: np.max(np.abs(p - objects[0].position)) > 0.3)
-        tasks = [Task(instruction="go to the apple")] + [Task(instruction=f"go to the {k}") for k in others]
-        problem = Problem(scene, starts, tuple(tasks))
-        if connected_robots(problem).all():
-            return problem
-    raise RuntimeError(f"no connected reachability case for {family} trial {trial} in 20 draws")
 
 
 _ORACLE = OracleFieldProvider()     # also the oracle planner's: the check's heat solves are its cache

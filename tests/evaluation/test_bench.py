@@ -201,7 +201,7 @@ def test_table3_problems_share_nine_instructions(tmp_path):
     assert main(["bench", "table3", "--methods", "lhd-oracle", "--families", "conveyor", "--robots", "15",
                  "--variants", "1", "--cases", "1", "--out", str(tmp_path)]) == 0
     md = (tmp_path / "table3.md").read_text()
-    assert "current one" in md and "| 15 | S |" in md
+    assert "shared-goal rule" in md and "| 15 | S |" in md
 
 
 def test_table4_renders_each_layout_in_every_style(tmp_path, capsys):

@@ -78,8 +78,8 @@ def table2_cases(methods, families=FAMILIES, robots=TABLE2_ROBOTS, variants: int
 def shared_instruction_case(family: str, variant: int, num_robots: int, case: int, kinds: int = SHARED_KINDS):
     """Table III's problem: `num_robots` robots over `kinds` shared instructions (robot i: kind i % kinds),
     each robot's goal an instance of its kind placed as the prior work places goals (so a kind has as
-    many instances as robots). The current success rule judges each robot against the nearest
-    reachable instance of its kind (no shared-goal rule yet)."""
+    many instances as robots). validate_plan's shared-goal rule judges the robots of one kind together
+    (each within the packing radius R(k) of a reachable instance)."""
     import zlib
     from lhd.planning.interface import Problem, Task
     from lhd.planning.problems import CLEARANCE, EXTENT, SEPARATION

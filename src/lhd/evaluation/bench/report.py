@@ -153,8 +153,8 @@ def table3_markdown(rows: list[dict]) -> str:
     """Table III's layout: per method, rows n x (S, T), one column per family."""
     families = [f for f in ("drop_region", "conveyor", "room", "shelf") if any(r["family"] == f for r in rows)]
     out = ["# Table III: scaling to 15-30 robots over 9 shared instructions", "",
-           "Success rule: the current one (each robot within eps of the nearest reachable instance of its "
-           "object, collision-free); the shared-goal rule of the scaling issue has not landed. " + LEGEND, "",
+           "Success rule: validate_plan's shared-goal rule (robots whose instructions name one object share it; "
+           "each within R(k) = eps + j(k) d_safe of a reachable instance, collision-free). " + LEGEND, "",
            _provenance(rows), ""]
     for m in sorted({r["method"] for r in rows}, key=_method_order):
         out += [f"## {m}", "", "| n | metric | " + " | ".join(families) + " |", "|---|---|" + "---|" * len(families)]
