@@ -172,16 +172,19 @@ def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
     cfg = tiny_train_config(tmp_path, steps=100000, validation_cases=0, validate_every=100000,
                             checkpoint_every=100000)
     (tmp_path / "cfg.json").write_text(json.dumps(cfg.to_dict()))
-    proc = subprocess.Popen([sys.executable, "-m", "lhd.cli.main", "train", "--config", str(tmp_path / "cfg.json"),
-                             "--out", str(tmp_path / "run"), "--device", "cpu"], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    hist = tmp_path / "run" / "history.jsonl"
-    t0 = time.time()
-    while not (hist.exists() and len(hist.read_text().splitlines()) >= 3):
-        assert proc.poll() is None and time.time() - t0 < 120, proc.communicate()
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    # output to files, not pipes: a full pipe would block the trainer in a write while the test waits
+    with open(tmp_path / "out.txt", "w") as fo, open(tmp_path / "err.txt", "w") as fe:
+        proc = subprocess.Popen([sys.executable, "-m", "lhd.cli.main", "train", "--config", str(tmp_path / "cfg.json"),
+                                 "--out", str(tmp_path / "run"), "--device", "cpu"], cwd=ROOT, stdout=fo, stderr=fe,
+                                text=True)
+        hist = tmp_path / "run" / "history.jsonl"
+        t0 = time.time()
+        while not (hist.exists() and len(hist.read_text().splitlines()) >= 3):
+            assert proc.poll() is None and time.time() - t0 < 120, (tmp_path / "err.txt").read_text()
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=120)
+    err = (tmp_path / "err.txt").read_text()
     assert proc.returncode == 130, err[-2000:]
     assert "resume with: lhd train --resume" in err
     ck = load_checkpoint(tmp_path / "run")
