@@ -165,8 +165,17 @@ def test_goal_mask_marks_the_cells_of_the_instances():
     assert m.sum() == 18                             # a 3x3 block around each
 
 
+def _default_sigint():
+    """In the child before exec: SIGINT back to its default, so that Python turns it into
+    KeyboardInterrupt even when this test runs in a background job (which ignores SIGINT)."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow
-def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path, sig):
+    """Ctrl-C, or a scheduler's SIGTERM: the trainer checkpoints, exits 130 and says how to resume."""
     import signal
     import time
     cfg = tiny_train_config(tmp_path, steps=100000, validation_cases=0, validate_every=100000,
@@ -176,13 +185,13 @@ def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
     with open(tmp_path / "out.txt", "w") as fo, open(tmp_path / "err.txt", "w") as fe:
         proc = subprocess.Popen([sys.executable, "-m", "lhd.cli.main", "train", "--config", str(tmp_path / "cfg.json"),
                                  "--out", str(tmp_path / "run"), "--device", "cpu"], cwd=ROOT, stdout=fo, stderr=fe,
-                                text=True)
+                                text=True, preexec_fn=_default_sigint)
         hist = tmp_path / "run" / "history.jsonl"
         t0 = time.time()
         while not (hist.exists() and len(hist.read_text().splitlines()) >= 3):
             assert proc.poll() is None and time.time() - t0 < 120, (tmp_path / "err.txt").read_text()
             time.sleep(0.2)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(getattr(signal, sig))
         proc.wait(timeout=120)
     err = (tmp_path / "err.txt").read_text()
     assert proc.returncode == 130, err[-2000:]
