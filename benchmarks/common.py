@@ -85,3 +85,11 @@ def failure_counts(rows: list[dict]) -> str:
         for why in sorted(whys) + (["error"] if "error" in r else []):
             fails[why] = fails.get(why, 0) + 1
     return "; ".join(f"{k} x{v}" for k, v in sorted(fails.items()))
+
+
+def emit_table(lines: list[str], path: Path) -> None:
+    """Print a benchmark's table (lines of markdown) and write it atomically to path."""
+    from lhd.io import atomic_write_text
+    text = "\n".join(lines)
+    print(text)
+    atomic_write_text(Path(path), text + "\n")

@@ -18,8 +18,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from lhd.config import TrainConfig
-from lhd.io import atomic_write_text
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import emit_table  # noqa: E402
+
+from lhd.config import TrainConfig  # noqa: E402
 from lhd.model.checkpoint import load_checkpoint
 from lhd.training.loop import train
 
@@ -55,9 +57,7 @@ def main() -> None:
         lines.append(f"| {name} | {sps:.2f} | {m.get('val_field_error', float('nan')):.4f} | "
                      f"{m.get('val_cosine', float('nan')):.3f} | {m.get('val_cosine_low_levels', float('nan')):.3f} | "
                      f"{m.get('val_goal_iou', float('nan')):.3f} |")
-    text = "\n".join(lines)
-    print(text)
-    atomic_write_text(Path(args.out) / "dsm_objectives.md", text + "\n")
+    emit_table(lines, Path(args.out) / "dsm_objectives.md")
 
 
 if __name__ == "__main__":

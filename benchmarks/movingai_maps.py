@@ -26,12 +26,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import Progress  # noqa: E402
+from common import Progress, emit_table  # noqa: E402
 
 from lhd.config import PlannerConfig  # noqa: E402
 from lhd.evaluation.metrics import path_lengths  # noqa: E402
 from lhd.geometry.grid import grid_to_world  # noqa: E402
-from lhd.io import atomic_write_text  # noqa: E402
 from lhd.planning.heat_planner import HeatDiffusionPlanner  # noqa: E402
 from lhd.planning.interface import Problem  # noqa: E402
 from lhd.planning.validation import connected_robots  # noqa: E402
@@ -152,9 +151,7 @@ def main() -> None:
                      f"{r['connected']} | {r['pairs_agree']}/{r['agents']}, {r['pairs_connected']} | "
                      f"{r['plans']} | {r['success']}/{r['plans']} | {r['ratio_median']:.3f}, "
                      f"{r['ratio_max']:.4f} | {r['time_median']:.2f} |")
-    text = "\n".join(lines)
-    print(text)
-    atomic_write_text(Path(args.out) / "movingai_maps.md", text + "\n")
+    emit_table(lines, Path(args.out) / "movingai_maps.md")
 
 
 if __name__ == "__main__":
