@@ -33,6 +33,11 @@ per step.
 
 `annealed_langevin` is the driver: the schedule of levels, then settling at sigma_min until
 every robot is within settle_tol of its field's minimum (up to settle_steps).
+
+Two departures are off on the paper's maps and on for grid maps or shared goals:
+`LangevinSampler.reached_field` (anneal_field=False: the drift reads, per robot, the smallest
+level whose heat has reached it, the geodesic direction) and, for robots that share a goal,
+`contact_arrival`, `LangevinSampler.at_sink` and `LangevinSampler.packing` (docs/sampler.md).
 """
 from __future__ import annotations
 
@@ -55,8 +60,9 @@ def cap_norm(v: np.ndarray, cap: float) -> np.ndarray:
     return v * np.minimum(1.0, cap / np.maximum(n, 1e-300))
 
 
-def langevin_drift(s: np.ndarray, alpha: float, max_step: float, min_step: np.ndarray) -> np.ndarray:
-    """0.5 alpha^2 s (N, 2), its length clipped to [min_step (N,), max_step] units.
+def langevin_drift(s: np.ndarray, alpha: float | np.ndarray, max_step: float, min_step: np.ndarray) -> np.ndarray:
+    """0.5 alpha^2 s (N, 2), its length clipped to [min_step (N,), max_step] units; alpha a number or
+    one per robot (N, 1).
 
     The floor keeps robots that have not arrived moving along the field's direction
     where |s| underestimates the distance (the fat implicit tail at small sigma,
