@@ -75,3 +75,10 @@ def test_the_learned_field_plans_on_a_3_to_1_image(wide):
     plan = HeatDiffusionPlanner(LearnedFieldProvider()).plan(problem, seed=0)
     assert plan.success, [r.reasons for r in plan.robots]
     assert plan.info["field"] == "learned" and "obstacles" in plan.info["validated"]
+
+
+def test_a_mask_larger_than_the_grid_limit_is_refused():
+    big = make_scene([Box(0.0, 0.0, 0.2, 0.2)], (520, 130), ())
+    problem = Problem.from_goals(big, [[0.0, -0.5]], [[0.0, 0.5]])      # the workspace is [-0.25, 0.25] x [-1, 1]
+    with pytest.raises(ProblemError, match="larger than the limit of 512 cells a side"):
+        HeatDiffusionPlanner().plan(problem)

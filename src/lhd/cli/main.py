@@ -93,7 +93,8 @@ def _load_scene(args, robots_for_case: int | None = None):
     """(scene, case problem or None)."""
     from lhd.scenes.families import UnknownMapError, check_family
     from lhd.scenes.scene import Scene, SceneError, benchmark_scene
-    from lhd.scenes.user import GRID_LIMIT, movingai_scene, scene_from_files
+    from lhd.geometry.grid import GRID_LIMIT
+    from lhd.scenes.user import movingai_scene, scene_from_files
     sources = [bool(args.family), bool(args.scene), bool(args.mask or args.image), bool(args.movingai)]
     if sum(sources) > 1:
         raise UsageError("give one scene: --family, --scene, --image/--mask/--goals or --movingai")

@@ -17,6 +17,7 @@ from scipy import ndimage
 from lhd.config import METRES_PER_UNIT
 
 LO, HI = -1.0, 1.0
+GRID_LIMIT = 512          # largest heat grid side (cells): larger maps and masks are refused
 
 
 def half_extent(shape: tuple[int, int]) -> tuple[float, float]:

@@ -9,7 +9,7 @@ import numpy as np
 from PIL import Image, UnidentifiedImageError
 
 from lhd.config import PlannerConfig, RobotConfig
-from lhd.geometry.grid import grid_to_world
+from lhd.geometry.grid import GRID_LIMIT, grid_to_world
 from lhd.scenes.geometry import mask_to_boxes
 from lhd.scenes.objects import KINDS, ObjectInstance
 from lhd.scenes.render import render
@@ -130,7 +130,6 @@ def read_movingai_map(path: str | Path) -> np.ndarray:
     return np.array([[c not in MOVINGAI_PASSABLE for c in r] for r in rows], dtype=bool)
 
 
-GRID_LIMIT = 512          # largest heat grid side (cells); a map larger than this is refused
 
 
 def movingai_cells_per_cell(map_shape: tuple[int, int], cells_per_cell: int | None = None,
