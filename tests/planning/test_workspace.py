@@ -78,7 +78,7 @@ def test_the_learned_field_plans_on_a_3_to_1_image(wide):
 
 
 def test_a_mask_larger_than_the_grid_limit_is_refused():
-    big = make_scene([Box(0.0, 0.0, 0.2, 0.2)], (520, 130), ())
+    big = make_scene([], (520, 130), ())
     problem = Problem.from_goals(big, [[0.0, -0.5]], [[0.0, 0.5]])      # the workspace is [-0.25, 0.25] x [-1, 1]
     with pytest.raises(ProblemError, match="larger than the limit of 512 cells a side"):
         HeatDiffusionPlanner().plan(problem)
