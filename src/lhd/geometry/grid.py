@@ -20,6 +20,14 @@ LO, HI = -1.0, 1.0
 GRID_LIMIT = 512          # largest heat grid side (cells): larger maps and masks are refused
 
 
+def grid_size_error(shape: tuple[int, int]) -> str | None:
+    """The problem with a heat grid of this shape (H, W), in one line, or None when it is within GRID_LIMIT."""
+    if max(shape) <= GRID_LIMIT:
+        return None
+    return (f"the heat grid would be {shape[1]}x{shape[0]} cells, larger than the limit of {GRID_LIMIT} cells "
+            f"a side: give a smaller mask")
+
+
 def half_extent(shape: tuple[int, int]) -> tuple[float, float]:
     """(a, b): the workspace of a grid of shape (H, W) is [-a, a] x [-b, b] units."""
     h, w = shape

@@ -15,7 +15,7 @@ from scipy import ndimage
 
 from lhd.config import HeatConfig, RobotConfig
 from lhd.fields import ProviderCapabilities, ScoreFields, source_key
-from lhd.geometry.grid import GRID_LIMIT, cell_size, nearest_free_cell, world_to_grid
+from lhd.geometry.grid import cell_size, grid_size_error, nearest_free_cell, world_to_grid
 from lhd.heat.schedule import HeatSchedule
 from lhd.heat.score import score_field
 from lhd.heat.solver import SplitHeatSolver, reachable_from
@@ -81,9 +81,8 @@ class OracleFieldProvider:
 
     def _solver(self, scene: Scene) -> SplitHeatSolver:
         require_geometry(scene)
-        if max(scene.shape) > GRID_LIMIT:
-            raise ProblemError(f"the heat grid would be {scene.shape[1]}x{scene.shape[0]} cells, larger than the "
-                               f"limit of {GRID_LIMIT} cells a side: give a smaller mask")
+        if grid_size_error(scene.shape):
+            raise ProblemError(grid_size_error(scene.shape))
         key = (scene.fingerprint, self.robot.inflation)
         if key not in self._solvers:
             ins = inflate_mask(scene.mask, scene.bounds, self.robot.inflation)

@@ -25,7 +25,7 @@ import numpy as np
 from scipy import ndimage
 
 from lhd.config import RobotConfig
-from lhd.geometry.grid import cell_centres, grid_to_world, nearest_free_cell, world_to_grid
+from lhd.geometry.grid import cell_centres, grid_size_error, grid_to_world, nearest_free_cell, world_to_grid
 from lhd.planning.interface import Problem, ProblemError, RobotResult, RobotStatus
 from lhd.planning.trajectory import Trajectory
 from lhd.scenes.geometry import inflate_mask
@@ -96,6 +96,8 @@ def check_problem(problem: Problem, robot: RobotConfig) -> None:
     """Everything that can be known before planning, each a ProblemError of one line: the starts
     (check_starts), goals given as points (check_point_goals) and, where the scene has geometry,
     that each robot's disc can reach an instance of its goal (check_reachable)."""
+    if problem.scene.has_geometry and grid_size_error(problem.scene.shape):
+        raise ProblemError(grid_size_error(problem.scene.shape))
     check_starts(problem, robot.radius, robot.safe_distance)
     check_point_goals(problem, robot)
     check_shared_goals(problem, robot)
