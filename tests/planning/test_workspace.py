@@ -82,3 +82,20 @@ def test_a_mask_larger_than_the_grid_limit_is_refused():
     problem = Problem.from_goals(big, [[0.0, -0.5]], [[0.0, 0.5]])      # the workspace is [-0.25, 0.25] x [-1, 1]
     with pytest.raises(ProblemError, match="larger than the limit of 512 cells a side"):
         HeatDiffusionPlanner().plan(problem)
+
+
+def test_random_starts_and_objects_follow_the_rectangle(tmp_path, capsys):
+    """A 3:1 mask: random starts are drawn inside its rectangle; an object off it is refused."""
+    from lhd.cli.main import main
+    from PIL import Image
+    mask = np.full((32, 96), 255, dtype=np.uint8)
+    Image.fromarray(mask).save(tmp_path / "mask.png")
+    (tmp_path / "goals.json").write_text(json.dumps([{"kind": "apple", "x": 0.6, "y": 0.1}]))
+    args = ["plan", "--mask", str(tmp_path / "mask.png"), "--goals", str(tmp_path / "goals.json"), "--field", "oracle",
+            "--robots", "2", "--out", str(tmp_path / "o"), "--no-gif"]
+    assert main(args) == 0, capsys.readouterr().err
+    d = json.loads((tmp_path / "o" / "plan.json").read_text())
+    assert all(abs(r["start"][1]) < 1 / 3 for r in d["robots"]) and d["team_success"]
+    (tmp_path / "goals.json").write_text(json.dumps([{"kind": "apple", "x": 0.6, "y": 0.6}]))
+    assert main(args) == 2
+    assert "outside the workspace" in capsys.readouterr().err

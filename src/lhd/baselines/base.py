@@ -63,4 +63,4 @@ class BaselinePlanner:
         t3 = time.perf_counter()
         info["validated"] = list(validation.checked)
         timings = {"goal_extraction": goal_time, "planning": t2 - t1, "validation": t3 - t2, "total": t2 - t0}
-        return Plan(self.name, validation.robots, timings, info)
+        return Plan(self.name, validation.robots, timings, info, problem.scene.workspace)

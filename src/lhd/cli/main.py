@@ -165,8 +165,10 @@ def _problem(args, cfg: PlannerConfig) -> Problem:
                          "(one per instruction)")
     if starts is None:
         try:
+            ws = scene.workspace
             starts = sample_free_points(scene.boxes, n, rng, clearance=max(0.16, 2 * cfg.robot.radius),
-                                        separation=max(0.15, 1.5 * cfg.robot.safe_distance), extent=0.9)
+                                        separation=max(0.15, 1.5 * cfg.robot.safe_distance), extent=0.9,
+                                        half=(ws.half_width, ws.half_height))
         except SceneError as e:
             raise UsageError(f"cannot place {n} random starts: {e}") from None
     if len(starts) != n:

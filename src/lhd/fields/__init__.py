@@ -37,13 +37,6 @@ class ScoreFields:
         return self.score.shape[2:4]
 
 
-class FieldProvider(Protocol):
-    name: str
-
-    def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
-        ...
-
-
 @dataclass(frozen=True)
 class ProviderCapabilities:
     """What a field provider gives besides the score."""

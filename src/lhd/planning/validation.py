@@ -10,8 +10,8 @@ what a planner computed on the way:
   here (`closest_approach`, the minimum of the quadratic |d0 + t v|^2) is this module's
   own and not the sampler's shield code, and a test compares the two;
 * reachability: a robot's goal candidates are the instances of its object in the free
-  space of its start (the insulators of a robot of this radius, as the heat sees them);
-  none: its goal is unreachable;
+  space of its start for a disc of radius r (the validator's own; the planner's check before
+  planning, check_reachable, uses its insulators, r plus the heat margin); none: unreachable;
 * goals: the final position within eps of the nearest candidate.
 Where the scene has no geometry (an image only), obstacles and reachability cannot be
 checked; where it names no objects either, the planner's own claim `Trajectory.arrived`
@@ -70,15 +70,16 @@ def check_starts(problem: Problem, radius: float, d_safe: float) -> None:
 
 
 def check_point_goals(problem: Problem, robot: RobotConfig) -> None:
-    """Raise ProblemError naming the first goal given as a point that lies outside the workspace, on or
-    closer than r to an obstacle, or closer than d_safe to another robot's point goal."""
+    """Raise ProblemError naming the first goal (an instance of its object or a point) outside the
+    workspace, or a goal point on or closer than r to an obstacle or closer than d_safe to another."""
+    ws, scene = problem.scene.workspace, problem.scene
+    for i in range(problem.num_robots):
+        for g in goal_candidates(problem, i)[~ws.contains(goal_candidates(problem, i))][:1]:
+            raise ProblemError(f"goal of robot {i} ({g[0]:.3f}, {g[1]:.3f}) is outside the workspace")
     idx = [i for i, t in enumerate(problem.tasks) if t.goal is not None]
     if not idx:
         return
     goals = np.array([problem.tasks[i].goal for i in idx], dtype=float)
-    ws, scene = problem.scene.workspace, problem.scene
-    for k in np.flatnonzero(~ws.contains(goals)):
-        raise ProblemError(f"goal of robot {idx[k]} ({goals[k, 0]:.3f}, {goals[k, 1]:.3f}) is outside the workspace")
     if scene.has_geometry:
         c = scene.clearance(goals)
         for k in np.flatnonzero(c < robot.radius):
@@ -277,12 +278,12 @@ def nearest_goal(final: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray,
 # -- shared goals ------------------------------------------------------------------------------
 def task_groups(problem: Problem) -> np.ndarray:
     """(N,) group of each robot: robots whose instructions name the same object kind (from the words
-    alone), or whose goal points are equal, share a goal."""
+    alone) share a goal; a goal point is its robot's own (two closer than d_safe are refused)."""
     keys: dict = {}
     out = []
-    for t in problem.tasks:
+    for i, t in enumerate(problem.tasks):
         try:
-            key = ("goal", t.goal) if t.goal is not None else ("kind", parse_instruction(t.instruction))
+            key = ("goal", i) if t.goal is not None else ("kind", parse_instruction(t.instruction))
         except InstructionError as e:
             raise ProblemError(str(e)) from None
         out.append(keys.setdefault(key, len(keys)))
@@ -369,6 +370,7 @@ def validate_plan(problem: Problem, trajectory: Trajectory, robot: RobotConfig |
                   goal_eps: float = 0.05) -> Validation:
     """Judge a team's trajectory (every planner's output goes through here, once)."""
     robot = robot or RobotConfig()
+    judge = replace(robot, heat_margin=0.0, inflation_cap=None)    # reachability for the disc itself, radius r
     states, times, n = trajectory.states, trajectory.times, problem.num_robots
     scene = problem.scene
     obst = obstacle_violations(scene, states, times, robot.radius) if scene.has_geometry else [[] for _ in range(n)]
@@ -376,7 +378,7 @@ def validate_plan(problem: Problem, trajectory: Trajectory, robot: RobotConfig |
     results, all_goals, groups = [], True, task_groups(problem)
     for i, task in enumerate(problem.tasks):
         arrived = None if trajectory.arrived is None else bool(trajectory.arrived[i])
-        goal, goal_reasons, goal_status = _goal_verdict(problem, i, states[-1, i], arrived, robot,
+        goal, goal_reasons, goal_status = _goal_verdict(problem, i, states[-1, i], arrived, judge,
                                                         tolerance(groups, i, robot, goal_eps))
         all_goals &= goal is not None or goal_status == RobotStatus.UNREACHABLE_GOAL
         status = (RobotStatus.OBSTACLE_COLLISION if obst[i] else RobotStatus.ROBOT_COLLISION if pair[i]

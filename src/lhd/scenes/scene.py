@@ -16,7 +16,7 @@ from lhd.config import METRES_PER_UNIT
 from lhd.io import atomic_write_text
 from lhd.scenes.families import random_boxes, variant_boxes
 from lhd.geometry.clearance import BoxClearance
-from lhd.geometry.distance import distance_to_boxes
+from lhd.geometry.distance import border_distance, distance_to_boxes
 from lhd.geometry.grid import Workspace, half_extent
 from lhd.scenes.geometry import Box, boxes_array, rasterise_boxes
 from lhd.scenes.objects import CATALOGUE, ObjectInstance
@@ -138,17 +138,20 @@ def image_scene(image: np.ndarray, objects=(), name: str = "image") -> Scene:
 
 def sample_free_points(boxes, n: int, rng: np.random.Generator, clearance: float = 0.16,
                        separation: float = 0.15, extent: float = 0.95, avoid: np.ndarray | None = None,
-                       region=None, max_tries: int = 20000) -> np.ndarray:
-    """n points uniform in [-extent, extent]^2 with obstacle clearance > `clearance` and
-    pairwise distance > `separation` (also from `avoid` points); region(p) -> bool filters."""
+                       region=None, max_tries: int = 20000, half: tuple[float, float] | None = None) -> np.ndarray:
+    """n points uniform in [-extent, extent]^2 (or, given the workspace's half extents `half` = (a, b),
+    in [-extent a, extent a] x [-extent b, extent b], clear of its border by `clearance` too) with
+    obstacle clearance > `clearance` and pairwise distance > `separation` (also from `avoid` points);
+    region(p) -> bool filters."""
     bounds = boxes_array(boxes)
     pts: list[np.ndarray] = []
     others = np.zeros((0, 2)) if avoid is None else np.asarray(avoid, dtype=float).reshape(-1, 2)
     for _ in range(max_tries):
         if len(pts) == n:
             break
-        p = rng.uniform(-extent, extent, size=2)
-        if distance_to_boxes(p, bounds) <= clearance:
+        p = rng.uniform(-extent, extent, size=2) if half is None else rng.uniform(-extent * np.array(half),
+                                                                                  extent * np.array(half))
+        if distance_to_boxes(p, bounds) <= clearance or (half is not None and border_distance(p, half) <= clearance):
             continue
         if region is not None and not region(p):
             continue

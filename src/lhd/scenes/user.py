@@ -145,7 +145,7 @@ def movingai_cells_per_cell(map_shape: tuple[int, int], cells_per_cell: int | No
         raise SceneError(f"the map is {map_shape[1]}x{map_shape[0]} cells, larger than the heat grid's limit of "
                          f"{GRID_LIMIT} cells a side")
     if cells_per_cell is None:
-        k = max(3 if 3 * side <= GRID_LIMIT else 1, target_side // side)
+        k = min(max(3 if 3 * side <= GRID_LIMIT else 1, target_side // side), GRID_LIMIT // side)
         return k if k % 2 else k - 1
     if cells_per_cell < 1 or cells_per_cell % 2 == 0:
         raise SceneError(f"grid cells per map cell must be an odd whole number >= 1, got {cells_per_cell}")
