@@ -5,8 +5,9 @@
   getattr; the object is a class or callable;
 * the README has at most 220 lines, and every docs/*.md it links to exists (so do
   the relative links inside docs/*.md, anchors included);
-* no tracked text file names a path outside the repository ("/work/", or
-  "../shared/" other than the public MovingAI data at ../shared/data/movingai).
+* no tracked text file names a path outside the repository (this checkout's own parent
+  folder, or a folder beside it, other than the public MovingAI data the benchmark scripts
+  read by default), and the user's documents (README, docs) name no folder beside it at all.
 """
 from __future__ import annotations
 
@@ -123,7 +124,8 @@ def test_links_inside_docs_exist():
     assert not bad, "\n".join(bad)
 
 
-OUTSIDE = re.compile(r"/work/|\.\./shared/(?!data/movingai)")
+BESIDE = re.escape("../" + "shared/")                              # a folder beside the checkout
+OUTSIDE = re.compile(re.escape(str(ROOT.parent)) + "/|" + BESIDE + "(?!data/movingai)")
 
 
 def _tracked_text_files() -> list[Path]:
@@ -141,4 +143,12 @@ def test_no_tracked_file_names_a_path_outside_the_repo():
         for i, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
             if OUTSIDE.search(line):
                 hits.append(f"{path.relative_to(ROOT)}:{i}: {line.strip()[:120]}")
-    assert not hits, "paths outside the repository (only ../shared/data/movingai is allowed):\n" + "\n".join(hits)
+    assert not hits, "paths outside the repository (only the benchmarks' MovingAI default is allowed):\n" + \
+        "\n".join(hits)
+
+
+def test_user_documents_name_no_folder_beside_the_checkout():
+    docs = [ROOT / "README.md"] + sorted((ROOT / "docs").rglob("*.md"))
+    hits = [f"{p.relative_to(ROOT)}:{i}" for p in docs for i, line in enumerate(p.read_text().splitlines(), 1)
+            if re.search(BESIDE, line)]
+    assert not hits, "a user's clone has no folder beside it: " + ", ".join(hits)
