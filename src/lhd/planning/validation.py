@@ -60,13 +60,19 @@ def check_starts(problem: Problem, radius: float, d_safe: float) -> None:
                            f"[{-ws.half_width:g}, {ws.half_width:g}] x [{-ws.half_height:g}, {ws.half_height:g}]")
     if problem.scene.has_geometry:
         check_start_clearance(s, problem.scene.clearance, radius, "is inside an obstacle or the border")
-    if len(s) > 1:
-        d = np.linalg.norm(s[:, None] - s[None], axis=-1)
-        np.fill_diagonal(d, np.inf)
-        i, j = np.unravel_index(np.argmin(d), d.shape)
-        if d[i, j] < d_safe:
-            raise ProblemError(f"starts of robots {min(i, j)} and {max(i, j)} are {d[i, j]:.3f} apart, "
-                               f"closer than d_safe = {d_safe}")
+    i, j, d = closest_pair(s)
+    if d < d_safe:
+        raise ProblemError(f"starts of robots {i} and {j} are {d:.3f} apart, closer than d_safe = {d_safe}")
+
+
+def closest_pair(points: np.ndarray) -> tuple[int, int, float]:
+    """(i, j, distance) of the closest two of points (n, 2), i < j; (0, 0, inf) for fewer than two."""
+    if len(points) < 2:
+        return 0, 0, float("inf")
+    d = np.linalg.norm(points[:, None] - points[None], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    i, j = np.unravel_index(np.argmin(d), d.shape)
+    return int(min(i, j)), int(max(i, j)), float(d[i, j])
 
 
 def check_point_goals(problem: Problem, robot: RobotConfig) -> None:
@@ -74,7 +80,8 @@ def check_point_goals(problem: Problem, robot: RobotConfig) -> None:
     workspace, or a goal point on or closer than r to an obstacle or closer than d_safe to another."""
     ws, scene = problem.scene.workspace, problem.scene
     for i in range(problem.num_robots):
-        for g in goal_candidates(problem, i)[~ws.contains(goal_candidates(problem, i))][:1]:
+        cands = goal_candidates(problem, i)
+        for g in cands[~ws.contains(cands)][:1]:
             raise ProblemError(f"goal of robot {i} ({g[0]:.3f}, {g[1]:.3f}) is outside the workspace")
     idx = [i for i, t in enumerate(problem.tasks) if t.goal is not None]
     if not idx:
@@ -85,12 +92,10 @@ def check_point_goals(problem: Problem, robot: RobotConfig) -> None:
         for k in np.flatnonzero(c < robot.radius):
             raise ProblemError(f"goal of robot {idx[k]} ({goals[k, 0]:.3f}, {goals[k, 1]:.3f}) is inside an obstacle "
                                f"or the border (clearance {c[k]:.3f} < robot radius {robot.radius})")
-    if len(goals) > 1:
-        d = np.linalg.norm(goals[:, None] - goals[None], axis=-1) + np.diag(np.full(len(goals), np.inf))
-        a, b = np.unravel_index(np.argmin(d), d.shape)
-        if d[a, b] < robot.safe_distance:
-            raise ProblemError(f"goals of robots {idx[min(a, b)]} and {idx[max(a, b)]} are {d[a, b]:.3f} apart, "
-                               f"closer than d_safe = {robot.safe_distance}: both cannot stand there")
+    a, b, d = closest_pair(goals)
+    if d < robot.safe_distance:
+        raise ProblemError(f"goals of robots {idx[a]} and {idx[b]} are {d:.3f} apart, "
+                           f"closer than d_safe = {robot.safe_distance}: both cannot stand there")
 
 
 def check_problem(problem: Problem, robot: RobotConfig) -> None:
