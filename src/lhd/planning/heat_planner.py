@@ -20,7 +20,7 @@ from lhd.heat.oracle import OracleFieldProvider
 from lhd.planning.interface import Plan, Problem
 from lhd.planning.sampler import LangevinSampler, SampleResult, annealed_langevin
 from lhd.planning.trajectory import Trajectory
-from lhd.planning.validation import check_problem, check_start_clearance, task_groups, tolerance, validate_plan
+from lhd.planning.validation import check_problem, check_start_clearance, packing_radius, task_groups, validate_plan
 from lhd.scenes.scene import Scene
 
 
@@ -28,6 +28,13 @@ def max_speed_units(cfg: SamplerConfig, scene: Scene) -> float:
     """The speed limit in units/s on this scene: `max_speed` is given in units of the paper's 18 m
     map (0.5 units/s = 4.5 m/s), so every scene gets the same speed in m/s."""
     return cfg.max_speed * METRES_PER_UNIT / scene.metres_per_unit
+
+
+def shared_reach(groups: np.ndarray, d_safe: float, eps: float) -> np.ndarray:
+    """(N,) how near its field's minimum a robot of a shared goal may count as arrived beside another
+    (units): its packing radius less eps / 2 (the distance estimate reads low); 0 for a goal of its own."""
+    k = np.bincount(groups)[groups]
+    return np.array([packing_radius(n, d_safe, eps) - 0.5 * eps if n > 1 else 0.0 for n in k])
 
 
 class HeatDiffusionPlanner:
@@ -45,11 +52,9 @@ class HeatDiffusionPlanner:
         fields = self.provider.fields(problem.scene, problem.tasks)
         t1 = time.perf_counter()
         groups = task_groups(problem)
-        reach = np.array([tolerance(groups, i, robot, sampler_cfg.goal_eps)[0] - 0.5 * sampler_cfg.goal_eps
-                          if (groups == groups[i]).sum() > 1
-                          else 0.0 for i in range(problem.num_robots)])
         sampler = LangevinSampler(fields.score, fields.sigma, fields.target_of_robot, sampler_cfg, robot,
-                                  self.shield_clearance(problem, fields), fields.goal_regions, groups, reach)
+                                  self.shield_clearance(problem, fields), fields.goal_regions, groups,
+                                  shared_reach(groups, robot.safe_distance, sampler_cfg.goal_eps))
         result, passes = self.sample(sampler, problem, np.random.default_rng(seed))
         t2 = time.perf_counter()
         trajectory = Trajectory.from_states(result.states, max_speed_units(sampler_cfg, problem.scene), result.arrived)
