@@ -7,7 +7,7 @@ from lhd.planning.heat_planner import HeatDiffusionPlanner
 from lhd.planning.validation import connected_robots
 from lhd.planning.interface import Problem, ProblemError, Task
 from lhd.planning.problems import sample_case
-from lhd.geometry.distance import segment_pair_min_distance
+from lhd.geometry.distance import linear_min_distance
 from lhd.geometry.readout import bilinear
 from lhd.planning.sampler import LangevinSampler, annealed_langevin, interaction_displacement, priority_rank
 from lhd.planning.trajectory import resample_uniform, time_stamps
@@ -48,8 +48,8 @@ def test_arrived_robots_have_lowest_priority():
 def test_segment_pair_distance_sees_a_crossing_between_waypoints():
     a0 = np.array([[-0.1, 0.0], [0.0, -0.1]])
     a1 = np.array([[0.1, 0.0], [0.0, 0.1]])
-    d = segment_pair_min_distance(a0, a1)
-    assert d[0, 1] == pytest.approx(0.0)               # both pass the origin at mid-step
+    d = linear_min_distance(a0[0] - a0[1], a1[0] - a1[1])       # the shield's pair distance
+    assert d == pytest.approx(0.0)                     # both pass the origin at mid-step
     assert np.linalg.norm(a0[0] - a0[1]) > 0.1 and np.linalg.norm(a1[0] - a1[1]) > 0.1
 
 

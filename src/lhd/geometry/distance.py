@@ -22,11 +22,6 @@ def linear_min_distance(d0: np.ndarray, d1: np.ndarray) -> np.ndarray:
     return norm(d0 + tau[..., None] * dd)
 
 
-def segment_pair_min_distance(a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
-    """(..., N, N) minimum distance between robots moving linearly a0 -> a1 (..., N, 2) over one step."""
-    return linear_min_distance(a0[..., :, None, :] - a0[..., None, :, :], a1[..., :, None, :] - a1[..., None, :, :])
-
-
 def pair_candidates(d0: np.ndarray, a0: np.ndarray, a1: np.ndarray, radius: float):
     """Index arrays (..., i, j), i < j, of the robot pairs that may come within `radius` while
     moving a0 -> a1 (..., N, 2), given their distances d0 (..., N, N) at a0: the others cannot,
