@@ -112,6 +112,15 @@ def test_robot_defaults_follow_the_radius():
     assert RobotConfig(radius=0.1, heat_margin=0.0).inflation == pytest.approx(0.1)
 
 
+def test_planner_config_dict_records_the_values_used():
+    """PlannerConfig.to_dict (plan.json's info.config) resolves every None default; given values stay."""
+    d = PlannerConfig().with_robot_radius(0.1).to_dict()
+    assert d["robot"]["d_safe"] == pytest.approx(0.2) and d["robot"]["heat_margin"] == pytest.approx(0.03)
+    assert d["sampler"]["arrive_tol"] == pytest.approx(0.025) and d["sampler"]["settle_tol"] == pytest.approx(0.01)
+    given = replace(PlannerConfig(), sampler=replace(SamplerConfig(), settle_tol=0.004)).to_dict()
+    assert given["sampler"]["settle_tol"] == 0.004
+
+
 @pytest.mark.parametrize("d,needle", [
     ({"stepz": 3}, "train config: unknown setting(s) stepz; known: model, data"),
     ({"model": {"chanels": [8, 16]}}, "train config.model: unknown setting(s) chanels"),

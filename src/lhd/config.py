@@ -49,11 +49,20 @@ class RobotConfig:
         return 2.0 * self.radius if self.d_safe is None else self.d_safe
 
     @property
+    def margin(self) -> float:
+        """The heat margin used (units): heat_margin, or min(0.03, 0.6 r) when None."""
+        return min(0.03, 0.6 * self.radius) if self.heat_margin is None else self.heat_margin
+
+    @property
     def inflation(self) -> float:
-        margin = min(0.03, 0.6 * self.radius) if self.heat_margin is None else self.heat_margin
+        """How far the insulators are inflated (units): r + margin, capped at max(r, inflation_cap)."""
         if self.inflation_cap is None:
-            return self.radius + margin
-        return min(self.radius + margin, max(self.radius, self.inflation_cap))
+            return self.radius + self.margin
+        return min(self.radius + self.margin, max(self.radius, self.inflation_cap))
+
+    def resolved(self) -> "RobotConfig":
+        """The same settings with every None default replaced by the value used."""
+        return replace(self, d_safe=self.safe_distance, heat_margin=self.margin)
 
     def validate(self) -> "RobotConfig":
         if isinstance(self.radius, (int, float)) and not self.radius > 0:
@@ -120,6 +129,20 @@ class SamplerConfig:
                                   # (Varadhan: its direction is the geodesic one), the schedule then sets the noise
     tail_ratio: float = 0.5       # ... (near the level's mode the drift is Gaussian; a floor there makes robots orbit it)
 
+    @property
+    def arrival_tolerance(self) -> float:
+        """arrive_tol used (units): arrive_tol, or goal_eps / 2 when None."""
+        return self.goal_eps / 2 if self.arrive_tol is None else self.arrive_tol
+
+    @property
+    def settle_tolerance(self) -> float:
+        """settle_tol used (units): settle_tol, or goal_eps / 5 when None."""
+        return self.goal_eps / 5 if self.settle_tol is None else self.settle_tol
+
+    def resolved(self) -> "SamplerConfig":
+        """The same settings with every None default replaced by the value used."""
+        return replace(self, arrive_tol=self.arrival_tolerance, settle_tol=self.settle_tolerance)
+
     def validate(self) -> "SamplerConfig":
         positive = ("step_scale", "max_step", "goal_eps", "max_speed")
         non_negative = ("barrier_gain", "settle_steps", "noise_scale", "noise_cap", "swirl", "pursuit", "retreat_steps", "restarts",
@@ -148,8 +171,11 @@ class PlannerConfig:
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        return {f.name: {g.name: getattr(getattr(self, f.name), g.name)
-                         for g in fields(getattr(self, f.name))} for f in fields(self)}
+        """Every setting with the values used (None defaults resolved: d_safe, heat_margin,
+        arrive_tol, settle_tol; inflation_cap None means no cap), as plan.json records them."""
+        resolved = replace(self, robot=self.robot.resolved(), sampler=self.sampler.resolved())
+        return {f.name: {g.name: getattr(getattr(resolved, f.name), g.name)
+                         for g in fields(getattr(resolved, f.name))} for f in fields(resolved)}
 
     def with_robot_radius(self, radius: float) -> "PlannerConfig":
         return replace(self, robot=replace(self.robot, radius=radius))

@@ -26,10 +26,15 @@ def test_plan_family_writes_json_png_gif(tmp_path, capsys):
     assert isinstance(d["team_success"], bool) and set(d["timings"]) >= {"total", "fields", "sampling", "validation"}
     assert len(d["robots"]) == 4
     r = d["robots"][0]
-    assert {"id", "instruction", "start", "goal", "waypoints", "success", "reasons"} <= set(r)
+    assert {"robot", "instruction", "start", "goal", "waypoints", "success", "reasons"} <= set(r)
     wp = np.array(r["waypoints"])
     assert wp.shape[1] == 3 and wp[0, 0] == 0 and np.all(np.diff(wp[:, 0]) > 0)
     np.testing.assert_allclose(wp[0, 1:], r["start"], atol=1e-6)     # waypoints are rounded to 1e-6
+    cfg = d["info"]["config"]                                         # the values used, no None defaults
+    assert cfg["robot"]["d_safe"] == pytest.approx(2 * cfg["robot"]["radius"])
+    assert cfg["robot"]["heat_margin"] == pytest.approx(0.03)
+    assert cfg["sampler"]["settle_tol"] == pytest.approx(cfg["sampler"]["goal_eps"] / 5)
+    assert cfg["sampler"]["arrive_tol"] == pytest.approx(cfg["sampler"]["goal_eps"] / 2)
     with Image.open(tmp_path / "plan.png"):
         pass
     with Image.open(tmp_path / "plan.gif") as im:
@@ -234,6 +239,9 @@ def test_an_image_alone_needs_starts_and_the_learned_field(tmp_path, capsys, tin
     assert code == 2 and "oracle field needs the obstacle geometry" in err
     code, _, err = run(base + ["--starts", "0,0", "--instructions", "go to the apple", "--field", "oracle"], capsys)
     assert code == 2 and "--checkpoint applies to --field learned" in err
+    for field in ([], ["--field", "oracle"], ["--field", "learned"]):   # goal points: one way out, no circle
+        code, _, err = run(oracle[:-2] + field + ["--starts", "0,0", "--goals-xy", "0.5,0.5"], capsys)
+        assert code == 2 and "goal positions need the obstacles: add --mask" in err, err
     assert not (tmp_path / "o").exists()
 
 
@@ -258,3 +266,13 @@ def test_train_config_errors_name_the_setting(tmp_path, capsys):
     (tmp_path / "c.json").write_text(json.dumps({"steps": "many"}))
     code, _, err = run(["train", "--config", str(tmp_path / "c.json"), "--out", str(tmp_path / "r")], capsys)
     assert code == 2 and "steps: expected int" in err
+
+
+def test_the_validation_note_names_only_what_was_not_checked():
+    """The 'image only' note only without a mask; with a mask but no goals only the goals are named."""
+    from lhd.cli.main import validation_note
+    from lhd.planning.interface import Plan
+    assert validation_note(Plan("x", (), info={"validated": ["robot pairs", "obstacles", "goals"]})) == ""
+    assert "image only" in validation_note(Plan("x", (), info={"validated": ["robot pairs"]}))
+    masked = validation_note(Plan("x", (), info={"validated": ["robot pairs", "obstacles"]}))
+    assert "image only" not in masked and "no --goals" in masked

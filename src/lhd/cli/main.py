@@ -178,18 +178,27 @@ def _problem(args, cfg: PlannerConfig) -> Problem:
 
 def _summary(plan) -> str:
     from lhd.evaluation.metrics import path_lengths
-    rows = [f"{'robot':>5}  {'task':<34} {'ok':<3} {'length m':>8}  reason"]
+    rows = [f"{'robot':>5}  {'instruction':<34} {'ok':<3} {'length m':>8}  reason"]
     for r, length in zip(plan.robots, path_lengths(plan.positions(), plan.workspace.metres_per_unit)):
-        rows.append(f"{r.robot:>5}  {r.task[:34]:<34} {'yes' if r.success else 'NO':<3} {length:8.2f}  "
+        rows.append(f"{r.robot:>5}  {r.instruction[:34]:<34} {'yes' if r.success else 'NO':<3} {length:8.2f}  "
                     f"{'; '.join(r.reasons)}")
     t = plan.timings
     rows.append(f"team success: {plan.success}   planning time {t['total']:.3f} s "
                 f"(fields {t['fields']:.3f}, sampling {t['sampling']:.3f}, validation {t['validation']:.3f})")
-    unchecked = [c for c in ("obstacles", "goals") if c not in plan.info.get("validated", ["obstacles", "goals"])]
-    if unchecked:
-        rows.append(f"note: {' and '.join(unchecked)} unknown for this scene (an image only): not validated; "
-                    "give --mask / --goals to check them")
+    note = validation_note(plan)
+    if note:
+        rows.append(f"note: {note}")
     return "\n".join(rows)
+
+
+def validation_note(plan) -> str:
+    """What the plan's validation could not check, in words ('' when everything was checked)."""
+    checked = plan.info.get("validated", ["obstacles", "goals"])
+    if "obstacles" not in checked:
+        return "an image only: obstacles and goals not validated; give --mask / --goals to check them"
+    if "goals" not in checked:
+        return "the goal positions are unknown (no --goals): arrivals not validated; give --goals to check them"
+    return ""
 
 
 def write_plan_outputs(problem: Problem, plan, out: Path, radius: float, gif: bool = True) -> None:
@@ -233,9 +242,13 @@ def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None,
 def choose_field(field: str | None, checkpoint: str | None, scene, tasks, default: str = DEFAULT_FIELD) -> str:
     """The field given, else: oracle for goal coordinates (the network follows instructions), learned
     for an image alone or with a checkpoint, `default` otherwise."""
+    goals = any(t.goal is not None for t in tasks)
+    if goals and not scene.has_geometry:
+        raise UsageError("goal positions need the obstacles: add --mask MASK.png (an image alone is planned "
+                         "from --instructions only, by the learned field)")
     if field is not None:
         return field
-    if any(t.goal is not None for t in tasks):
+    if goals:
         return "oracle"
     if not scene.has_geometry or checkpoint:
         return "learned"

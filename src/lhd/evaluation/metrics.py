@@ -70,6 +70,18 @@ def min_robot_distance(pos: np.ndarray, metres_per_unit: float = METRES_PER_UNIT
 
 
 def plan_metrics(scene: Scene, plan: Plan) -> dict[str, float]:
+    """One plan's team-level numbers (per-robot values averaged over the team, minima over the team):
+
+    success                  1.0 if every robot succeeded, else 0.0 (team)
+    planning_time_s          seconds, the planner's total (team)
+    path_length_m            metres, mean over robots of each robot's path length
+    smoothness               m/s, mean over robots and steps of |v(t+1) - v(t)|
+    energy                   m^2/s, mean over robots of sum |v|^2 dt (unit mass)
+    min_obstacle_distance_m  metres, smallest robot-centre-to-obstacle distance of the team, any time
+    min_robot_distance_m     metres, smallest centre distance of any two robots, any time (inf for one)
+
+    Per-robot lengths: path_lengths(plan.positions(), scene.metres_per_unit).
+    """
     t, p, m = plan.times(), plan.positions(), scene.metres_per_unit
     return {"success": float(plan.success), "planning_time_s": plan.timings.get("total", float("nan")),
             "path_length_m": path_length(p, m), "smoothness": smoothness(t, p, m), "energy": energy(t, p, m),

@@ -55,8 +55,9 @@ class RobotStatus(str, Enum):
 
 @dataclass(frozen=True)
 class RobotResult:
-    robot: int
-    task: str
+    """One robot's outcome; plan.json's robot entry has the same names (plus *_m in metres)."""
+    robot: int                               # index i of the robot in the problem
+    instruction: str                         # its instruction, or "goal (x, y)" for a goal position
     start: tuple[float, float]
     goal: tuple[float, float] | None        # the goal the robot was judged against
     waypoints: np.ndarray                    # (T, 3): t (s), x, y (units)
@@ -102,7 +103,7 @@ class Plan:
                           "positions": "units: the workspace rectangle, longer side [-1, 1]; *_m: metres, "
                                        "m = origin_m + metres_per_unit * units; t in seconds"},
             "robots": [{
-                "id": r.robot, "instruction": r.task, "start": list(r.start),
+                "robot": r.robot, "instruction": r.instruction, "start": list(r.start),
                 "goal": None if r.goal is None else list(r.goal),
                 "start_m": metres(r.start), "goal_m": None if r.goal is None else metres(r.goal),
                 "waypoints": np.round(r.waypoints, 6).tolist(),

@@ -276,8 +276,7 @@ class LangevinSampler:
         self.region = None if goal_region is None else np.asarray(goal_region, dtype=bool).reshape(-1)
         self.d_safe = robot.safe_distance
         self.d_margin = cfg.d_margin_factor * self.d_safe
-        self.arrive_tol = cfg.goal_eps / 2 if cfg.arrive_tol is None else cfg.arrive_tol
-        self.settle_tol = cfg.goal_eps / 5 if cfg.settle_tol is None else cfg.settle_tol
+        self.arrive_tol, self.settle_tol = cfg.arrival_tolerance, cfg.settle_tolerance
         self.half_cell = 0.5 * min(cell_size((h, w)))    # units: the slide's finite-difference half-width
 
     def arrived_at(self, readout: tuple, tol: float | None = None) -> np.ndarray:
