@@ -201,16 +201,6 @@ def validation_note(plan) -> str:
     return ""
 
 
-def write_plan_outputs(problem: Problem, plan, out: Path, radius: float, gif: bool = True) -> None:
-    from lhd.io import atomic_write_text
-    from lhd.visualisation.plots import animate_plan, plot_plan
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "plan.json", json.dumps(plan.to_dict(), indent=1))
-    plot_plan(problem.scene, plan, out / "plan.png", radius)
-    if gif:
-        animate_plan(problem.scene, plan, out / "plan.gif", radius)
-
-
 FIELDS = ("learned", "oracle")
 # The learned field is the default: the shipped checkpoint meets the targets of the held-out
 # benchmark (team success >= 0.95 and within 0.03 of the oracle at 3, 6 and 9 robots; README, Benchmarks).
@@ -271,10 +261,10 @@ def cmd_plan(args) -> int:
         plan = planner.plan(problem, seed=args.seed)
     except ProblemError as e:
         raise UsageError(str(e)) from None
-    out = Path(args.out)
-    write_plan_outputs(problem, plan, out, cfg.robot.radius, gif=not args.no_gif)
+    from lhd.export import write_plan_files
+    paths = write_plan_files(problem, plan, args.out, cfg.robot.radius, gif=not args.no_gif, csv=args.csv)
     print(_summary(plan))
-    print(f"wrote {out / 'plan.json'}, {out / 'plan.png'}" + ("" if args.no_gif else f", {out / 'plan.gif'}"))
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
     return EXIT_TEAM_FAILED if (args.strict and not plan.success) else 0
 
 
@@ -325,8 +315,9 @@ def cmd_demo(args) -> int:
     field = choose_field(args.field, args.checkpoint, scene, problem.tasks)
     planner = HeatDiffusionPlanner(make_provider(field, cfg, args.checkpoint, "auto", args.views), cfg)
     plan = planner.plan(problem, seed=0)
+    from lhd.export import write_plan_files
     out = Path(args.out)
-    write_plan_outputs(problem, plan, out, planner.config.robot.radius)
+    write_plan_files(problem, plan, out, planner.config.robot.radius)
     print(f"lhd demo: {problem.num_robots} robots on '{scene.name}' with instructions, {planner.provider.name} field")
     print(_summary(plan))
     print(f"files: {(out / 'plan.png').resolve()}, {(out / 'plan.gif').resolve()}, {(out / 'plan.json').resolve()}")
@@ -410,6 +401,7 @@ def _add_plan_parser(sub) -> None:
     pp.add_argument("--out", default="lhd-plan", help="output directory")
     pp.add_argument("--strict", action="store_true", help="exit with status 3 if the team fails")
     pp.add_argument("--no-gif", action="store_true", help="skip the animation")
+    pp.add_argument("--csv", metavar="FILE", help="also write the trajectories as CSV: robot,t,x,y (s, metres)")
     pp.set_defaults(func=cmd_plan)
 
 
