@@ -193,16 +193,24 @@ class ModelConfig:
     text_dim: int = 384           # width of the encoder's token embeddings
     max_tokens: int = 16          # instruction tokens kept (padding is masked)
     field_cap: float = 4.0        # |sigma * score| of the targets is capped here (network output scale)
+    input_norm: str = "none"      # "image": each image standardised (mean 0, std 1 over its pixels and
+                                  # channels) before the stem (lhd.model.unet.normalise_image); "none": x in [0, 1]
 
     def validate(self) -> "ModelConfig":
         if len(self.channels) < 2 or any(c < 4 or c % 4 for c in self.channels):
             raise ConfigError(f"channels must list >= 2 widths, each a positive multiple of 4, got {self.channels}")
         _check(self, positive=("field_cap",), at_least_one=("head_width", "embed_dim", "heads", "text_dim", "max_tokens"))
+        if self.input_norm not in INPUT_NORMS:
+            raise ConfigError(f"input_norm must be one of {', '.join(INPUT_NORMS)}, got {self.input_norm!r}")
         if self.embed_dim % 2:
             raise ConfigError(f"embed_dim must be even, got {self.embed_dim}")
         if any(c % self.heads for c in self.channels):
             raise ConfigError(f"every channel width must divide by heads={self.heads}: {self.channels}")
         return self
+
+
+INPUT_NORMS = ("none", "image")
+AUGMENTS = ("paper", "robust")
 
 
 @dataclass(frozen=True)
@@ -259,9 +267,13 @@ class TrainConfig:
     seed: int = 0
     max_minutes: float | None = None  # stop (and checkpoint) after this wall time
     init_from: str | None = None  # start from this checkpoint's weights (fine-tuning; fresh optimizer, step 0)
+    augment: str = "paper"        # "paper": brightness, contrast, noise, grayscale, inversion; "robust": also
+                                  # floor textures, clutter, icon colours, illumination, blur, JPEG (lhd.training.batches)
 
     def validate(self) -> "TrainConfig":
         self.model.validate(), self.data.validate(), self.heat.validate(), self.robot.validate()
+        if self.augment not in AUGMENTS:
+            raise ConfigError(f"augment must be one of {', '.join(AUGMENTS)}, got {self.augment!r}")
         if self.objective not in ("points", "dense"):
             raise ConfigError(f"objective must be 'points' or 'dense', got {self.objective!r}")
         _check(self, positive=("lr", "grad_clip", "max_minutes"), non_negative=("warmup_steps", "weight_decay"),

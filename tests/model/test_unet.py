@@ -77,3 +77,19 @@ def test_level_embedding_distinguishes_levels():
     assert e.shape == (3, 16)
     assert torch.all(e.abs() <= 1)
     assert (e[0] - e[1]).norm() > 1e-2 and (e[0] - e[2]).norm() > (e[0] - e[1]).norm()
+
+
+def test_image_normalisation_makes_the_encoder_blind_to_brightness_gain_and_offset():
+    torch.manual_seed(0)
+    m = ScoreNet(ModelConfig(channels=(8, 16, 16), head_width=16, embed_dim=16, heads=2, text_dim=12,
+                             input_norm="image")).eval()
+    img = _inputs()[0]
+    with torch.no_grad():
+        ref = m.encode(img).obstacle_logits
+        for shifted in (img * 0.35, 255 / 255 - (1 - img) * 0.45):        # the paper's Dark and Light
+            torch.testing.assert_close(m.encode(shifted).obstacle_logits, ref, rtol=1e-3, atol=1e-4)
+        plain = ScoreNet(CFG).eval()
+        assert not torch.allclose(plain.encode(img * 0.35).obstacle_logits, plain.encode(img).obstacle_logits,
+                                  atol=1e-3)
+    with pytest.raises(ConfigError, match="input_norm"):
+        ModelConfig(input_norm="per-pixel").validate()

@@ -1,3 +1,4 @@
+from pathlib import Path
 import numpy as np
 import pytest
 
@@ -145,3 +146,36 @@ def test_photometric_augmentation_and_instructions():
     held = {p.format(obj="apple") for p in HELD_OUT_PARAPHRASES}
     assert not held & set(texts)                                  # paraphrases never trained on
     assert all(parse_instruction(t) for t in texts[:20])
+
+
+def test_icon_footprints_are_stored_with_the_images(tmp_path):
+    from lhd.scenes.objects import CATALOGUE
+    from lhd.training.data import build_shard
+    cfg = tiny_train_config(tmp_path)
+    shard = build_shard(cfg, "train", 0)
+    colours = {k.colour for k in CATALOGUE}
+    for image, icons in zip(shard["image"], shard["icons"]):
+        assert (icons == 1).any() and (icons == 2).any()
+        assert {tuple(p) for p in image[icons == 1]} <= colours          # icon pixels: an object's colour
+
+
+def test_robust_augmentation_keeps_shapes_and_range_and_clutter_stays_small():
+    from lhd.scenes.render import icon_footprint
+    from lhd.training.batches import camera_augment, clutter_shape, scene_augment
+    layout = make_layout(tiny_train_config(Path(".")).data, 0, "train", 0)
+    sc = layout.scene
+    icons = icon_footprint(sc.objects, sc.shape)
+    outs = []
+    for s in range(20):
+        rng = np.random.default_rng(s)
+        x = scene_augment(sc.image, sc.mask, icons, rng)
+        assert x.shape == sc.image.shape and x.min() >= 0 and x.max() <= 255
+        y = camera_augment(x[None], rng)
+        assert y.shape == (1,) + sc.image.shape and y.dtype == np.float32 and 0 <= y.min() and y.max() <= 1
+        outs.append(y)
+    assert np.std([o.mean() for o in outs]) > 0.01                         # it does vary
+    np.testing.assert_array_equal(scene_augment(sc.image, sc.mask, icons, np.random.default_rng(3)),
+                                  scene_augment(sc.image, sc.mask, icons, np.random.default_rng(3)))
+    for s in range(200):                                                   # a distractor is a few pixels
+        m = clutter_shape((64, 64), np.random.default_rng(s))
+        assert m.sum() <= 120

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from lhd.model.checkpoint import load_checkpoint
+from lhd.model.checkpoint import CheckpointError, load_checkpoint
 from lhd.training.loop import GOAL_POS_WEIGHT, checksum, dsm_loss, goal_mask, learning_rate, losses, train
 from tests.conftest import tiny_train_config
 
@@ -198,3 +198,13 @@ def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path, sig):
     assert "resume with: lhd train --resume" in err
     ck = load_checkpoint(tmp_path / "run")
     assert ck.step >= 3
+
+
+def test_fine_tuning_may_change_the_input_normalisation_only(tiny_run, tmp_path):
+    cfg, run = tiny_run
+    ft = replace(cfg, steps=1, init_from=str(run), validation_cases=0, augment="robust",
+                 model=replace(cfg.model, input_norm="image"))
+    train(ft, tmp_path / "ft", device="cpu", log=lambda *_: None)
+    assert load_checkpoint(tmp_path / "ft").config.model.input_norm == "image"
+    with pytest.raises(CheckpointError, match="model settings differ"):       # resuming is exact
+        train(replace(ft, model=cfg.model), tmp_path / "ft", resume=True, device="cpu", log=lambda *_: None)

@@ -122,6 +122,19 @@ class ImageFeatures:
         return ImageFeatures([s[index] for s in self.skips], self.obstacle_logits[index], self.goal_keys[index])
 
 
+NORM_MEAN, NORM_STD = 0.26, 0.33    # mean and std of 2x - 1 over the training renders (200 layouts)
+
+
+def normalise_image(image: torch.Tensor) -> torch.Tensor:
+    """(B, 3, H, W) in [0, 1] -> each image standardised over its pixels and channels, then given the
+    training renders' typical mean and std of 2x - 1 (NORM_MEAN, NORM_STD), so that a stem trained on
+    2x - 1 reads it alike: invariant to any brightness gain and offset of the whole picture (the paper's
+    Light and Dark shifts), colours kept. A uniform image stays uniform (std floor 1e-2)."""
+    mean = image.mean(dim=(1, 2, 3), keepdim=True)
+    std = image.std(dim=(1, 2, 3), keepdim=True).clamp_min(1e-2)
+    return (image - mean) / std * NORM_STD + NORM_MEAN
+
+
 class ScoreNet(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
@@ -159,7 +172,8 @@ class ScoreNet(nn.Module):
         ys = torch.linspace(bb * (1 - 1 / hh), -bb * (1 - 1 / hh), hh, device=image.device, dtype=image.dtype)
         xs = torch.linspace(-a * (1 - 1 / ww), a * (1 - 1 / ww), ww, device=image.device, dtype=image.dtype)
         coords = torch.stack(torch.meshgrid(xs, ys, indexing="xy"), dim=0).expand(b, 2, hh, ww)
-        h = self.stem(torch.cat([image * 2 - 1, coords], dim=1))
+        x = normalise_image(image) if self.cfg.input_norm == "image" else image * 2 - 1
+        h = self.stem(torch.cat([x, coords], dim=1))
         skips = []
         for i, block in enumerate(self.enc):
             if i > 0:

@@ -1,21 +1,31 @@
 """Top-down RGB rendering of a scene: floor, obstacles and goal-object icons.
 
-Styles: "default" (randomised palette, the training look) and the paper's four
-test domain shifts "light", "dark", "texture" and "clutter".
+Styles: "default" (randomised palette, the training look), the paper's four
+test domain shifts "light", "dark", "texture" and "clutter" (distractor blobs of
+random colours and irregular blobs in the objects' own colours, without the icons'
+halo), and camera shifts never used in training: "blur" (Gaussian, 1.2 px at 64 px),
+"jpeg30" (JPEG quality 30), "noise" (sensor noise: shot noise and read noise),
+"vignette" (the corners at 40% of the centre's light) and "lamp" (one bright spot on a
+dim room). Scale and rotation of the scene in the frame change the geometry too:
+lhd.planning.problems.camera_case.
 """
 from __future__ import annotations
 
+import io
 from typing import Literal, Sequence
 
 import numpy as np
+from PIL import Image
 from scipy import ndimage
 
-from lhd.geometry.grid import cell_centres, cell_size
+from lhd.geometry.grid import cell_centres, cell_size, half_extent
 from lhd.scenes.geometry import Box, rasterise_boxes
-from lhd.scenes.objects import ObjectInstance, kind
+from lhd.scenes.objects import CATALOGUE, ObjectInstance, kind
 
-Style = Literal["default", "light", "dark", "texture", "clutter"]
-STYLES = ("default", "light", "dark", "texture", "clutter")
+Style = Literal["default", "light", "dark", "texture", "clutter", "blur", "jpeg30", "noise", "vignette", "lamp"]
+STYLES = ("default", "light", "dark", "texture", "clutter", "blur", "jpeg30", "noise", "vignette", "lamp")
+PAPER_STYLES = STYLES[:5]                   # the paper's Table IV
+CAMERA_STYLES = STYLES[5:]                  # lhd's harder test: never drawn in training
 
 
 def icon_mask(shape: str, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -49,6 +59,24 @@ def icon_mask(shape: str, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     raise ValueError(f"unknown icon shape {shape!r}")
 
 
+def icon_radius_units(shape: tuple[int, int], icon_radius: float = 0.06) -> float:
+    """Radius (units) an icon is drawn with on a grid of `shape`: icon_radius, at least 1.6 cells."""
+    return max(icon_radius, 1.6 * max(cell_size(shape)))
+
+
+def icon_footprint(objects: Sequence[ObjectInstance], shape: tuple[int, int], icon_radius: float = 0.06) -> np.ndarray:
+    """(H, W) uint8: 1 on the pixels of an object's icon, 2 on its dark halo (1.25 icon radii), else 0."""
+    c = cell_centres(shape)
+    rad = icon_radius_units(shape, icon_radius)
+    out = np.zeros(shape, dtype=np.uint8)
+    for obj in objects:
+        u, v = (c[..., 0] - obj.x) / rad, (c[..., 1] - obj.y) / rad
+        m = icon_mask(kind(obj.kind).shape, u, v)
+        out[(np.hypot(u, v) <= 1.25) & ~m & (out == 0)] = 2
+        out[m] = 1
+    return out
+
+
 def _smooth_noise(rng, shape, scale: float) -> np.ndarray:
     n = ndimage.gaussian_filter(rng.normal(size=shape), sigma=max(shape) * scale)
     return n / (np.abs(n).max() + 1e-9)
@@ -77,14 +105,18 @@ def render(boxes: Sequence[Box], objects: Sequence[ObjectInstance], shape: tuple
     img[occ] = (wall * shade[occ])
     edge = occ & ~ndimage.binary_erosion(occ)
     img[edge] *= 0.7
+    c = cell_centres(shape)
+    rad = icon_radius_units(shape, icon_radius)
     if style == "clutter":                                     # distractor blobs on the floor
-        c = cell_centres(shape)
         for _ in range(int(rng.integers(6, 12))):
             p = rng.uniform(-0.95, 0.95, size=2)
             blob = np.hypot(c[..., 0] - p[0], c[..., 1] - p[1]) <= rng.uniform(0.02, 0.05)
             img[blob & ~occ] = rng.uniform(60, 200, size=3)
-    c = cell_centres(shape)
-    rad = max(icon_radius, 1.6 * max(cell_size(shape)))
+        near_icon = np.zeros(shape, dtype=bool)
+        for obj in objects:
+            near_icon |= np.hypot(c[..., 0] - obj.x, c[..., 1] - obj.y) <= 1.4 * rad
+        for _ in range(int(rng.integers(6, 11))):              # irregular objects in the objects' colours
+            img[irregular_blob(c, rng, rad) & ~occ & ~near_icon] = CATALOGUE[rng.integers(len(CATALOGUE))].colour
     for obj in objects:
         k = kind(obj.kind)
         u, v = (c[..., 0] - obj.x) / rad, (c[..., 1] - obj.y) / rad
@@ -96,4 +128,47 @@ def render(boxes: Sequence[Box], objects: Sequence[ObjectInstance], shape: tuple
         img = 255 - (255 - img) * 0.45
     elif style == "dark":
         img = img * 0.35
+    elif style in CAMERA_STYLES:
+        img = camera_shift(img, style, rng)
     return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def irregular_blob(c: np.ndarray, rng: np.random.Generator, icon_rad: float) -> np.ndarray:
+    """(H, W) bool: a smooth irregular shape (radius r(theta) = R (1 + sum_k a_k cos(k theta + phi_k)),
+    k = 2..4, R 1-1.7 icon radii) at a random place; c (H, W, 2) cell centres in units."""
+    p = rng.uniform(-0.92, 0.92, size=2)
+    dx, dy = c[..., 0] - p[0], c[..., 1] - p[1]
+    theta = np.arctan2(dy, dx)
+    r = np.ones_like(theta)
+    for k in (2, 3, 4):
+        r += rng.uniform(0.0, 0.25) * np.cos(k * theta + rng.uniform(0, 2 * np.pi))
+    return np.hypot(dx, dy) <= rng.uniform(1.0, 1.7) * icon_rad * r
+
+
+def camera_shift(img: np.ndarray, style: str, rng: np.random.Generator) -> np.ndarray:
+    """A camera's degradation of a rendered (H, W, 3) float image (0-255), lengths in pixels of a 64 px
+    side (scaled with the image): blur (Gaussian sigma 1.2 px), jpeg30 (quality 30), noise (shot noise of
+    variance 0.012 x and read noise std 0.04, x in [0, 1]), vignette (light 1 - 0.6 rho^2, rho the
+    distance from the centre over the half-diagonal), lamp (0.45 + 0.9 exp(-d^2 / (2 * 0.35^2)) around a
+    random spot, d in units)."""
+    h, w = img.shape[:2]
+    if style == "blur":
+        return ndimage.gaussian_filter(img, (1.2 * max(h, w) / 64,) * 2 + (0,))
+    if style == "jpeg30":
+        buf = io.BytesIO()
+        Image.fromarray(np.clip(img, 0, 255).astype(np.uint8)).save(buf, format="JPEG", quality=30)
+        return np.asarray(Image.open(buf).convert("RGB"), dtype=np.float64)
+    if style == "noise":
+        x = np.clip(img, 0, 255) / 255.0
+        x = x + rng.normal(size=x.shape) * np.sqrt(0.012 * x + 0.04 ** 2)
+        return x * 255.0
+    c = cell_centres((h, w))
+    if style == "vignette":
+        a, b = half_extent((h, w))
+        rho2 = (c[..., 0] ** 2 + c[..., 1] ** 2) / (a ** 2 + b ** 2)
+        return img * (1 - 0.6 * rho2)[..., None]
+    if style == "lamp":
+        p = rng.uniform(-0.6, 0.6, size=2)
+        d2 = (c[..., 0] - p[0]) ** 2 + (c[..., 1] - p[1]) ** 2
+        return img * (0.45 + 0.9 * np.exp(-d2 / (2 * 0.35 ** 2)))[..., None]
+    raise ValueError(f"unknown camera shift {style!r}")

@@ -6,16 +6,27 @@ Pure functions on numpy arrays (the loop turns them into tensors):
   act on the image, the obstacle mask, the heat weights and the field; the field's
   vectors are mapped with the same linear map (x, y) -> (-x, y), (x, -y) or (-y, -x);
 * photometric augmentation as in the paper: brightness, contrast, Gaussian
-  noise, occasional grayscale or inversion;
+  noise, occasional grayscale or inversion (`augment: "paper"`); or, with
+  `augment: "robust"`, first scene augmentation of the rendered image (random floor
+  textures, background clutter in the objects' colours, colour jitter of the icons,
+  uneven illumination; `scene_augment`) and a camera model after it (stronger
+  brightness / contrast / gamma / colour cast, blur, noise, JPEG; `camera_augment`).
+  None of the benchmark's test renderings is drawn here (lhd.scenes.render's styles).
 * positions for denoising score matching drawn from u_t (cell by its heat
   weight, uniform within the cell), a `uniform_share` of them uniform over the map.
 """
 from __future__ import annotations
 
+import io
+
 import numpy as np
+from PIL import Image
+from scipy import ndimage
 
 from lhd.scenes.instructions import TEMPLATES
 from lhd.scenes.objects import CATALOGUE
+
+OBJECT_COLOURS = np.array([k.colour for k in CATALOGUE], dtype=np.float32)
 
 
 def photometric(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -31,6 +42,119 @@ def photometric(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     inv = rng.random(b) < 0.05
     x[inv] = 1.0 - x[inv]
     return np.clip(x, 0.0, 1.0).astype(np.float32)
+
+
+def floor_texture(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """(H, W) multiplicative texture around 1: tiles, planks, a checkerboard, grain or blotches."""
+    h, w = shape
+    rr, cc = np.mgrid[0:h, 0:w]
+    pick = rng.integers(5)
+    if pick == 0:                                       # tiles: dark grout lines
+        p = int(rng.integers(3, 13))
+        return np.where((((rr + rng.integers(p)) % p) == 0) | (((cc + rng.integers(p)) % p) == 0),
+                        rng.uniform(0.6, 0.95), 1.0)
+    if pick == 1:                                       # planks: stripes of random brightness
+        width = int(rng.integers(2, 7))
+        along = rr if rng.random() < 0.5 else cc
+        return 1.0 + rng.uniform(-0.15, 0.15, size=along.max() // width + 1)[along // width]
+    if pick == 2:                                       # checkerboard
+        p = int(rng.integers(2, 9))
+        return 1.0 + rng.uniform(0.05, 0.2) * np.where(((rr // p) + (cc // p)) % 2 == 0, 1.0, -1.0)
+    if pick == 3:                                       # grain
+        g = ndimage.gaussian_filter(rng.normal(size=shape), rng.uniform(0.0, 0.8))
+        return 1.0 + rng.uniform(0.03, 0.15) * g / (g.std() + 1e-9)
+    g = ndimage.gaussian_filter(rng.normal(size=shape), rng.uniform(1.5, 6.0))   # blotches
+    return 1.0 + rng.uniform(0.05, 0.25) * g / (np.abs(g).max() + 1e-9)
+
+
+def clutter_shape(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """(H, W) bool: one random distractor (an elongated ellipse, a stroke or a convex polygon),
+    a few pixels across, somewhere on the image."""
+    h, w = shape
+    rr, cc = np.mgrid[0:h, 0:w].astype(np.float32)
+    y0, x0 = rng.uniform(0, h), rng.uniform(0, w)
+    ang = rng.uniform(0, np.pi)
+    u = (cc - x0) * np.cos(ang) + (rr - y0) * np.sin(ang)
+    v = -(cc - x0) * np.sin(ang) + (rr - y0) * np.cos(ang)
+    pick = rng.integers(3)
+    if pick == 0:                                       # ellipse, aspect 1.8-4
+        a = rng.uniform(2.0, 5.0)
+        b = a / rng.uniform(1.8, 4.0)
+        return (u / a) ** 2 + (v / max(b, 0.6)) ** 2 <= 1.0
+    if pick == 1:                                       # stroke
+        return (np.abs(u) <= rng.uniform(2.0, 7.0)) & (np.abs(v) <= rng.uniform(0.4, 0.9))
+    k = int(rng.integers(3, 7))                         # convex polygon: intersection of half-planes
+    radius = rng.uniform(1.5, 4.5)
+    m = u ** 2 + v ** 2 <= (1.2 * radius) ** 2
+    for t in (np.arange(k) + rng.uniform(-0.3, 0.3, k)) * (2 * np.pi / k):
+        m &= u * np.cos(t) + v * np.sin(t) <= radius * rng.uniform(0.6, 1.0)
+    return m
+
+
+def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One rendered image (H, W, 3) uint8 -> float32 (0-255) with, each at random: a floor colour change
+    and texture, wall texture, 2-14 clutter shapes on the floor (60% in an object's colour, no halo),
+    colour jitter of the icons and an uneven illumination (linear gradient and smooth gain).
+    obstacles (H, W) bool; icons (H, W) uint8 (lhd.scenes.render.icon_footprint: 1 icon, 2 halo)."""
+    x = image.astype(np.float32)
+    shape = image.shape[:2]
+    floor = ~obstacles & (icons == 0)
+    if rng.random() < 0.3:
+        x[floor] += rng.uniform(-40, 40, size=3).astype(np.float32)
+    if rng.random() < 0.6:
+        x[floor] *= floor_texture(shape, rng)[floor][:, None].astype(np.float32)
+    if rng.random() < 0.3:
+        x[obstacles] *= floor_texture(shape, rng)[obstacles][:, None].astype(np.float32)
+    if rng.random() < 0.5:
+        free = floor & ~ndimage.binary_dilation(icons > 0, iterations=1)
+        for _ in range(int(rng.integers(2, 15))):
+            m = clutter_shape(shape, rng) & free
+            colour = OBJECT_COLOURS[rng.integers(len(OBJECT_COLOURS))] if rng.random() < 0.6 else rng.uniform(0, 255, 3)
+            x[m] = colour * rng.uniform(0.9, 1.1, 3)
+    if rng.random() < 0.5:
+        ic = icons == 1
+        x[ic] = x[ic] * rng.uniform(0.85, 1.15, 3).astype(np.float32) + rng.uniform(-12, 12, 3).astype(np.float32)
+    if rng.random() < 0.4:
+        h, w = shape
+        rr, cc = np.mgrid[0:h, 0:w]
+        t = rng.uniform(0, 2 * np.pi)
+        ramp = ((cc / w - 0.5) * np.cos(t) + (rr / h - 0.5) * np.sin(t)) * 2 * rng.uniform(0, 0.35)
+        blot = ndimage.gaussian_filter(rng.normal(size=shape), max(shape) / 6)
+        gain = 1.0 + ramp + rng.uniform(0, 0.3) * blot / (np.abs(blot).max() + 1e-9)
+        x *= gain[..., None].astype(np.float32)
+    return np.clip(x, 0, 255)
+
+
+def camera_augment(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """images (B, H, W, 3) float 0-255 -> float32 in [0, 1]: per image blur (p 0.3, Gaussian 0.3-1.0 px),
+    contrast 0.4-1.6 and brightness +-0.2 about the mean, colour cast (p 0.5, gains 0.85-1.15), gamma
+    (p 0.3, 0.6-1.6), Gaussian noise (p 0.7, std 0-0.1), JPEG (p 0.3, quality 40-95), grayscale (p 0.1)
+    and inversion (p 0.05)."""
+    out = np.empty(images.shape, dtype=np.float32)
+    for i, im in enumerate(images):
+        x = im.astype(np.float32) / 255.0
+        if rng.random() < 0.3:
+            x = ndimage.gaussian_filter(x, (rng.uniform(0.3, 1.0),) * 2 + (0,))
+        mean = x.mean()
+        x = (x - mean) * rng.uniform(0.4, 1.6) + mean + rng.uniform(-0.2, 0.2)
+        if rng.random() < 0.5:
+            x = x * rng.uniform(0.85, 1.15, 3).astype(np.float32)
+        if rng.random() < 0.3:
+            x = np.clip(x, 0, 1) ** rng.uniform(0.6, 1.6)
+        if rng.random() < 0.7:
+            x = x + rng.normal(size=x.shape).astype(np.float32) * rng.uniform(0, 0.1)
+        x = np.clip(x, 0, 1)
+        if rng.random() < 0.3:
+            buf = io.BytesIO()
+            Image.fromarray((x * 255).round().astype(np.uint8)).save(buf, format="JPEG",
+                                                                     quality=int(rng.integers(40, 96)))
+            x = np.asarray(Image.open(buf).convert("RGB"), dtype=np.float32) / 255.0
+        if rng.random() < 0.1:
+            x = np.repeat(x.mean(-1, keepdims=True), 3, -1)
+        if rng.random() < 0.05:
+            x = 1.0 - x
+        out[i] = x
+    return out
 
 
 def training_instructions() -> tuple[list[str], np.ndarray]:

@@ -1,7 +1,7 @@
 """Training examples: random layouts x object kinds with exact heat score targets.
 
 One example = (image, object kind, field targets at every level, heat weights at
-every level, obstacle mask). Targets are the oracle's exact fields, stored as
+every level, obstacle mask, icon footprints: 1 icon, 2 its halo). Targets are the oracle's exact fields, stored as
 F = sigma * score (dimensionless, the network's output scale), capped at
 |F| <= field_cap; weights are u_t normalised per level (where the heat is: the
 paper draws training positions from u_t).
@@ -36,11 +36,12 @@ from lhd.scenes.families import NUM_VARIANTS, random_boxes, variant_boxes
 from lhd.scenes.geometry import boxes_array
 from lhd.scenes.objects import CATALOGUE
 from lhd.scenes.pockets import sealed_layout
+from lhd.scenes.render import icon_footprint
 from lhd.scenes.scene import SceneError, make_scene, place_objects
 
 SPLITS = {"train": 0, "val": 1}
 KIND_INDEX = {k.name: i for i, k in enumerate(CATALOGUE)}
-DATA_FORMAT = "lhd-data/1"
+DATA_FORMAT = "lhd-data/2"      # 2: adds "icons" (the objects' icon footprints, for scene augmentation)
 
 
 class DataError(ValueError):
@@ -127,13 +128,15 @@ def build_shard(cfg: TrainConfig, split: str, shard: int) -> dict[str, np.ndarra
     dc = cfg.data
     provider = OracleFieldProvider(cfg.heat, cfg.robot, cache_size=1)
     total = dc.layouts if split == "train" else dc.validation_layouts
-    cols: dict[str, list] = {k: [] for k in ("image", "obstacles", "field", "weights", "kind", "layout", "sealed")}
+    cols: dict[str, list] = {k: [] for k in ("image", "obstacles", "icons", "field", "weights", "kind", "layout",
+                                             "sealed")}
     for i in range(shard * dc.shard_size, min(total, (shard + 1) * dc.shard_size)):
         layout = make_layout(dc, cfg.seed, split, i)
         t = example_targets(provider, layout, cfg.model.field_cap)
         for j, k in enumerate(layout.kinds):
             cols["image"].append(layout.scene.image)
             cols["obstacles"].append(layout.scene.mask)
+            cols["icons"].append(icon_footprint(layout.scene.objects, layout.scene.shape))
             cols["field"].append(t["field"][j])
             cols["weights"].append(t["weights"][j])
             cols["kind"].append(KIND_INDEX[k])

@@ -23,7 +23,7 @@ import json
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -40,7 +40,8 @@ from lhd.model.checkpoint import CheckpointError, load_checkpoint, load_optimize
 from lhd.model.unet import ScoreNet, count_parameters
 from lhd.scenes.geometry import symmetry
 from lhd.text.encoders import load_encoder
-from lhd.training.batches import photometric, sample_positions, training_instructions
+from lhd.training.batches import (camera_augment, photometric, sample_positions, scene_augment,
+                                  training_instructions)
 from lhd.training.data import generate, load_split
 
 
@@ -75,12 +76,18 @@ class Batcher:
             # the heat of another object on this image (a distractor), transformed with the example
             sib = int(d["sibling"][i]) if cfg.distractor_share > 0 else -1
             w = d["weights"][i] if sib < 0 else np.concatenate([d["weights"][i], d["weights"][sib]])
-            im, ob, f, w = symmetry(k, d["image"][i], d["obstacles"][i], d["field"][i], w)
+            image = d["image"][i]
+            if augment and cfg.augment == "robust":
+                image = scene_augment(image, d["obstacles"][i], d["icons"][i], rng)
+            im, ob, f, w = symmetry(k, image, d["obstacles"][i], d["field"][i], w)
             imgs.append(im), obst.append(ob), fields.append(f), wts.append(w[:levels])
             if cfg.distractor_share > 0:
                 dis.append(w[levels:] if sib >= 0 else np.full_like(w, 1.0 / w[0].size))
         imgs = np.stack(imgs)
-        image = photometric(imgs, rng) if augment else imgs.astype(np.float32) / 255.0
+        if not augment:
+            image = imgs.astype(np.float32) / 255.0
+        else:
+            image = camera_augment(imgs, rng) if cfg.augment == "robust" else photometric(imgs, rng)
         weights = np.stack(wts).astype(np.float32)
         distractor = np.stack(dis).astype(np.float32) if dis else None
         text_id = np.array([rng.choice(self.texts_of_kind[int(d["kind"][i])]) for i in index])
@@ -256,7 +263,10 @@ def make_batchers(cfg: TrainConfig, data_dir, rank: int, distributed: bool, say)
 def load_weights(model: ScoreNet, cfg: TrainConfig, path, what: str):
     """Load a checkpoint's weights into `model` (its model settings must be the config's)."""
     ck = load_checkpoint(path)
-    if ck.config.model != cfg.model:
+    same = ck.config.model == cfg.model
+    if what == "start from":            # fine-tuning may change how the input is normalised, not the layers
+        same = replace(ck.config.model, input_norm=cfg.model.input_norm) == cfg.model
+    if not same:
         raise CheckpointError(f"cannot {what} {path}: its model settings differ from the config")
     model.load_state_dict(ck.model.state_dict())
     return ck
