@@ -70,3 +70,19 @@ def test_unknown_encoder_and_missing_weights_say_how_to_fix(tmp_path, monkeypatc
         CLIPEncoder()
     with pytest.raises(EncoderError, match="config.json missing"):
         CLIPEncoder(path=tmp_path)
+
+
+def test_a_cached_instruction_needs_no_sentence_transformers(tmp_path):
+    """The minilm model loads on the first text missing from the disk cache; a fresh process whose
+    texts are all cached never imports sentence-transformers, and gets the same embedding."""
+    import subprocess
+    import sys
+    code = ("import sys, numpy as np\n"
+            "from lhd.text.encoders import load_encoder\n"
+            f"e = load_encoder('minilm', 16, cache_dir={str(tmp_path)!r}).encode(['go to the lemon']).pooled\n"
+            "np.save(sys.argv[1], e)\n"
+            "print('sentence_transformers' in sys.modules)\n")
+    runs = [subprocess.run([sys.executable, "-c", code, str(tmp_path / f"{k}.npy")], capture_output=True, text=True,
+                           check=True).stdout.split()[-1] for k in range(2)]
+    assert runs == ["True", "False"]                     # computed once, then read from the cache
+    np.testing.assert_array_equal(np.load(tmp_path / "0.npy"), np.load(tmp_path / "1.npy"))

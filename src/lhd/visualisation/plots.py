@@ -177,45 +177,60 @@ def plot_plan(scene: Scene, plan: Plan, path: str | Path, radius: float = 0.05) 
     _save(fig, path)
 
 
+@functools.lru_cache(maxsize=4)
+def _bold_font(pixels: int):
+    """matplotlib's bold sans font as a PIL font of `pixels` height (the figures' font)."""
+    from matplotlib import font_manager
+    from PIL import ImageFont
+    return ImageFont.truetype(font_manager.findfont("DejaVu Sans:bold"), pixels)
+
+
 def animation_frames(scene: Scene, plan: Plan, radius: float = 0.05, frames: int = 60,
                      dpi: int = 80) -> tuple[list[np.ndarray], float]:
-    """(RGB frames (H, W, 3) uint8, seconds of plan time per frame): robots as numbered discs moving
-    along their paths on a uniform clock, goal stars, the clock in the title. Draws the map once
-    and only the robots per frame."""
+    """(RGB frames (H, W, 3) uint8, seconds of plan time per frame): robots as numbered discs of
+    `radius` (units) moving along their paths on a uniform clock, goal stars, the clock in the title.
+    matplotlib draws the map once and the trails and clock per frame; PIL draws the discs and numbers."""
+    from PIL import Image, ImageDraw
     times, pos = plan.times(), plan.positions()
     dt = max(times[-1] / max(frames - 1, 1), 1e-6)
     t, p = resample_uniform(times, pos, dt)
     cols = robot_colours(plan.num_robots)
-    fig, ax = plt.subplots(figsize=_figsize(scene, 4))
+    fig, ax = plt.subplots(figsize=_figsize(scene, 4), dpi=dpi)
     _base(ax, scene)
     _scale_bar(ax, scene, fontsize=7)
-    fontsize = 6 if plan.num_robots <= 20 else 4.5
     for r, c in zip(plan.robots, cols):
         if r.goal is not None:
             ax.plot(*r.goal, marker="*", ms=9, color=c, mec="k", mew=0.5)
-    title = ax.set_title(" ", fontsize=9)
+    ax.set_title(" ", fontsize=9)                                              # room for the clock
     fig.tight_layout()
     trails = [ax.plot([], [], "-", color=c, lw=1.0, alpha=0.7, animated=True)[0] for c in cols]
-    robots = [_number(ax, p[0, i], r.robot, c, radius, fontsize, animated=True)
-              for i, (r, c) in enumerate(zip(plan.robots, cols))]
-    title.set_animated(True)
     canvas = fig.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
+    height = canvas.get_width_height()[1]
+    xy = ax.transData.transform(p.reshape(-1, 2)).reshape(p.shape)             # display pixels, y up
+    xy[..., 1] = height - xy[..., 1]                                           # PIL: y down
+    rad = max(abs(ax.transData.transform([radius, 0])[0] - ax.transData.transform([0, 0])[0]), 3.0)
+    font = _bold_font(max(int(round(1.1 * rad)), 7))
+    clock_font = _bold_font(int(round(9 * dpi / 72)))
+    top = ax.get_window_extent()
+    clock_at = ((top.x0 + top.x1) / 2, height - top.y1 - 2)
+    fills = [tuple(int(255 * v) for v in c[:3]) for c in cols]
+    inks = [(0, 0, 0) if _text_colour(c) == "k" else (255, 255, 255) for c in cols]
     images = []
     for k in range(len(t)):
         canvas.restore_region(background)
-        title.set_text(f"t = {t[k]:4.1f} s of {t[-1]:.1f} s")
-        fig.draw_artist(title)
-        for i, (trail, (disc, text)) in enumerate(zip(trails, robots)):
+        for i, trail in enumerate(trails):
             trail.set_data(p[:k + 1, i, 0], p[:k + 1, i, 1])
-            disc.center = tuple(p[k, i])
-            text.set_position(tuple(p[k, i]))
             ax.draw_artist(trail)
-        for disc, text in robots:
-            ax.draw_artist(disc)
-            ax.draw_artist(text)
-        images.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+        frame = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3])
+        draw = ImageDraw.Draw(frame)
+        draw.text(clock_at, f"t = {t[k]:4.1f} s of {t[-1]:.1f} s", fill=(0, 0, 0), font=clock_font, anchor="mb")
+        for i, r in enumerate(plan.robots):
+            x, y = xy[k, i]
+            draw.ellipse((x - rad, y - rad, x + rad, y + rad), fill=fills[i], outline=(0, 0, 0))
+            draw.text((x, y), str(r.robot), fill=inks[i], font=font, anchor="mm")
+        images.append(np.asarray(frame))
     plt.close(fig)
     return images, dt
 
