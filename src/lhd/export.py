@@ -26,19 +26,23 @@ def plan_csv(plan: Plan) -> str:
     return buf.getvalue()
 
 
-def write_plan_files(problem: Problem, plan: Plan, out: str | Path, radius: float, gif: bool = True,
+PLAN_FILES = ("json", "png", "gif")
+
+
+def write_plan_files(problem: Problem, plan: Plan, out: str | Path, radius: float, kinds=PLAN_FILES,
                      csv: str | Path | None = None) -> dict[str, Path]:
-    """Write out/plan.json, out/plan.png, out/plan.gif (unless gif=False) and, if given, the CSV at
-    `csv`; `radius` in units (the robots' discs in the figures). Returns {kind: path}."""
+    """Write the plan's files of `kinds` into out/: plan.json, plan.png, plan.gif; and the CSV at
+    `csv` when given. `radius` in units (the robots' discs in the figures). Returns {kind: path}."""
     from lhd.visualisation.plots import animate_plan, plot_plan
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    paths = {"json": out / "plan.json", "png": out / "plan.png"}
-    atomic_write_text(paths["json"], json.dumps(plan.to_dict(), indent=1))
-    plot_plan(problem.scene, plan, paths["png"], radius)
-    if gif:
-        paths["gif"] = out / "plan.gif"
+    paths = {k: out / f"plan.{k}" for k in kinds}
+    if "json" in paths:
+        atomic_write_text(paths["json"], json.dumps(plan.to_dict(), indent=1))
+    if "gif" in paths:
         animate_plan(problem.scene, plan, paths["gif"], radius)
+    if "png" in paths:
+        plot_plan(problem.scene, plan, paths["png"], radius)
     if csv is not None:
         paths["csv"] = Path(csv)
         atomic_write_text(paths["csv"], plan_csv(plan))

@@ -276,3 +276,11 @@ def test_the_validation_note_names_only_what_was_not_checked():
     assert "image only" in validation_note(Plan("x", (), info={"validated": ["robot pairs"]}))
     masked = validation_note(Plan("x", (), info={"validated": ["robot pairs", "obstacles"]}))
     assert "image only" not in masked and "no --goals" in masked
+
+
+def test_plan_help_lists_every_known_object(capsys):
+    from lhd.scenes.objects import CATALOGUE
+    with pytest.raises(SystemExit):
+        main(["plan", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert all(k.name in text for k in CATALOGUE)

@@ -16,8 +16,10 @@ import numpy as np
 
 from lhd.config import ConfigError, PlannerConfig
 from lhd.planning.interface import Problem, ProblemError, Task
+from lhd.scenes.objects import KINDS
 
 EXIT_BAD_INPUT, EXIT_TEAM_FAILED = 2, 3
+KNOWN_OBJECTS = ", ".join(KINDS)           # the goal-object catalogue (lhd.scenes.objects)
 DEMO_FILE = Path(__file__).resolve().parent.parent / "data" / "demo.json"
 
 
@@ -245,24 +247,35 @@ def choose_field(field: str | None, checkpoint: str | None, scene, tasks, defaul
     return default
 
 
-def _make_planner(args, cfg, problem: Problem):
+def plan_problem(problem: Problem, cfg: PlannerConfig, field: str | None = None, checkpoint: str | None = None,
+                 device: str = "auto", views: int | None = None, seed: int = 0, providers: dict | None = None):
+    """The one planning call of `lhd plan`, `lhd demo` and `lhd app`: the field as choose_field picks
+    it, its provider (make_provider; kept in `providers`, when given, so that a warm one is reused),
+    HeatDiffusionPlanner(provider, cfg).plan(problem, seed). Returns (plan, planner); bad input
+    raises UsageError (one line)."""
     from lhd.planning.heat_planner import HeatDiffusionPlanner
-    field = choose_field(args.field, args.checkpoint, problem.scene, problem.tasks)
-    provider = make_provider(field, cfg, args.checkpoint, args.device, args.views)
-    return HeatDiffusionPlanner(provider, config=cfg)
+    field = choose_field(field, checkpoint, problem.scene, problem.tasks)
+    key = (field, checkpoint, device, views, cfg.heat, cfg.robot)
+    provider = None if providers is None else providers.get(key)
+    if provider is None:
+        provider = make_provider(field, cfg, checkpoint, device, views)
+        if providers is not None:
+            providers[key] = provider
+    try:
+        planner = HeatDiffusionPlanner(provider, config=cfg)
+        return planner.plan(problem, seed=seed), planner
+    except (ProblemError, ConfigError) as e:
+        raise UsageError(str(e)) from None
 
 
 def cmd_plan(args) -> int:
+    from lhd.export import PLAN_FILES, write_plan_files
     cfg = _config(args)
     problem = _problem(args, cfg)
     cfg = _scene_config(args, cfg, problem.scene)
-    planner = _make_planner(args, cfg, problem)
-    try:
-        plan = planner.plan(problem, seed=args.seed)
-    except ProblemError as e:
-        raise UsageError(str(e)) from None
-    from lhd.export import write_plan_files
-    paths = write_plan_files(problem, plan, args.out, cfg.robot.radius, gif=not args.no_gif, csv=args.csv)
+    plan, _ = plan_problem(problem, cfg, args.field, args.checkpoint, args.device, args.views, args.seed)
+    kinds = ("json", "png") if args.no_gif else PLAN_FILES
+    paths = write_plan_files(problem, plan, args.out, cfg.robot.radius, kinds, csv=args.csv)
     print(_summary(plan))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return EXIT_TEAM_FAILED if (args.strict and not plan.success) else 0
@@ -306,15 +319,11 @@ def cmd_fields(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from lhd.planning.heat_planner import HeatDiffusionPlanner
     from lhd.scenes.scene import Scene
     d = json.loads(DEMO_FILE.read_text())
     scene = Scene.from_dict(d["scene"])
     problem = Problem.from_instructions(scene, d["starts"], d["instructions"])
-    cfg = PlannerConfig()
-    field = choose_field(args.field, args.checkpoint, scene, problem.tasks)
-    planner = HeatDiffusionPlanner(make_provider(field, cfg, args.checkpoint, "auto", args.views), cfg)
-    plan = planner.plan(problem, seed=0)
+    plan, planner = plan_problem(problem, PlannerConfig(), args.field, args.checkpoint, "auto", args.views, seed=0)
     from lhd.export import write_plan_files
     out = Path(args.out)
     write_plan_files(problem, plan, out, planner.config.robot.radius)
@@ -388,7 +397,9 @@ def _add_plan_parser(sub) -> None:
     _add_scene_args(pp)
     pp.add_argument("--robots", type=int, default=None, help="number of robots (default 9)")
     pp.add_argument("--starts", nargs="+", metavar="X,Y", help="start positions in units")
-    pp.add_argument("--instructions", nargs="+", metavar="TEXT", help="one instruction per robot")
+    pp.add_argument("--instructions", nargs="+", metavar="TEXT",
+                    help=f"one instruction per robot, naming one of the known objects: {KNOWN_OBJECTS} "
+                         "(synonyms and plurals work)")
     pp.add_argument("--goals-xy", nargs="+", metavar="X,Y", help="goal positions instead of instructions")
     pp.add_argument("--scen", help="MovingAI .scen: starts and goals of the first --robots agents")
     pp.add_argument("--field", default=None, help=f"score field: learned (the network, from the image and "
