@@ -36,12 +36,30 @@ def _xy(text: str, what: str) -> tuple[float, float]:
     return x, y
 
 
+def _numbers(text: str | None, what: str, n: int, kind=float):
+    """None, or the n comma-separated numbers of an option (UsageError naming the option otherwise)."""
+    if text is None:
+        return None
+    try:
+        values = tuple(kind(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != n:
+        form = "W_M,H_M (e.g. 18,12)" if n == 2 else "X0,Y0,X1,Y1 (e.g. 100,40,900,620)"
+        raise UsageError(f"{what} {text!r} is not of the form {form}")
+    return values
+
+
 def _add_scene_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("scene (one of)")
     g.add_argument("--family", help="map family: drop_region, conveyor, room, shelf, empty")
     g.add_argument("--variant", type=int, default=0, help="benchmark variant 0..11 (default 0)")
     g.add_argument("--scene", help="scene JSON written by lhd (Scene.save)")
-    g.add_argument("--image", help="top-down RGB image (PNG) of the user's scene")
+    g.add_argument("--image", help="top-down picture of the user's scene (PNG or JPEG, any size and aspect, "
+                                   "RGB, RGBA or grayscale)")
+    g.add_argument("--extent", help="--image: W_M,H_M, the metres the picture (or --crop) spans (default: the "
+                                    "paper's 18 m on its longer side)")
+    g.add_argument("--crop", help="--image: X0,Y0,X1,Y1, the region of interest in pixels (x right, y down)")
     g.add_argument("--mask", help="obstacle mask PNG, same size as --image (dark = obstacle)")
     g.add_argument("--goals", help="goals JSON: [{\"kind\": \"apple\", \"x\": 0.5, \"y\": -0.2}, ...]")
     g.add_argument("--movingai", help="MovingAI .map grid (obstacles only), any size up to 512 cells a side")
@@ -103,13 +121,16 @@ def _load_scene(args, robots_for_case: int | None = None):
     try:
         if args.scene:
             return Scene.load(args.scene), None
+        extent, crop = _numbers(args.extent, "--extent", 2, float), _numbers(args.crop, "--crop", 4, int)
+        if (extent or crop) and not args.image:
+            raise UsageError(f"{'--extent' if extent else '--crop'} applies to --image")
         if args.mask or args.image:
             if not args.mask:                          # the image alone: only the learned field plans on it
-                from lhd.scenes.scene import image_scene
+                from lhd.scenes.picture import picture_scene
                 from lhd.scenes.user import read_goals, read_image
                 objects = read_goals(args.goals) if args.goals else ()
-                return image_scene(read_image(args.image), objects, Path(args.image).stem), None
-            return scene_from_files(args.image, args.mask, args.goals), None
+                return picture_scene(read_image(args.image), extent, crop, objects, Path(args.image).stem), None
+            return scene_from_files(args.image, args.mask, args.goals, crop, extent), None
         if args.movingai:
             return movingai_scene(args.movingai, cell_size_m=args.cell_size, target_side=args.resolution or 160), None
         family = args.family or "room"
@@ -247,6 +268,18 @@ def choose_field(field: str | None, checkpoint: str | None, scene, tasks, defaul
     return default
 
 
+def provider_for(field: str, cfg: PlannerConfig, checkpoint: str | None = None, device: str = "auto",
+                 views: int | None = None, providers: dict | None = None):
+    """make_provider's provider, kept in (and taken from) `providers` when given: loaded once, warm after."""
+    key = (field, checkpoint, device, views, cfg.heat, cfg.robot)
+    if providers is not None and key in providers:
+        return providers[key]
+    provider = make_provider(field, cfg, checkpoint, device, views)
+    if providers is not None:
+        providers[key] = provider
+    return provider
+
+
 def plan_problem(problem: Problem, cfg: PlannerConfig, field: str | None = None, checkpoint: str | None = None,
                  device: str = "auto", views: int | None = None, seed: int = 0, providers: dict | None = None):
     """The one planning call of `lhd plan`, `lhd demo` and `lhd app`: the field as choose_field picks
@@ -255,12 +288,7 @@ def plan_problem(problem: Problem, cfg: PlannerConfig, field: str | None = None,
     raises UsageError (one line)."""
     from lhd.planning.heat_planner import HeatDiffusionPlanner
     field = choose_field(field, checkpoint, problem.scene, problem.tasks)
-    key = (field, checkpoint, device, views, cfg.heat, cfg.robot)
-    provider = None if providers is None else providers.get(key)
-    if provider is None:
-        provider = make_provider(field, cfg, checkpoint, device, views)
-        if providers is not None:
-            providers[key] = provider
+    provider = provider_for(field, cfg, checkpoint, device, views, providers)
     try:
         planner = HeatDiffusionPlanner(provider, config=cfg)
         return planner.plan(problem, seed=seed), planner
@@ -274,16 +302,38 @@ def cmd_plan(args) -> int:
     problem = _problem(args, cfg)
     cfg = _scene_config(args, cfg, problem.scene)
     plan, _ = plan_problem(problem, cfg, args.field, args.checkpoint, args.device, args.views, args.seed)
+    from lhd.scenes.picture import picture_note
+    note = picture_note(problem.scene)
+    if note:
+        plan.info["picture"] = note
     kinds = ("json", "png") if args.no_gif else PLAN_FILES
     paths = write_plan_files(problem, plan, args.out, cfg.robot.radius, kinds, csv=args.csv)
+    if note:
+        print(note["text"])
     print(_summary(plan))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return EXIT_TEAM_FAILED if (args.strict and not plan.success) else 0
 
 
+def draw_score_fields(provider, scene, task: Task, levels, path):
+    """The score field of one task at `levels` (None: four spread levels) drawn to `path` (PNG), as
+    `lhd fields` and the app draw it; returns the ScoreFields. Bad input raises UsageError."""
+    from lhd.visualisation.plots import plot_fields
+    try:
+        f = provider.fields(scene, [task])
+    except ProblemError as e:
+        raise UsageError(str(e)) from None
+    L = len(f.sigma)
+    levels = levels or sorted({0, L // 4, L // 2, L - 1})
+    if any(not 0 <= lv < L for lv in levels):
+        raise UsageError(f"levels must be in 0..{L - 1}")
+    blocked = f.insulated if f.insulated is not None else f.obstacles
+    plot_fields(scene, f.sigma, f.score[:, 0], levels, path, blocked, title=f"{task.label} ({provider.name} field)")
+    return f
+
+
 def cmd_fields(args) -> int:
     from lhd.io import atomic_write_bytes
-    from lhd.visualisation.plots import plot_fields
     import io
     cfg = _config(args)
     scene, _ = _load_scene(args)
@@ -296,17 +346,9 @@ def cmd_fields(args) -> int:
     # are the oracle's
     provider = make_provider(choose_field(args.field, args.checkpoint, scene, [task], default="oracle"), cfg,
                              args.checkpoint, "auto", args.views)
-    try:
-        f = provider.fields(scene, [task])
-    except ProblemError as e:
-        raise UsageError(str(e)) from None
+    f = draw_score_fields(provider, scene, task, args.levels, args.out)
     score = f.score[:, 0]
-    L = len(f.sigma)
-    levels = args.levels or sorted({0, L // 4, L // 2, L - 1})
-    if any(not 0 <= lv < L for lv in levels):
-        raise UsageError(f"levels must be in 0..{L - 1}")
     blocked = f.insulated if f.insulated is not None else f.obstacles
-    plot_fields(scene, f.sigma, score, levels, args.out, blocked, title=f"{task.label} ({provider.name} field)")
     if args.npz:
         buf = io.BytesIO()
         extra = {"reachable": f.reachable[0]} if f.reachable is not None else {"predicted_obstacles": f.obstacles}
@@ -460,6 +502,30 @@ def _add_demo_parser(sub) -> None:
     pd.set_defaults(func=cmd_demo)
 
 
+def cmd_app(args) -> int:
+    try:
+        import gradio  # noqa: F401
+    except ImportError:
+        raise UsageError("lhd app needs gradio: pip install 'lhd[app]' (or pip install gradio)") from None
+    if not 0 < args.port < 65536:
+        raise UsageError(f"--port must be in 1..65535, got {args.port}")
+    from lhd.app.page import serve
+    print(f"lhd app: loading the planner, then serving on http://{args.host}:{args.port} (Ctrl-C stops)", flush=True)
+    try:
+        serve(args.host, args.port, args.checkpoint)
+    except KeyboardInterrupt:
+        return 0
+    return 0
+
+
+def _add_app_parser(sub) -> None:
+    pa = sub.add_parser("app", help="the planning page in the browser (local, offline)")
+    pa.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1: this machine only)")
+    pa.add_argument("--port", type=int, default=7860, help="port (default 7860)")
+    pa.add_argument("--checkpoint", help="network checkpoint for the learned field (default: the shipped one)")
+    pa.set_defaults(func=cmd_app)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The `lhd` parser: subcommands plan, fields, train, data, demo (in that order)."""
     p = argparse.ArgumentParser(prog="lhd", description="Language-conditioned heat-diffusion multi-robot planner")
@@ -468,6 +534,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_fields_parser(sub)
     _add_training_parsers(sub)
     _add_demo_parser(sub)
+    _add_app_parser(sub)
     from lhd.cli.bench import add_bench_parser
     add_bench_parser(sub)
     return p

@@ -1,0 +1,1 @@
+"""lhd app: the local planning page (Gradio); lhd.app.service holds what it does."""
