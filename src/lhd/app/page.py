@@ -192,7 +192,8 @@ def build(service: PlanningService) -> gr.Blocks:
         source.input(on_source, source, [bench_box, upload_box], api_name=False)
         image_file.upload(_guard(load_upload), [image_file, mask_file], scene_outputs, api_name="load_picture")
         mask_file.upload(_guard(load_upload), [image_file, mask_file], scene_outputs, api_name=False)
-        canvas.select(_guard(on_click), [scene_s, starts_s], [starts_s, canvas, robots_md, message], api_name=False)
+        canvas.select(_guard(on_click), [scene_s, starts_s], [starts_s, canvas, robots_md, message], api_name=False,
+                      show_progress="hidden")
         add.click(_guard(on_add), [objects, instructions], [instructions, message], api_name=False)
         plan_btn.click(plan_guarded, [scene_s, starts_s, instructions, field, views, seed, coordination, result_s],
                        [result_s, animation, summary, downloads, field_robot, message], api_name=False).then(

@@ -46,15 +46,18 @@ def check_upload(path: str | Path, what: str = "picture") -> None:
     size = path.stat().st_size
     if size > MAX_UPLOAD_BYTES:
         raise AppError(f"the {what} is {size / 2 ** 20:.0f} MB; the limit is {MAX_UPLOAD_BYTES // 2 ** 20} MB")
+    side = int(MAX_UPLOAD_PIXELS ** 0.5)
     try:
         with Image.open(path) as im:
             fmt, (w, h) = im.format, im.size
-    except (UnidentifiedImageError, OSError, Image.DecompressionBombError, ValueError):
+    except Image.DecompressionBombError:
+        raise AppError(f"the {what} {path.name!r} has far more pixels than the limit of {side}x{side} "
+                       "(a decompression bomb?)") from None
+    except (UnidentifiedImageError, OSError, ValueError):
         raise AppError(f"the {what} {path.name!r} is not a PNG or JPEG image") from None
     if fmt not in UPLOAD_FORMATS:
         raise AppError(f"the {what} {path.name!r} is {fmt}; give a PNG or JPEG image")
     if w * h > MAX_UPLOAD_PIXELS:
-        side = int(MAX_UPLOAD_PIXELS ** 0.5)
         raise AppError(f"the {what} is {w}x{h} pixels; the limit is {side}x{side}")
 
 
