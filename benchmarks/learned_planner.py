@@ -9,8 +9,15 @@ Sections (each resumable: results are appended to benchmarks/results/learned.jso
                object among N - 1 others (50 trials at N = 3, 6, 9): share of those robots that
                reach the reachable instance
   paraphrases  held-out cases at 6 robots with the HELD_OUT_PARAPHRASES instead of templates
-  shifts       held-out cases at 6 robots rendered with the paper's test shifts (Light, Dark,
-               Texture, Clutter; never used in training)
+  shifts       held-out cases (case 0 of every variant) at --shift-robots (default 6) rendered with the
+               paper's test shifts (Light, Dark, Texture, Clutter) and lhd's camera shifts (blur, JPEG
+               quality 30, sensor noise, vignette, lamp spot; the scene at 0.8x and 1.25x in the frame,
+               turned by 5 degrees: lhd.scenes.camera, new cases on the frame's geometry, the oracle
+               planned on them too); none of them used in training
+  pictures     one scene as pictures of other sizes: the 64x64 render, the same scene rendered at
+               300x300 and stored as a 300x220 picture (non-square pixels; the extent 18 x 18 m), and
+               rendered at 1080x1080, stored as a 1920x1080 JPEG (quality 90); 20 cases (variants 0-4 of
+               each family, case 0) at 6 robots, the learned planner on each picture
   latency      warm (model loaded, text embeddings cached), 64x64: 9 robots with 9 different
                instructions, 30 robots with 30 different instructions; breakdown network /
                sampling / validation
@@ -42,10 +49,13 @@ from lhd.scenes.families import NUM_VARIANTS, variant_boxes  # noqa: E402
 from lhd.scenes.instructions import HELD_OUT_PARAPHRASES, TEMPLATES, parse_instruction  # noqa: E402
 from lhd.scenes.objects import CATALOGUE, ObjectInstance  # noqa: E402
 from lhd.scenes.scene import make_scene, sample_free_points  # noqa: E402
+from lhd.scenes.render import CAMERA_STYLES  # noqa: E402
 
 FAMILIES = ("drop_region", "conveyor", "room", "shelf")
-SECTIONS = ("heldout", "unseen", "reachability", "paraphrases", "shifts", "latency")
-STYLES = ("light", "dark", "texture", "clutter")
+SECTIONS = ("heldout", "unseen", "reachability", "paraphrases", "shifts", "pictures", "latency")
+GEOMETRIC = {"scale0.8": (0.8, 0.0), "scale1.25": (1.25, 0.0), "rotate5": (1.0, 5.0)}   # (scale, degrees)
+STYLES = ("light", "dark", "texture", "clutter") + CAMERA_STYLES + tuple(GEOMETRIC)
+PICTURES = ("64x64", "300x220", "1920x1080.jpg")
 
 
 _ORACLE = OracleFieldProvider()     # also the oracle planner's: the check's heat solves are its cache
@@ -64,6 +74,53 @@ def restyled(problem: Problem, style: str, seed: int) -> Problem:
     sc = problem.scene
     return Problem(replace(sc, image=render(sc.boxes, sc.objects, sc.shape, seed=seed, style=style)),
                    problem.starts, problem.tasks)
+
+
+def camera_problem(family: str, variant: int, n: int, scale: float, angle_deg: float) -> Problem:
+    """Case 0 of (family, variant) seen at `scale` and turned by `angle_deg` (lhd.scenes.camera): the
+    starts and goals drawn by the benchmark's protocol on the frame's geometry, the picture the camera's."""
+    import zlib
+    from dataclasses import replace
+    from lhd.planning.problems import case_on_boxes
+    from lhd.scenes.camera import camera_picture, frame_boxes
+    from lhd.scenes.families import variant_params
+    boxes = variant_boxes(family, variant)
+    rng = np.random.default_rng([0, zlib.crc32(family.encode()), variant, n, 0, 5])
+    centre = None
+    if family == "room":
+        c = np.array(variant_params(family, variant)[:2], dtype=float)
+        t = np.deg2rad(angle_deg)
+        centre = scale * np.array([np.cos(t) * c[0] - np.sin(t) * c[1], np.sin(t) * c[0] + np.cos(t) * c[1]])
+    p = case_on_boxes(frame_boxes(boxes, scale, angle_deg), n, rng, 64, f"{family}-{variant}-camera", 0, centre)
+    image = camera_picture(boxes, p.scene.objects, scale, angle_deg, seed=0)
+    return Problem(replace(p.scene, image=image), p.starts, p.tasks)
+
+
+def shifted_problem(style: str, family: str, variant: int, n: int) -> Problem:
+    """Case 0 of (family, variant) with n robots under a test shift (a render style or GEOMETRIC)."""
+    if style in GEOMETRIC:
+        return camera_problem(family, variant, n, *GEOMETRIC[style])
+    return restyled(sample_case(family, variant, n, 0), style, 0)
+
+
+def picture_problem(picture: str, family: str, variant: int, n: int = 6) -> Problem:
+    """Case 0 of (family, variant) with its image as the picture named in PICTURES (grid 64 x 64)."""
+    from dataclasses import replace
+    from PIL import Image
+    from lhd.scenes.render import render
+    p = sample_case(family, variant, n, 0)
+    sc = p.scene
+    if picture == "300x220":
+        img = Image.fromarray(render(sc.boxes, sc.objects, (300, 300), seed=0)).resize((300, 220), Image.BICUBIC)
+        image = np.asarray(img)
+    elif picture == "1920x1080.jpg":
+        img = Image.fromarray(render(sc.boxes, sc.objects, (1080, 1080), seed=0)).resize((1920, 1080), Image.BICUBIC)
+        buf = io.BytesIO()
+        img.save(buf, format="JPEG", quality=90)
+        image = np.asarray(Image.open(buf).convert("RGB"))
+    else:
+        image = sc.image
+    return Problem(replace(sc, image=image), p.starts, p.tasks)
 
 
 def latency_case(n: int, case: int) -> Problem:
@@ -92,6 +149,8 @@ def main() -> None:
     p.add_argument("--unseen", type=int, default=30, help="unseen layouts per family")
     p.add_argument("--trials", type=int, default=50, help="reachability trials per N")
     p.add_argument("--latency-cases", type=int, default=20)
+    p.add_argument("--shift-robots", type=int, nargs="+", default=[6], help="team sizes (shifts)")
+    p.add_argument("--styles", nargs="+", default=list(STYLES), choices=STYLES, help="shifts run (shifts)")
     p.add_argument("--planners", nargs="+", default=["learned", "oracle"], choices=["learned", "oracle"],
                    help="which planners run (the report shows whatever is stored)")
     p.add_argument("--views", type=int, default=None,
@@ -136,12 +195,21 @@ def main() -> None:
                                  {"section": "paraphrases", "ck": ltag, "family": f, "robots": 6, "variant": v, "case": c},
                                  (lambda f=f, v=v, c=c: (paraphrased(sample_case(f, v, 6, c), c), c)))
                                 for f in FAMILIES for v in range(NUM_VARIANTS) for c in range(3)], res, "paraphrases")
-        if "shifts" in args.sections and only_learned:
-            run_cases(learned, [(f"shift|{learned.name}|{ltag}|{st}|{f}|{v}",
-                                 {"section": "shifts", "ck": ltag, "style": st, "family": f, "robots": 6, "variant": v,
-                                  "case": 0},
-                                 (lambda st=st, f=f, v=v: (restyled(sample_case(f, v, 6, 0), st, 0), 0)))
-                                for st in STYLES for f in FAMILIES for v in range(NUM_VARIANTS)], res, "shifts")
+        if "shifts" in args.sections:
+            for planner in both:
+                styles = [st for st in args.styles if planner is learned or st in GEOMETRIC]
+                run_cases(planner, [(f"shift|{planner.name}|{tags[planner.name]}|{st}|{f}|{v}" + ("" if n == 6 else f"|n{n}"),
+                                     {"section": "shifts", "ck": tags[planner.name], "style": st, "family": f,
+                                      "robots": n, "variant": v, "case": 0},
+                                     (lambda st=st, f=f, v=v, n=n: (shifted_problem(st, f, v, n), 0)))
+                                    for n in args.shift_robots for st in styles for f in FAMILIES
+                                    for v in range(NUM_VARIANTS)], res, f"shifts {planner.name}")
+        if "pictures" in args.sections and only_learned:
+            run_cases(learned, [(f"picture|{learned.name}|{ltag}|{pic}|{f}|{v}",
+                                 {"section": "pictures", "ck": ltag, "picture": pic, "family": f, "robots": 6,
+                                  "variant": v, "case": 0},
+                                 (lambda pic=pic, f=f, v=v: (picture_problem(pic, f, v), 0)))
+                                for pic in PICTURES for f in FAMILIES for v in range(5)], res, "pictures")
         if "latency" in args.sections and only_learned:
             for n in (9, 30):
                 warm = latency_case(n, 0)
@@ -225,13 +293,25 @@ def report(rows, lname, oname) -> list[str]:
                 "|---|---|---|", f"| templates | {len(base)} | {summarise(base):.3f} |",
                 f"| held-out paraphrases | {len(pr)} | {summarise(pr):.3f} |",
                 f"| difference | | {summarise(pr) - summarise(base):+.3f} |", ""]
-    if sel(section="shifts"):
-        base = [r for r in sel(section="heldout", planner=lname, robots=6) if r["case"] == 0]
-        out += ["## Test-time visual shifts (6 robots, case 0 of every variant)", "", "| rendering | cases | team success |",
-                "|---|---|---|", f"| default | {len(base)} | {summarise(base):.3f} |"]
+    for n in sorted({r["robots"] for r in sel(section="shifts")}):
+        base = [r for r in sel(section="heldout", planner=lname, robots=n) if r["case"] == 0]
+        out += [f"## Test-time visual shifts ({n} robots, case 0 of every variant)", "",
+                "| rendering | cases | team success | oracle on the same cases |", "|---|---|---|---|",
+                f"| default | {len(base)} | {summarise(base):.3f} | |"]
         for st in STYLES:
-            rr = sel(section="shifts", style=st)
-            out.append(f"| {st} | {len(rr)} | {summarise(rr):.3f} |")
+            rr = sel(section="shifts", style=st, planner=lname, robots=n)
+            if rr:
+                orr = sel(section="shifts", style=st, planner=oname, robots=n)
+                out.append(f"| {st} | {len(rr)} | {summarise(rr):.3f} | {summarise(orr):.3f} |" if orr else
+                           f"| {st} | {len(rr)} | {summarise(rr):.3f} | |")
+        out.append("")
+    if sel(section="pictures"):
+        out += ["## One scene as pictures of other sizes (6 robots, 20 cases)", "",
+                "| picture | cases | team success | robots that arrived |", "|---|---|---|---|"]
+        for pic in PICTURES:
+            rr = sel(section="pictures", picture=pic)
+            arrived = np.mean([np.mean(r["robot_success"]) for r in rr if "robot_success" in r]) if rr else np.nan
+            out.append(f"| {pic} | {len(rr)} | {summarise(rr):.3f} | {arrived:.3f} |")
         out.append("")
     if sel(section="latency"):
         out += ["## Latency, warm, 64x64 (median s over cases)", "",

@@ -66,11 +66,12 @@ def test_a_start_outside_the_rectangle_is_refused(wide):
 
 
 def test_the_learned_field_plans_on_a_3_to_1_image(wide):
-    """The network on a 32 x 96 image (its coordinate channels span the rectangle): both robots through
-    the door to their objects, judged against the true walls."""
+    """The network on a 22 x 64 image, the rectangle at its working grid (64 cells on the longer side; its
+    coordinate channels span the rectangle): both robots through the door to their objects, judged
+    against the true walls. (Larger pictures are resampled to it: tests/cli/test_picture.py.)"""
     from lhd.planning.learned import LearnedFieldProvider
     from lhd.scenes.scene import make_scene as make
-    scene = make(wide.boxes, (64, 192), wide.objects, "wide-64")
+    scene = make(wide.boxes, (22, 64), wide.objects, "wide-64")
     problem = Problem.from_instructions(scene, [[-0.7, -0.15], [0.7, -0.2]], ["go to the apple", "go to the pear"])
     plan = HeatDiffusionPlanner(LearnedFieldProvider()).plan(problem, seed=0)
     assert plan.success, [r.reasons for r in plan.robots]

@@ -1,6 +1,9 @@
 """The learned field provider: score fields from the raw image and the instructions alone.
 
-Per plan call the network runs once per image (encoder, cached by image) and once
+The network reads the scene's picture at its working grid (the longer side as many cells as its
+training maps, lhd.scenes.picture: any picture size and aspect, resampled with area averaging, padded
+to sides that divide by 8) and its fields, obstacle and goal maps are resampled back to the scene's
+grid. Per plan call the network runs once per image (encoder, cached by image) and once
 per distinct instruction (decoder + read-out of every level in one pass), never per
 Langevin step. The scene's mask and goal positions, when it has them, are not read
 here: they only validate the plan afterwards. The network's own obstacle prediction
@@ -29,8 +32,20 @@ from lhd.heat.schedule import HeatSchedule
 from lhd.scenes.tasks import ProblemError, Task, task_sources
 from lhd.scenes.geometry import symmetry, symmetry_inverse
 from lhd.scenes.instructions import InstructionError, parse_instruction
+from lhd.geometry.grid import cell_centres, half_extent
+from lhd.scenes.picture import working_image
 from lhd.scenes.scene import Scene
 from lhd.text.encoders import load_encoder
+
+def resample_grid(values: torch.Tensor, shape: tuple[int, int], mode: str = "bilinear") -> torch.Tensor:
+    """(N, C, h, w) values on a grid -> (N, C, H, W) on the grid `shape`, read at its cell centres in
+    workspace units (lhd.geometry.grid; the two grids share the workspace's centre and may differ by
+    a cell at its border); bilinear between cell centres, the border cells held beyond them."""
+    an, bn = half_extent(values.shape[-2:])
+    c = torch.from_numpy(cell_centres(tuple(shape)).astype(np.float32))
+    grid = torch.stack([c[..., 0] / an, -c[..., 1] / bn], -1)[None].expand(len(values), -1, -1, -1)
+    return F_.grid_sample(values, grid.to(values.dtype), mode=mode, padding_mode="border", align_corners=False)
+
 
 SHIPPED_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "minilm-64"
 VIEW_SYMMETRIES = (0, 3, 5, 6, 1, 2, 4, 7)   # lhd.scenes.geometry.symmetry codes; the first 2 and 4 are groups
@@ -89,62 +104,105 @@ class LearnedFieldProvider:
         """What produced a result: the checkpoint, and the views when more than one."""
         return str(self.checkpoint) + (f" views={self.views}" if self.views > 1 else "")
 
+    @property
+    def working_side(self) -> int:
+        """Cells on the longer side of the grid the network reads (its training maps' side)."""
+        return self.config.data.resolution
+
+    def network_image(self, image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        """The picture (h, w, 3) uint8 of a scene whose grid is `shape`, on the network's working grid of
+        that workspace (lhd.scenes.picture.working_image; area averaging)."""
+        return working_image(image, shape, self.working_side)
+
     def _image_features(self, image: np.ndarray):
+        """(features, obstacle mask, its clearance) of a working-grid image (h, w, 3) uint8; the encoder
+        runs on it padded (edge pixels repeated, symmetrically) to sides that divide by 2^(levels-1),
+        the mask is cropped back to (h, w)."""
         key = hashlib.sha1(image.tobytes() + str(image.shape).encode()).hexdigest()
         if key not in self._images:
-            h, w = image.shape[:2]
-            f = 2 ** (len(self.config.model.channels) - 1)
-            if h % f or w % f:
-                raise ProblemError(f"the learned field needs an image whose sides divide by {f}, got {w}x{h}")
-            x = torch.from_numpy(image.astype(np.float32) / 255.0).permute(2, 0, 1)[None].to(self.device)
+            top, bottom, left, right = self._padding(image.shape[:2])
+            padded = np.pad(image, ((top, bottom), (left, right), (0, 0)), mode="edge")
+            x = torch.from_numpy(padded.astype(np.float32) / 255.0).permute(2, 0, 1)[None].to(self.device)
             with torch.no_grad():
                 feats = self.model.encode(x)
-            obstacles = (feats.obstacle_logits[0, 0] > 0).cpu().numpy()
-            self._images[key] = (feats, obstacles, GridClearance(obstacles))
+            logits = feats.obstacle_logits[0, 0, top:top + image.shape[0], left:left + image.shape[1]]
+            obstacles = (logits > 0).cpu().numpy()
+            self._images[key] = (feats, obstacles, GridClearance(obstacles), logits)
             while len(self._images) > self.cache_size:
                 self._images.popitem(last=False)
         self._images.move_to_end(key)
-        return self._images[key]
+        return self._images[key][:3]
+
+    def _padding(self, shape: tuple[int, int]) -> tuple[int, int, int, int]:
+        """(top, bottom, left, right) cells that bring (H, W) to multiples of 2^(levels-1)."""
+        f = 2 ** (len(self.config.model.channels) - 1)
+        ph, pw = -shape[0] % f, -shape[1] % f
+        return ph // 2, ph - ph // 2, pw // 2, pw - pw // 2
+
+    def _grid_obstacles(self, image: np.ndarray, shape: tuple[int, int]):
+        """(obstacle mask, clearance) on the scene's grid `shape`: the obstacle head's logits resampled
+        (bilinear) from the working grid, > 0."""
+        net = self.network_image(image, shape)
+        feats, obstacles, clearance = self._image_features(net)
+        if obstacles.shape == tuple(shape):
+            return obstacles, clearance
+        key = hashlib.sha1(net.tobytes() + str(net.shape).encode()).hexdigest()
+        logits = self._images[key][3] if key in self._images else torch.from_numpy(np.where(obstacles, 1.0, -1.0))
+        mask = (resample_grid(logits[None, None].float(), shape)[0, 0] > 0).cpu().numpy()
+        return mask, GridClearance(mask)
 
     def obstacles(self, scene: Scene) -> np.ndarray:
-        """(H, W) bool obstacle mask predicted from the scene's image."""
-        return self._image_features(scene.image)[1]
+        """(H, W) bool obstacle mask predicted from the scene's image, on the scene's grid."""
+        return self._grid_obstacles(scene.image, scene.shape)[0]
 
     def clearance(self, scene: Scene) -> GridClearance:
-        return self._image_features(scene.image)[2]
+        return self._grid_obstacles(scene.image, scene.shape)[1]
 
-    def predict(self, image: np.ndarray, instructions: Sequence[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """For K instructions: F (L, K, H, W, 2) = sigma * score, the obstacle mask (H, W), and the
+    def predict(self, image: np.ndarray, instructions: Sequence[str],
+                shape: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For K instructions, on the grid `shape` (H, W) (default the image's; the image may have any
+        size of that aspect): F (L, K, H, W, 2) = sigma * score, the obstacle mask (H, W), and the
         grounding head's goal map (K, H, W) bool (cells the network places an instance of the
-        instructed object on, goal logit > 0, grown by one cell). F and the goal logits are the
-        mean over the provider's views, each mapped back to the image's frame."""
+        instructed object on, goal logit > 0, grown by one working-grid cell). The network reads the
+        image at its working grid (network_image); F and the goal logits are the mean over the
+        provider's views, each mapped back to the image's frame, then resampled to `shape`."""
+        shape = tuple(image.shape[:2]) if shape is None else tuple(shape)
         t0 = time.perf_counter()
-        feats_image, obstacles, _ = self._image_features(image)
+        net = self.network_image(image, shape)
+        feats_image, _, _ = self._image_features(net)
+        obstacles = self._grid_obstacles(image, shape)[0]
         t1 = time.perf_counter()
         text = self.encoder.encode(list(instructions))
         t2 = time.perf_counter()
         tok = torch.from_numpy(text.tokens).to(self.device)
         mask = torch.from_numpy(text.mask).to(self.device)
         pooled = torch.from_numpy(text.pooled).to(self.device)
-        h, w = image.shape[:2]
+        h, w = net.shape[:2]
         none_h_w, none_l_h_w_2 = np.zeros((h, w)), np.zeros((0, 1, h, w, 2))
         f_sum, logit_sum = 0.0, 0.0
         for k in VIEW_SYMMETRIES[:self.views]:
-            if k == 0:
-                feats = feats_image                     # encoded above
-            else:
-                feats = self._image_features(symmetry(k, image, none_h_w, none_l_h_w_2, none_h_w)[0])[0]
+            view = net if k == 0 else symmetry(k, net, none_h_w, none_l_h_w_2, none_h_w)[0]
+            feats = feats_image if k == 0 else self._image_features(view)[0]
+            top, _, left, _ = self._padding(view.shape[:2])
+            crop = (slice(None), slice(None), slice(top, top + view.shape[0]), slice(left, left + view.shape[1]))
             with torch.no_grad():
                 per_text = feats.expand(torch.zeros(len(tok), dtype=torch.long))
-                goal_logits = self.model.ground(per_text, pooled)            # (K, 1, H, W)
+                goal_logits = self.model.ground(per_text, pooled)            # (K, 1, Hp, Wp)
                 basis = self.model.decode(per_text, tok, mask, pooled, goal_logits)
-                f = self.model.field(basis, self._sigma_t)                    # (K, L, H, W, 2)
-            _, _, f, logits = symmetry_inverse(k, image, none_h_w, f.cpu().numpy(), goal_logits[:, 0].cpu().numpy())
+                f = self.model.field(basis, self._sigma_t)                    # (K, L, Hp, Wp, 2)
+            f, goal_logits = f[crop], goal_logits[crop]
+            _, _, f, logits = symmetry_inverse(k, view, none_h_w, f.cpu().numpy(), goal_logits[:, 0].cpu().numpy())
             f_sum, logit_sum = f_sum + f, logit_sum + logits
-        goals = F_.max_pool2d(torch.from_numpy(logit_sum > 0).float()[:, None], 3, stride=1, padding=1)[:, 0] > 0
-        out = np.ascontiguousarray((f_sum / self.views).transpose(1, 0, 2, 3, 4), dtype=np.float32)
+        goals = F_.max_pool2d(torch.from_numpy(logit_sum > 0).float()[:, None], 3, stride=1, padding=1)[:, 0]
+        f_mean = torch.from_numpy(np.ascontiguousarray(f_sum / self.views, dtype=np.float32))
+        if (h, w) != shape:
+            k_, l_ = f_mean.shape[:2]
+            f_mean = resample_grid(f_mean.permute(0, 1, 4, 2, 3).reshape(k_, l_ * 2, h, w), shape)
+            f_mean = f_mean.reshape(k_, l_, 2, *shape).permute(0, 1, 3, 4, 2)
+            goals = resample_grid(goals[:, None], shape, mode="nearest")[:, 0]
+        out = np.ascontiguousarray(f_mean.numpy().transpose(1, 0, 2, 3, 4))
         self.last_timings = {"image_encoder": t1 - t0, "text": t2 - t1, "network": time.perf_counter() - t2 + t1 - t0}
-        return out, obstacles, goals.numpy()
+        return out, obstacles, goals.numpy() > 0
 
     def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
         labels: dict[str, int] = {}
@@ -158,7 +216,7 @@ class LearnedFieldProvider:
                 labels[t.instruction] = len(texts)
                 texts.append(t.instruction)
             target.append(labels[t.instruction])
-        f, obstacles, goals = self.predict(scene.image, texts)
+        f, obstacles, goals = self.predict(scene.image, texts, scene.shape)
         score = f / self.sigma.astype(np.float32)[:, None, None, None, None]
         sources = tuple(self._goal_candidates(scene, Task(instruction=t)) for t in texts)
         return ScoreFields(self.sigma, score, np.array(target), sources, None, None, obstacles,

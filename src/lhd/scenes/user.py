@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from lhd.config import PlannerConfig, RobotConfig
+from lhd.config import METRES_PER_UNIT, PlannerConfig, RobotConfig
 from lhd.geometry.grid import GRID_LIMIT, grid_to_world
 from lhd.scenes.geometry import mask_to_boxes
 from lhd.scenes.objects import KINDS, ObjectInstance
@@ -17,12 +17,9 @@ from lhd.scenes.scene import Scene, SceneError
 
 
 def read_image(path: str | Path) -> np.ndarray:
-    """(H, W, 3) uint8 RGB from an image file."""
-    try:
-        with Image.open(path) as im:
-            return np.array(im.convert("RGB"))
-    except (OSError, UnidentifiedImageError) as e:
-        raise SceneError(f"cannot read image {path}: {e}") from e
+    """(H, W, 3) uint8 RGB from an image file (any mode: lhd.scenes.picture.read_picture)."""
+    from lhd.scenes.picture import read_picture
+    return read_picture(path)
 
 
 def read_mask(path: str | Path) -> np.ndarray:
@@ -59,19 +56,32 @@ def read_goals(path: str | Path) -> tuple[ObjectInstance, ...]:
     return tuple(out)
 
 
-def scene_from_files(image: str | Path | None, mask: str | Path, goals: str | Path | None = None) -> Scene:
-    """A scene from the user's image (optional), obstacle mask and goals."""
-    m = read_mask(mask)
+def scene_from_files(image: str | Path | None, mask: str | Path, goals: str | Path | None = None,
+                     crop: tuple[int, int, int, int] | None = None,
+                     extent_m: tuple[float, float] | None = None) -> Scene:
+    """A scene from the user's image (optional), obstacle mask and goals; `crop` (x0, y0, x1, y1 pixels)
+    cuts both to a region of interest, `extent_m` (width, height metres of the mask) sets the metres."""
+    from lhd.scenes.picture import crop_picture
+    m = crop_picture(read_mask(mask), crop)
     objects = read_goals(goals) if goals else ()
     boxes = tuple(mask_to_boxes(m))
     if image is not None:
         img = read_image(image)
-        if img.shape[:2] != m.shape:
+        full = read_mask(mask).shape
+        if img.shape[:2] != full:
             raise SceneError(f"image {image} is {img.shape[1]}x{img.shape[0]} but mask {mask} is "
-                             f"{m.shape[1]}x{m.shape[0]}; they must have the same size")
+                             f"{full[1]}x{full[0]}; they must have the same size")
+        img = crop_picture(img, crop)
     else:
         img = render(boxes, objects, m.shape)
-    return Scene(Path(mask).stem, m.shape, boxes, objects, img)
+    metres = METRES_PER_UNIT
+    if extent_m is not None:
+        wm, hm = (float(v) for v in extent_m)
+        if not (wm > 0 and hm > 0) or abs(np.log((wm / hm) / (m.shape[1] / m.shape[0]))) > 0.02:
+            raise SceneError(f"--extent {wm:g},{hm:g} m does not have the mask's aspect {m.shape[1]}:{m.shape[0]} "
+                             "(square cells; within 2%)")
+        metres = max(wm, hm) / 2
+    return Scene(Path(mask).stem, m.shape, boxes, objects, img, metres_per_unit=metres)
 
 
 MOVINGAI_PASSABLE, MOVINGAI_BLOCKED = ".GS", "@OTW"   # MovingAI cells: ground, swamp / out of bounds, trees, water
