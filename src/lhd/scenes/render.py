@@ -4,7 +4,7 @@ Styles: "default" (randomised palette, the training look), the paper's four
 test domain shifts "light", "dark", "texture" and "clutter" (distractor blobs of
 random colours and irregular blobs in the objects' own colours, without the icons'
 halo), and camera shifts never used in training: "blur" (Gaussian, 1.2 px at 64 px),
-"jpeg30" (JPEG quality 30), "noise" (sensor noise: shot noise and read noise),
+"jpeg30" (JPEG quality 30 of the picture at 4x), "noise" (sensor noise: shot noise and read noise),
 "vignette" (the corners at 40% of the centre's light) and "lamp" (one bright spot on a
 dim room). Scale and rotation of the scene in the frame change the geometry too:
 lhd.planning.problems.camera_case.
@@ -147,17 +147,20 @@ def irregular_blob(c: np.ndarray, rng: np.random.Generator, icon_rad: float) -> 
 
 def camera_shift(img: np.ndarray, style: str, rng: np.random.Generator) -> np.ndarray:
     """A camera's degradation of a rendered (H, W, 3) float image (0-255), lengths in pixels of a 64 px
-    side (scaled with the image): blur (Gaussian sigma 1.2 px), jpeg30 (quality 30), noise (shot noise of
+    side (scaled with the image): blur (Gaussian sigma 1.2 px), jpeg30 (quality 30, the picture stored at
+    4x its size and area-averaged back), noise (shot noise of
     variance 0.012 x and read noise std 0.04, x in [0, 1]), vignette (light 1 - 0.6 rho^2, rho the
     distance from the centre over the half-diagonal), lamp (0.45 + 0.9 exp(-d^2 / (2 * 0.35^2)) around a
     random spot, d in units)."""
     h, w = img.shape[:2]
     if style == "blur":
         return ndimage.gaussian_filter(img, (1.2 * max(h, w) / 64,) * 2 + (0,))
-    if style == "jpeg30":
+    if style == "jpeg30":                       # stored by the camera at 4x, read back at the grid's size
+        up = np.repeat(np.repeat(np.clip(img, 0, 255).astype(np.uint8), 4, 0), 4, 1)
         buf = io.BytesIO()
-        Image.fromarray(np.clip(img, 0, 255).astype(np.uint8)).save(buf, format="JPEG", quality=30)
-        return np.asarray(Image.open(buf).convert("RGB"), dtype=np.float64)
+        Image.fromarray(up).save(buf, format="JPEG", quality=30)
+        back = np.asarray(Image.open(buf).convert("RGB"), dtype=np.float64)
+        return back.reshape(h, 4, w, 4, 3).mean(axis=(1, 3))
     if style == "noise":
         x = np.clip(img, 0, 255) / 255.0
         x = x + rng.normal(size=x.shape) * np.sqrt(0.012 * x + 0.04 ** 2)
