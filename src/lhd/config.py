@@ -161,13 +161,48 @@ class SamplerConfig:
 
 
 @dataclass(frozen=True)
+class CoordinationConfig:
+    """How the team is coordinated on its score fields (lhd.coordination; docs/coordination.md).
+
+    method "langevin": the paper's annealed Langevin sampler with its barrier (lhd.planning.sampler);
+    "prioritised": prioritised planning in space and time on a grid of the workspace, each robot's
+    cost-to-go the navigation potential of its own score field, then smoothed (lhd.coordination)."""
+    method: str = "langevin"
+    cell: float | None = None     # grid cell (units); None -> two field cells (a grid map: its own cells)
+    field_weight: float = 0.5     # a move against the field's direction costs up to 1 + 2 field_weight its length
+    wait_cost: float = 0.5        # a wait step costs this many cells of path
+    heuristic_weight: float = 2.0  # weighted A*: the cost-to-go counts this many times (1: plain A*)
+    restarts: int = 40            # orderings tried (a robot that found no path goes first next time)
+    budget_s: float = 5.0         # wall-time budget of the search (s); then the best ordering found is kept
+    max_expansions: int = 10000   # space-time A* states expanded per robot before it gives up
+    horizon: float = 4.0          # a robot's plan may take at most horizon x (its path + N) steps
+    slack: float = 1.02           # robots are kept slack * d_safe apart, and slack * r from obstacles
+    estimated_margin: float = 0.25  # obstacles seen in the image (learned): this many field cells more
+    smooth: bool = True           # shortcut each path where the straight line keeps every clearance
+
+    def validate(self) -> "CoordinationConfig":
+        if self.method not in COORDINATION_METHODS:
+            raise ConfigError(f"coordination must be one of {', '.join(COORDINATION_METHODS)}, got {self.method!r}")
+        _check(self, positive=("cell", "budget_s", "horizon"), non_negative=("field_weight", "wait_cost", "restarts",
+                                                                          "estimated_margin"),
+               at_least_one=("max_expansions",), optional=("cell",))
+        if self.slack < 1.0 or self.heuristic_weight < 1.0:
+            raise ConfigError(f"slack and heuristic_weight must be >= 1, got {self.slack}, {self.heuristic_weight}")
+        return self
+
+
+COORDINATION_METHODS = ("langevin", "prioritised")
+
+
+@dataclass(frozen=True)
 class PlannerConfig:
     robot: RobotConfig = field(default_factory=RobotConfig)
     heat: HeatConfig = field(default_factory=HeatConfig)
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
+    coordination: CoordinationConfig = field(default_factory=CoordinationConfig)
 
     def validate(self) -> "PlannerConfig":
-        self.robot.validate(), self.heat.validate(), self.sampler.validate()
+        self.robot.validate(), self.heat.validate(), self.sampler.validate(), self.coordination.validate()
         return self
 
     def to_dict(self) -> dict[str, Any]:

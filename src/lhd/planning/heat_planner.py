@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from lhd.config import METRES_PER_UNIT, PlannerConfig, SamplerConfig
+from lhd.coordination import coordination_grid, grid_shape, prioritised_plan, robot_goals
 from lhd.fields import FieldProvider, ScoreFields
 from lhd.geometry.clearance import Clearance, GridClearance
 from lhd.geometry.grid import cell_size
@@ -52,21 +53,21 @@ class HeatDiffusionPlanner:
         fields = self.provider.fields(problem.scene, problem.tasks)
         t1 = time.perf_counter()
         groups = task_groups(problem)
-        sampler = LangevinSampler(fields.score, fields.sigma, fields.target_of_robot, sampler_cfg, robot,
-                                  self.shield_clearance(problem, fields), fields.goal_regions, groups,
-                                  shared_reach(groups, robot.safe_distance, sampler_cfg.goal_eps))
-        result, passes = self.sample(sampler, problem, np.random.default_rng(seed))
+        clearance = self.shield_clearance(problem, fields)
+        rng = np.random.default_rng(seed)
+        if self.config.coordination.method == "prioritised":
+            states, arrived, run_info = self.coordinate(problem, fields, groups, clearance, rng)
+        else:
+            states, arrived, run_info = self.langevin(problem, fields, groups, clearance, rng)
         t2 = time.perf_counter()
-        trajectory = Trajectory.from_states(result.states, max_speed_units(sampler_cfg, problem.scene), result.arrived)
+        trajectory = Trajectory.from_states(states, max_speed_units(sampler_cfg, problem.scene), arrived)
         validation = validate_plan(problem, trajectory, robot, sampler_cfg.goal_eps)
         t3 = time.perf_counter()
         timings = {"fields": t1 - t0, "sampling": t2 - t1, "validation": t3 - t2, "total": t3 - t0}
         if self.provider.capabilities.timings:
             timings.update({f"fields_{k}": v for k, v in self.provider.last_timings.items()})
-        info = {"steps": int(len(result.states) - 1), "settle_steps": int((result.level_of_step < 0).sum()),
-                "sampling_passes": passes, "shield_holds": result.held, "seed": seed, "field": self.provider.name,
-                "validated": list(validation.checked), "levels": int(len(fields.sigma)),
-                "config": self.config.to_dict()}
+        info = {**run_info, "seed": seed, "field": self.provider.name, "coordination": self.config.coordination.method,
+                "validated": list(validation.checked), "levels": int(len(fields.sigma)), "config": self.config.to_dict()}
         return Plan(self.name, validation.robots, timings, info, problem.scene.workspace)
 
     def shield_clearance(self, problem: Problem, fields: ScoreFields) -> Clearance:
@@ -80,6 +81,33 @@ class HeatDiffusionPlanner:
             check_start_clearance(problem.starts, shield.point, self.config.robot.radius,
                                   "lies on an obstacle seen in the image")
         return shield
+
+    def langevin(self, problem: Problem, fields: ScoreFields, groups: np.ndarray, clearance: Clearance,
+                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict]:
+        """The paper's coordination: annealed Langevin dynamics with the inter-robot barrier
+        (lhd.planning.sampler). (states (T, N, 2), arrived (N,), info)."""
+        robot, cfg = self.config.robot, self.config.sampler
+        sampler = LangevinSampler(fields.score, fields.sigma, fields.target_of_robot, cfg, robot, clearance,
+                                  fields.goal_regions, groups, shared_reach(groups, robot.safe_distance, cfg.goal_eps))
+        result, passes = self.sample(sampler, problem, rng)
+        return result.states, result.arrived, {
+            "steps": int(len(result.states) - 1), "settle_steps": int((result.level_of_step < 0).sum()),
+            "sampling_passes": passes, "shield_holds": result.held}
+
+    def coordinate(self, problem: Problem, fields: ScoreFields, groups: np.ndarray, clearance: Clearance,
+                   rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict]:
+        """Prioritised planning in space and time on each robot's field (lhd.coordination).
+        (states (T, N, 2), planned (N,), info)."""
+        robot, cfg = self.config.robot, self.config.coordination
+        exact = self.provider.capabilities.exact_obstacles
+        keep = robot.radius * cfg.slack + (0.0 if exact else cfg.estimated_margin * cell_size(fields.shape)[0])
+        grid = coordination_grid(grid_shape(fields.shape, cfg.cell), clearance, keep)
+        goals = robot_goals(grid, fields, problem.starts, groups, clearance, robot, cfg,
+                            self.config.sampler.goal_eps, exact)
+        result = prioritised_plan(grid, goals, problem.starts, groups, clearance, robot, cfg, keep, rng)
+        return result.states, result.planned, {
+            "steps": int(len(result.states) - 1), "orderings": result.orderings, "expansions": result.expansions,
+            "grid": list(grid.shape)}
 
     def sample(self, sampler: LangevinSampler, problem: Problem,
                rng: np.random.Generator) -> tuple[SampleResult, int]:

@@ -209,7 +209,8 @@ def grid_map_config(cfg: PlannerConfig, map_shape: tuple[int, int], radius: floa
                       steps_per_level=int(np.ceil(sm.steps_per_level / scale)),
                       settle_steps=int(np.ceil(sm.settle_steps / scale)), goal_eps=min(sm.goal_eps, 0.5 * c),
                       tail_pursuit=True, anneal_field=False)
-    return replace(cfg, robot=robot, sampler=sampler).validate()
+    coordination = replace(cfg.coordination, cell=c)          # the map's own cells
+    return replace(cfg, robot=robot, sampler=sampler, coordination=coordination).validate()
 
 
 def read_movingai_scen(path: str | Path, map_shape: tuple[int, int], count: int) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,98 @@
+"""The grid a team is coordinated on: free cell centres of the workspace and the moves between them.
+
+Cells are square and cover the workspace rectangle as the heat grid does (lhd.geometry.grid), at
+their own size: two field cells by default (0.0625 units, 32 x 32 on the paper's maps: measured at
+30 robots, the field's own 64 x 64 grid made the search about 3x slower and failed more often, four
+times the states for paths of twice the steps), a grid map's own cells on a MovingAI map. A cell is
+free where a robot's centre there keeps clearance >= r from every obstacle (as the robot's planner
+sees the obstacles: the scene's exact boxes with the oracle field, the network's obstacle map with
+the learned one); a move (one of 8 neighbours, or a wait) is allowed where the straight segment
+between the two centres keeps that clearance too, so that a diagonal never cuts a corner.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from lhd.geometry.clearance import Clearance
+from lhd.geometry.grid import cell_centres, cell_size, half_extent, world_to_grid
+
+# (d_row, d_col) of the moves; index 0 is the wait
+MOVES = np.array([(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)])
+WAIT = 0
+
+
+@dataclass(frozen=True, eq=False)
+class CoordinationGrid:
+    """shape (H, W); centres (H*W, 2) units; free (H*W,) bool; neighbours (H*W, 9) flat index of the
+    cell each move leads to, -1 where the move is not allowed; lengths (9,) of the moves (units)."""
+    shape: tuple[int, int]
+    centres: np.ndarray
+    free: np.ndarray
+    neighbours: np.ndarray
+    lengths: np.ndarray
+
+    @cached_property
+    def moves(self) -> list[list[tuple[int, float]]]:
+        """Per cell the allowed moves as (cell it leads to, length) pairs, the wait first (plain Python
+        for the search's inner loop)."""
+        out = []
+        for row in self.neighbours.tolist():
+            out.append([(to, float(self.lengths[m])) for m, to in enumerate(row) if to >= 0])
+        return out
+
+    @property
+    def cell(self) -> float:
+        return float(cell_size(self.shape)[0])
+
+    def cell_of(self, points: np.ndarray) -> np.ndarray:
+        """(N,) flat index of the free cell whose centre is nearest to each point (N, 2)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        free = np.flatnonzero(self.free)
+        d = np.linalg.norm(self.centres[free][None] - pts[:, None], axis=-1)
+        return free[d.argmin(axis=1)]
+
+    def cells_within(self, point: np.ndarray, radius: float) -> tuple[slice, slice, np.ndarray]:
+        """(rows, cols, inside): the bounding box of the cells around `point` whose centres lie closer
+        than `radius`, and the (h, w) mask of those inside it."""
+        h, w = self.shape
+        rc = world_to_grid(point, self.shape)
+        r = radius / self.cell
+        r0, r1 = max(int(np.ceil(rc[0] - r)), 0), min(int(np.floor(rc[0] + r)), h - 1)
+        c0, c1 = max(int(np.ceil(rc[1] - r)), 0), min(int(np.floor(rc[1] + r)), w - 1)
+        rows, cols = slice(r0, r1 + 1), slice(c0, c1 + 1)
+        if r1 < r0 or c1 < c0:
+            return rows, cols, np.zeros((0, 0), bool)
+        cen = self.centres.reshape(h, w, 2)[rows, cols]
+        return rows, cols, np.linalg.norm(cen - point, axis=-1) < radius
+
+
+def grid_shape(field_shape: tuple[int, int], cell: float | None) -> tuple[int, int]:
+    """(H, W) of a grid of cells of about `cell` units over the workspace of a field grid (None: two field
+    cells, 32 x 32 on the paper's 64 x 64 maps)."""
+    a, b = half_extent(field_shape)
+    if cell is None:
+        cell = 2 * cell_size(field_shape)[0]
+    return max(1, int(round(2 * b / cell))), max(1, int(round(2 * a / cell)))
+
+
+def coordination_grid(shape: tuple[int, int], clearance: Clearance, radius: float) -> CoordinationGrid:
+    """The grid of this shape over the workspace for robots of this radius (module docstring)."""
+    h, w = shape
+    centres = cell_centres(shape).reshape(-1, 2)
+    free = clearance.point(centres) >= radius
+    rows, cols = np.divmod(np.arange(h * w), w)
+    nb = np.full((h * w, len(MOVES)), -1, dtype=np.int64)
+    for m, (dr, dc) in enumerate(MOVES):
+        r, c = rows + dr, cols + dc
+        ok = free & (r >= 0) & (r < h) & (c >= 0) & (c < w)
+        to = np.where(ok, r.clip(0, h - 1) * w + c.clip(0, w - 1), 0)
+        ok &= free[to]
+        if m != WAIT:
+            idx = np.flatnonzero(ok)
+            ok[idx] = clearance.segment(centres[idx], centres[to[idx]]) >= radius
+        nb[:, m] = np.where(ok, to, -1)
+    lengths = np.linalg.norm(MOVES, axis=1) * cell_size(shape)[0]
+    return CoordinationGrid(tuple(shape), centres, free, nb, lengths)

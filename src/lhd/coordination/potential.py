@@ -1,0 +1,117 @@
+"""Each robot's cost-to-go from its own score field: the field's navigation potential on the grid.
+
+By Varadhan's formula the heat kernel's log-gradient at small t points along the geodesic to the
+goal, -4 t log u -> d^2 (the paper's Eq. 1 read backwards), so the unit direction of the smallest
+level's score, s_hat, is the direction a robot should go. A move x -> y of length l is priced
+
+    w(x -> y) = l (1 + lambda (1 - s_hat(x) . (y - x) / l))            (lambda = field_weight)
+
+(l along the field, up to (1 + 2 lambda) l against it, (1 + lambda) l where the field is silent),
+and the potential h(x) is the cheapest total price from x to a goal cell (Dijkstra on the grid).
+Where the field is the exact geodesic one, h is the grid's geodesic distance; where it bends, h
+bends with it. h has no minimum but the goals (a Dijkstra distance), so a robot that follows it
+never stops at a spurious sink, and a goal that the field's obstacles seal off has h = inf from
+outside: the robot goes to an instance it can reach, as the heat does.
+
+The goals themselves come from the field: with the oracle the goal instances (the heat's sources);
+with the learned field the minima of the smallest level's field on each region the grounding head
+marks (field_sinks).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage, sparse
+from scipy.sparse.csgraph import dijkstra
+
+from lhd.coordination.grid import MOVES, WAIT, CoordinationGrid
+from lhd.fields import ScoreFields
+from lhd.geometry.grid import cell_size, grid_to_world
+from lhd.geometry.readout import bilinear
+
+SILENT = 1e-9           # |s| below this (units^-1): the field gives no direction there
+
+
+def field_directions(score0: np.ndarray, grid: CoordinationGrid) -> np.ndarray:
+    """(K, n, 2) unit directions of the smallest level's score (K, H, W, 2) at the grid's cell
+    centres (bilinear read-out), zero where the field is silent."""
+    k = score0.shape[0]
+    n = len(grid.centres)
+    s = bilinear(score0, np.repeat(np.arange(k), n), np.tile(grid.centres, (k, 1))).reshape(k, n, 2)
+    mag = np.linalg.norm(s, axis=-1, keepdims=True)
+    return np.where(mag > SILENT, s / np.maximum(mag, SILENT), 0.0)
+
+
+def move_prices(grid: CoordinationGrid, direction: np.ndarray, field_weight: float) -> sparse.csr_matrix:
+    """(n, n) sparse prices w(x -> y) of the grid's moves (module docstring) for one field's
+    directions (n, 2)."""
+    n = len(grid.centres)
+    rows, cols, vals = [], [], []
+    for m in range(len(MOVES)):
+        if m == WAIT:
+            continue
+        x = np.flatnonzero(grid.neighbours[:, m] >= 0)
+        y = grid.neighbours[x, m]
+        step = grid.centres[y] - grid.centres[x]
+        l = grid.lengths[m]
+        along = (direction[x] * step).sum(-1) / l
+        rows.append(x), cols.append(y), vals.append(l * (1.0 + field_weight * (1.0 - along)))
+    return sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+
+
+def navigation_potential(prices: sparse.csr_matrix, goal_cells: np.ndarray, each: bool = False) -> np.ndarray:
+    """Cost-to-go (n,) to the nearest of the goal cells (m,) under the move prices (units), inf where
+    no goal can be reached; each=True: (m, n), one potential per goal cell."""
+    goal_cells = np.asarray(goal_cells, dtype=int)
+    if not len(goal_cells):
+        return np.full((0, prices.shape[0]) if each else prices.shape[0], np.inf)
+    return dijkstra(prices.T.tocsr(), directed=True, indices=goal_cells, min_only=not each)
+
+
+def field_sinks(fields: ScoreFields, k: int, exact: bool, tol: float, descent_steps: int = 30) -> np.ndarray:
+    """(m, 2) goal points of target k from the field alone. exact (fields solved from the scene's own
+    goal positions, the oracle): the heat's sources. Learned: the field's sinks. Candidates are the
+    cells of least smallest-level |sigma s| on each region of the grounding head's goal map, and the
+    field's local minima off the obstacles (a grounding map may miss an instance the field still
+    leads to); each is refined by a noise-free descent (descend) and kept where the field vanishes
+    there (sigma_min^2 |s| < tol units: a robot comes to rest) and flows in from every side (a sink,
+    not a saddle in a door); sinks within a cell of each other are one."""
+    if exact:
+        return np.asarray(fields.sources[k], dtype=float).reshape(-1, 2)
+    s0 = fields.score[0, k]                                              # (H, W, 2)
+    strength = np.linalg.norm(s0, axis=-1) * fields.sigma[0]
+    if fields.obstacles is not None:
+        strength = np.where(fields.obstacles, np.inf, strength)
+    cells = [np.argwhere((strength == ndimage.minimum_filter(strength, size=3)) & np.isfinite(strength))]
+    if fields.goal_regions is not None:
+        regions, count = ndimage.label(fields.goal_regions[k])
+        for label in range(1, count + 1):
+            inside = np.where(regions == label, strength, np.inf)
+            if np.isfinite(inside).any():
+                cells.append(np.array([np.unravel_index(np.argmin(inside), inside.shape)]))
+    cell = cell_size(fields.shape)[0]
+    points: list[np.ndarray] = []
+    for rc in np.concatenate(cells):
+        x = descend(fields, k, grid_to_world(rc.astype(float), strength.shape), descent_steps)
+        if is_sink(fields, k, x, tol, cell) and all(np.linalg.norm(x - p) > cell for p in points):
+            points.append(x)
+    return np.array(points).reshape(-1, 2)
+
+
+def is_sink(fields: ScoreFields, k: int, x: np.ndarray, tol: float, cell: float) -> bool:
+    """Whether target k's smallest-level field vanishes at x (sigma_min^2 |s| < tol) and points back
+    toward x from a cell away on all four sides."""
+    around = x + cell * np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    s = bilinear(fields.score[0], np.full(5, k), np.vstack([x[None], around]))
+    return bool(np.linalg.norm(s[0]) * fields.sigma[0] ** 2 < tol and ((s[1:] * (x - around)).sum(-1) > 0).all())
+
+
+def descend(fields: ScoreFields, k: int, x: np.ndarray, steps: int) -> np.ndarray:
+    """x (2,) moved `steps` times along sigma_min^2 s / 2 of target k's smallest level (each step at
+    most half a field cell): the bottom of the field's well near x."""
+    cap = 0.5 * cell_size(fields.shape)[0]
+    for _ in range(steps):
+        s = bilinear(fields.score[0], np.array([k]), x[None])[0]
+        step = 0.5 * fields.sigma[0] ** 2 * s
+        norm = np.linalg.norm(step)
+        x = x + (step if norm <= cap else step * cap / norm)
+    return x

@@ -1,0 +1,198 @@
+"""Prioritised planning in space and time on the robots' own score fields.
+
+Robots are planned one after another (space_time_astar), each avoiding the robots planned before
+it, each guided by the navigation potential of its own field (lhd.coordination.potential). A
+robot that finds no plan goes first in the next ordering (priority promotion; the rest of the
+order is shuffled after the second try), until every robot has a plan, `restarts` orderings
+were tried or the time budget is spent; the ordering with the most robots planned is kept, and
+in it a robot without a plan stands at its start (the others avoid it), so the team stays
+collision-free and the validator reports that robot as short of its goal.
+
+Goals: a robot with an object of its own goes to the nearest instance it can reach (the
+potential's minimum); k robots sharing an object go to k arrival slots packed around the
+instance of least total cost (lhd.coordination.slots), matched by the Hungarian assignment, the
+slots nearest the object planned first (a robot parked on an outer slot then never walls in an
+inner one). The first ordering: longest cost-to-go first.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from lhd.config import CoordinationConfig, RobotConfig
+from lhd.coordination.grid import CoordinationGrid
+from lhd.coordination.potential import field_directions, field_sinks, move_prices, navigation_potential
+from lhd.coordination.slots import arrival_slots
+from lhd.coordination.smoothing import shortcut
+from lhd.coordination.spacetime import Reservations, space_time_astar
+from lhd.fields import ScoreFields
+from lhd.geometry.clearance import Clearance
+from lhd.planning.validation import packing_radius
+
+
+@dataclass(frozen=True, eq=False)
+class RobotGoals:
+    """points (N, 2) units: where each robot ends; cost_to_go (N, n): its potential on the grid;
+    depth (N,): how far its slot lies from its object (0 for a goal of its own)."""
+    points: np.ndarray
+    cost_to_go: np.ndarray
+    depth: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class CoordinationResult:
+    """states (T, N, 2) units, one row per step; planned (N,) bool: the robot has a plan to its goal."""
+    states: np.ndarray
+    planned: np.ndarray
+    orderings: int
+    expansions: int
+
+
+def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray, groups: np.ndarray,
+                clearance: Clearance, robot: RobotConfig, cfg: CoordinationConfig, eps: float,
+                exact: bool) -> RobotGoals:
+    """Each robot's goal point and cost-to-go (module docstring)."""
+    n_robots, n = len(starts), len(grid.centres)
+    directions = field_directions(fields.score[0], grid)
+    start_cells = grid.cell_of(starts)
+    prices = {int(k): move_prices(grid, directions[k], cfg.field_weight) for k in np.unique(fields.target_of_robot)}
+    points, cost, depth = np.zeros((n_robots, 2)), np.full((n_robots, n), np.inf), np.zeros(n_robots)
+    d_park = robot.safe_distance * cfg.slack * 1.001
+    taken = []                                  # goal points chosen so far: a slot keeps d_park from each
+    for g in sorted(np.unique(groups), key=lambda g: (groups == g).sum()):      # goals of their own first
+        members = np.flatnonzero(groups == g)
+        k = int(fields.target_of_robot[members[0]])
+        sinks = field_sinks(fields, k, exact, 0.1 * eps)
+        if not len(sinks):
+            continue
+        per_sink = navigation_potential(prices[k], grid.cell_of(sinks), each=True)          # (m, n)
+        if len(members) == 1:
+            best = int(np.argmin(per_sink[:, start_cells[members[0]]]))
+            points[members[0]], cost[members[0]] = sinks[best], per_sink[best]
+            taken.append(sinks[best])
+            continue
+        radius = packing_radius(len(members), robot.safe_distance, eps) - 0.5 * eps   # half of eps left for
+                                                                                         # the goal's own error
+        slots, owner, slot_depth = [], [], []
+        for m, centre in enumerate(sinks):
+            found = arrival_slots(grid, clearance, centre, len(members), d_park, radius, robot.radius * cfg.slack,
+                                  per_sink[m])
+            slots += list(found)
+            owner += [m] * len(found)
+            slot_depth += list(np.linalg.norm(found - centre, axis=1))
+        if not slots:
+            continue
+        slots, owner, slot_depth = np.array(slots), np.array(owner), np.array(slot_depth)
+        estimate = per_sink[owner][:, start_cells[members]].T + slot_depth                     # (r, s)
+        pick = greedy_slots(estimate, slots, d_park, np.array(taken).reshape(-1, 2))
+        chosen = np.flatnonzero(pick >= 0)
+        if not len(chosen):
+            continue
+        exact_cost = navigation_potential(prices[k], grid.cell_of(slots[pick[chosen]]), each=True)
+        for row, i in enumerate(members[chosen]):
+            s_ = pick[chosen[row]]
+            points[i], cost[i], depth[i] = slots[s_], exact_cost[row], slot_depth[s_]
+            taken.append(slots[s_])
+    return RobotGoals(points, cost, depth)
+
+
+def greedy_slots(costs: np.ndarray, slots: np.ndarray, spacing: float, fixed: np.ndarray) -> np.ndarray:
+    """(r,) slot index of each of r robots (-1: none): the cheapest (robot, slot) pairs of costs (r, s)
+    first, a slot taken only when at least `spacing` from every slot taken before and from the goal
+    points `fixed` (m, 2) of other robots (slots of two instances, or of two objects, near each other
+    must not overlap)."""
+    out = np.full(costs.shape[0], -1)
+    taken: list[int] = []
+    free = np.linalg.norm(slots[:, None] - fixed[None], axis=-1).min(axis=1) >= spacing if len(fixed) else \
+        np.ones(len(slots), bool)
+    for flat in np.argsort(costs, axis=None, kind="stable"):
+        i, s = divmod(int(flat), costs.shape[1])
+        if out[i] >= 0 or not free[s] or not np.isfinite(costs[i, s]):
+            continue
+        if taken and np.linalg.norm(slots[taken] - slots[s], axis=1).min() < spacing:
+            continue
+        out[i] = s
+        taken.append(s)
+        if len(taken) == len(out):
+            break
+    return out
+
+
+def first_ordering(goals: RobotGoals, start_cells: np.ndarray, groups: np.ndarray) -> list[int]:
+    """Longest cost-to-go first; within a shared goal, the places its robots hold in that order go
+    to them slot by slot, nearest the object first."""
+    length = goals.cost_to_go[np.arange(len(start_cells)), start_cells]
+    order = list(np.argsort(-np.where(np.isfinite(length), length, 0.0), kind="stable"))
+    for g in np.unique(groups):
+        members = [i for i in order if groups[i] == g]
+        if len(members) > 1:
+            places = [p for p, i in enumerate(order) if groups[i] == g]
+            for p, i in zip(places, sorted(members, key=lambda m: goals.depth[m])):
+                order[p] = i
+    return [int(i) for i in order]
+
+
+def prioritised_plan(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarray, groups: np.ndarray,
+                     clearance: Clearance, robot: RobotConfig, cfg: CoordinationConfig, keep: float,
+                     rng: np.random.Generator) -> CoordinationResult:
+    """The team's states on the grid's clock (module docstring), shortcut when cfg.smooth keeping
+    `keep` (units) from the obstacles, as the grid does."""
+    n_robots = len(starts)
+    start_cells = grid.cell_of(starts)
+    goal_cells = grid.cell_of(goals.points)
+    legs = np.concatenate([np.linalg.norm(grid.centres[start_cells] - starts, axis=1),
+                           np.linalg.norm(grid.centres[goal_cells] - goals.points, axis=1)])
+    step = float(grid.lengths.max())
+    delta = step + 0.5 * float(legs.max())      # half the longest relative step: a move and a leg to a neighbour
+    d_hard = robot.safe_distance * cfg.slack
+    deadline = time.perf_counter() + cfg.budget_s
+    order, best, tried, expansions = first_ordering(goals, start_cells, groups), None, 0, 0
+
+    def attempt(order: list[int], standing: list[int]) -> tuple[dict, list[int]]:
+        """One ordering: the robots in `standing` reserved at their starts first, the rest planned in order."""
+        nonlocal expansions
+        res, paths, failed = Reservations(grid, d_hard, delta), {}, []
+        for i in standing:
+            paths[i] = starts[i][None]
+            res.add(paths[i])
+        for i in order:
+            length = goals.cost_to_go[i, start_cells[i]]
+            t_max = int(cfg.horizon * ((length if np.isfinite(length) else 0.0) / grid.cell + n_robots)) + 20
+            path, used = space_time_astar(grid, res, starts[i], goals.points[i], goals.cost_to_go[i],
+                                          cfg.wait_cost * grid.cell, t_max, min(cfg.max_expansions, 30 * t_max),
+                                          cfg.heuristic_weight)
+            expansions += used
+            if path is None:
+                failed.append(i)
+                path = starts[i][None]
+            res.add(path)
+            paths[i] = path
+        return paths, failed
+
+    while True:
+        paths, failed = attempt(order, [])
+        tried += 1
+        if best is None or len(failed) < len(best[1]):
+            best = (order, failed)
+        if not failed or tried > cfg.restarts or time.perf_counter() > deadline:
+            break
+        rest = [i for i in order if i not in failed]
+        if tried > 1:
+            rng.shuffle(rest)
+        order = failed + rest
+    order, failed = best
+    standing: list[int] = []
+    while failed:        # robots without a plan stand at their starts, and every other robot must know it
+        standing += failed
+        paths, failed = attempt([i for i in order if i not in standing], standing)
+    failed = standing
+    horizon = max(len(p) for p in paths.values())
+    states = np.stack([np.concatenate([paths[i], np.repeat(paths[i][-1:], horizon - len(paths[i]), 0)])
+                       for i in range(n_robots)], axis=1)
+    if cfg.smooth:
+        states = shortcut(states, clearance, keep, d_hard)
+    planned = np.ones(n_robots, bool)
+    planned[failed] = False
+    return CoordinationResult(states, planned, tried, expansions)

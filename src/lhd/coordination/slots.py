@@ -1,0 +1,47 @@
+"""Arrival slots: where each of k robots sent to one object ends.
+
+The slots are points of a hexagonal lattice of spacing slack * d_safe centred on the object (the
+densest packing of discs d_safe apart), within the packing radius R(k) = eps + j(k) d_safe of the
+validator (lhd.planning.validation.packing_radius), each with clearance >= slack * r and reachable
+from the object on the grid; the k nearest to the object by its cost-to-go are kept (the object's
+own point first). The lattice is tried at six turns and the turn that fits the most slots wins.
+Robots are then matched to slots, cheapest first (lhd.coordination.prioritised.greedy_slots).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from lhd.coordination.grid import CoordinationGrid
+from lhd.geometry.clearance import Clearance
+
+
+def hex_lattice(centre: np.ndarray, spacing: float, radius: float, turn: float) -> np.ndarray:
+    """(m, 2) points of a hexagonal lattice of this spacing through `centre`, turned by `turn` (rad),
+    within `radius` of the centre, nearest first."""
+    j = int(np.ceil(radius / spacing)) + 1
+    a, b = np.meshgrid(np.arange(-2 * j, 2 * j + 1), np.arange(-2 * j, 2 * j + 1))
+    p = spacing * np.stack([a + 0.5 * b, b * np.sqrt(3) / 2], axis=-1).reshape(-1, 2)
+    c, s = np.cos(turn), np.sin(turn)
+    p = p @ np.array([[c, s], [-s, c]])
+    p = p[np.linalg.norm(p, axis=1) <= radius + 1e-12]
+    return centre + p[np.argsort(np.linalg.norm(p, axis=1), kind="stable")]
+
+
+def arrival_slots(grid: CoordinationGrid, clearance: Clearance, centre: np.ndarray, k: int, spacing: float,
+                  radius: float, clearance_min: float, cost_to_go: np.ndarray) -> np.ndarray:
+    """(<= k, 2) slots for k robots around `centre` (module docstring); cost_to_go (n,): the object's
+    potential on the grid (inf where it cannot be reached)."""
+    best = np.zeros((0, 2))
+    for turn in np.arange(6) * np.pi / 18:                      # 0-50 degrees: the lattice's 60-degree period
+        pts = hex_lattice(centre, spacing, radius, turn)
+        pts = pts[clearance.point(pts) >= clearance_min]
+        if not len(pts):
+            continue
+        price = cost_to_go[grid.cell_of(pts)] + np.linalg.norm(grid.centres[grid.cell_of(pts)] - pts, axis=1)
+        pts, price = pts[np.isfinite(price)], price[np.isfinite(price)]
+        pick = pts[np.argsort(price, kind="stable")[:k]]
+        if len(pick) > len(best):
+            best = pick
+        if len(best) == k:
+            break
+    return best

@@ -1,0 +1,157 @@
+"""Space-time search for one robot among robots already planned (prioritised planning).
+
+Robots are discs: two are in conflict when their centres come closer than D = slack * d_safe at
+any instant, moving linearly between waypoints over a step, the validator's rule. `Reservations`
+holds the planned robots' positions at every step (a finished robot stays on its goal for good)
+and two masks per step over the grid: `hard`, the cells whose centre lies within D of a planned
+robot (a robot there is in conflict at that instant), and `soft`, within sqrt(D^2 + delta^2)
+where delta bounds a step's length. A move whose two ends lie outside every soft disc cannot
+conflict mid-step (two positions at least sqrt(D^2 + delta^2) from the other robot, joined by a
+relative chord no longer than 2 delta, stay at least D from it); a move that touches a soft disc
+is checked exactly (closest_approach against every planned robot).
+
+`space_time_astar` finds the cheapest conflict-free sequence of grid moves and waits from the
+start point to the goal point under the robot's cost-to-go (lhd.coordination.potential), and
+only ends where it can then stay on its goal without conflict for the rest of the plan.
+"""
+from __future__ import annotations
+
+import heapq
+import itertools
+
+import numpy as np
+
+from lhd.coordination.grid import CoordinationGrid
+from lhd.planning.validation import closest_approach
+
+START, GOAL = -1, -2       # the two off-grid nodes: the exact start and goal points
+
+
+class Reservations:
+    """The robots planned so far (module docstring)."""
+
+    def __init__(self, grid: CoordinationGrid, d_safe: float, delta: float):
+        self.grid, self.d_hard = grid, d_safe
+        self.d_soft = float(np.hypot(d_safe, delta))
+        n = len(grid.centres)
+        self.hard = np.zeros((1, n), bool)
+        self.soft = np.zeros((1, n), bool)
+        self.positions = np.zeros((1, 0, 2))           # (T, M, 2); the last step holds for every later one
+
+    @property
+    def horizon(self) -> int:
+        return len(self.hard)
+
+    def hard_at(self, t: int) -> np.ndarray:
+        return self.hard[min(t, len(self.hard) - 1)]
+
+    def soft_at(self, t: int) -> np.ndarray:
+        return self.soft[min(t, len(self.soft) - 1)]
+
+    def at(self, t: int) -> np.ndarray:
+        return self.positions[min(t, len(self.positions) - 1)]
+
+    def _stamp(self, t: int, point: np.ndarray) -> None:
+        h, w = self.grid.shape
+        for mask, radius in ((self.hard, self.d_hard), (self.soft, self.d_soft)):
+            rows, cols, inside = self.grid.cells_within(point, radius)
+            mask[t].reshape(h, w)[rows, cols] |= inside
+
+    def add(self, path: np.ndarray) -> None:
+        """Reserve a robot's positions (T, 2), one per step from step 0; it stays at the last after."""
+        extra = len(path) - len(self.hard)
+        if extra > 0:
+            self.hard = np.concatenate([self.hard, np.repeat(self.hard[-1:], extra, 0)])
+            self.soft = np.concatenate([self.soft, np.repeat(self.soft[-1:], extra, 0)])
+            self.positions = np.concatenate([self.positions, np.repeat(self.positions[-1:], extra, 0)])
+        full = np.concatenate([path, np.repeat(path[-1:], len(self.hard) - len(path), 0)])
+        self.positions = np.concatenate([self.positions, full[:, None]], axis=1)
+        for t in range(len(full)):
+            self._stamp(t, full[t])
+
+    def moves_ok(self, a: np.ndarray, b: np.ndarray, t: int) -> np.ndarray:
+        """(m,) whether a robot moving from a (2,) to each of b (m, 2) over step t -> t+1 stays D from
+        every planned robot (exact)."""
+        if self.positions.shape[1] == 0:
+            return np.ones(len(b), bool)
+        d0 = (a - self.at(t))[None]                                   # (1, M, 2)
+        d1 = b[:, None] - self.at(t + 1)[None]                        # (m, M, 2)
+        return closest_approach(np.broadcast_to(d0, d1.shape), d1).min(axis=1) >= self.d_hard
+
+    def stay_ok(self, p: np.ndarray, t: int) -> bool:
+        """Whether a robot standing at p from step t on stays D from every planned robot (exact)."""
+        if self.positions.shape[1] == 0:
+            return True
+        later = self.positions[min(t, len(self.positions) - 1):]
+        if len(later) == 1:
+            return bool(np.linalg.norm(p - later[0], axis=-1).min() >= self.d_hard)
+        return bool(closest_approach(p - later[:-1], p - later[1:]).min() >= self.d_hard)
+
+
+def space_time_astar(grid: CoordinationGrid, res: Reservations, start: np.ndarray, goal: np.ndarray,
+                     cost_to_go: np.ndarray, wait_cost: float, t_max: int, max_expansions: int,
+                     heuristic_weight: float = 1.0) -> tuple[np.ndarray | None, int]:
+    """(positions (T, 2) from the start point at step 0 to the goal point, or None; states expanded).
+
+    Nodes are (cell, step); the start point and the goal point are nodes of their own, joined to their
+    nearest free cell and its neighbours (a robot parked beside a goal may cover the goal's cell centre
+    and leave the goal itself free). A move costs its length, a wait `wait_cost` units; the heuristic is the
+    robot's cost-to-go (n,) (units, inf where the goal cannot be reached), times heuristic_weight (> 1:
+    weighted A*, greedier: a robot held up by another tries fewer waits and detours before it goes on)."""
+    start_cell, goal_cell = (int(c) for c in grid.cell_of(np.stack([start, goal])))
+    if not np.isfinite(cost_to_go[start_cell]) or not res.stay_ok(goal, res.horizon - 1):
+        return None, 0                          # no way to the goal, or a planned robot ends on it
+    centres, moves_of = grid.centres, grid.moves
+    h = (heuristic_weight * cost_to_go).tolist()
+    entry = [(int(c), float(np.linalg.norm(centres[c] - start))) for c in grid.neighbours[start_cell] if c >= 0]
+    exits = {int(c) for c in grid.neighbours[goal_cell] if c >= 0}   # a parked neighbour may hold the goal cell
+    def pos(c): return start if c == START else goal if c == GOAL else centres[c]   # noqa: E704
+    tie = itertools.count()
+    open_ = [(h[start_cell], 0.0, next(tie), 0.0, START, 0)]
+    parent = {(START, 0): None}
+    best = {(START, 0): 0.0}
+    closed = set()
+    expanded = 0
+    while open_ and expanded < max_expansions:
+        _, _, _, g, cell, t = heapq.heappop(open_)
+        if (cell, t) in closed:
+            continue
+        closed.add((cell, t))
+        expanded += 1
+        if cell == GOAL:
+            return _unwind(parent, (cell, t), pos), expanded
+        if t >= t_max:
+            continue
+        if cell == START:
+            moves = [(START, wait_cost)] + entry
+        else:
+            moves = [(to, wait_cost if to == cell else length) for to, length in moves_of[cell]]
+            if cell in exits:
+                moves.append((GOAL, float(np.linalg.norm(goal - centres[cell]))))
+        soft_here = cell < 0 or res.soft_at(t)[cell]
+        hard_next, soft_next = res.hard_at(t + 1), res.soft_at(t + 1)
+        ok, check = [], []
+        for to, cost in moves:
+            if (to, t + 1) in closed or (to >= 0 and hard_next[to]):
+                continue
+            (check if soft_here or to < 0 or soft_next[to] else ok).append((to, cost))
+        if check:
+            free = res.moves_ok(pos(cell), np.array([pos(to) for to, _ in check]), t)
+            ok += [m for m, f in zip(check, free) if f and (m[0] != GOAL or res.stay_ok(goal, t + 1))]
+        for to, cost in ok:
+            g_new = g + cost
+            key = (to, t + 1)
+            if g_new >= best.get(key, np.inf):
+                continue
+            best[key], parent[key] = g_new, (cell, t)
+            f = g_new + (0.0 if to == GOAL else h[start_cell if to == START else to])
+            heapq.heappush(open_, (f, -g_new, next(tie), g_new, to, t + 1))     # ties: deeper first
+    return None, expanded
+
+
+def _unwind(parent: dict, key, pos) -> np.ndarray:
+    out = []
+    while key is not None:
+        out.append(pos(key[0]))
+        key = parent[key]
+    return np.array(out[::-1])
