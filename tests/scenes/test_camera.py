@@ -37,8 +37,9 @@ def test_clutter_adds_blobs_in_the_objects_colours_off_the_icons():
 
 def test_frame_geometry_and_picture_follow_the_similarity():
     small = rasterise_boxes(frame_boxes(BOXES, 0.8, 0.0), (64, 64))
-    assert small[:, :5].all() and small[:5].all() and not small[32, 20]      # off the map: obstacle
+    assert not small[:, :5].any() and not small[32, 20]                     # beyond the map: more floor
     assert small[32, 31] or small[32, 32]                                    # the wall, at the centre
+    assert not small[:14, 30:34].any() and small[20, 30:34].any()           # y <= 0.6 -> 0.48: from row 16
     turned = rasterise_boxes(frame_boxes(BOXES, 1.0, 5.0), (64, 64))
     top, bottom = np.nonzero(turned[14, 20:44])[0].mean(), np.nonzero(turned[50, 20:44])[0].mean()
     assert top < bottom - 1                                                  # turned anticlockwise: top leans left
