@@ -7,6 +7,7 @@ clicks arrive in those pixels and become workspace units (`display_to_units`).
 """
 from __future__ import annotations
 
+import collections
 import os
 import shutil
 import tempfile
@@ -28,6 +29,7 @@ MAX_UPLOAD_BYTES = 20 * 2 ** 20         # 20 MiB per file
 MAX_UPLOAD_PIXELS = 4096 * 4096         # decoded size limit (a decompression bomb is refused unread)
 UPLOAD_FORMATS = ("PNG", "JPEG")
 DISPLAY_SIDE = 512                      # pixels of the clickable picture's longer side
+KEPT_RESULTS = 100                      # plan directories kept on disk (the oldest removed first)
 FIELDS = ("learned", "oracle")
 VIEWS = (1, 2, 4, 8)
 # the planner's coordination methods, when it has them (lhd.config.COORDINATION_METHODS)
@@ -193,6 +195,7 @@ class PlanningService:
         self.lock = threading.Lock()
         self.root = Path(root or tempfile.mkdtemp(prefix="lhd-app-"))
         self.root.mkdir(parents=True, exist_ok=True)
+        self.kept: collections.deque[Path] = collections.deque()
 
     def config(self, coordination: str | None = None) -> PlannerConfig:
         cfg = PlannerConfig()
@@ -240,6 +243,9 @@ class PlanningService:
             if previous is not None:
                 shutil.rmtree(previous.out, ignore_errors=True)
             out = Path(tempfile.mkdtemp(dir=self.root, prefix="plan-"))
+            self.kept.append(out)
+            while len(self.kept) > KEPT_RESULTS:
+                shutil.rmtree(self.kept.popleft(), ignore_errors=True)
             key = (field_name, args["checkpoint"], args["device"], args["views"], cfg.heat, cfg.robot)
             result = Result(problem, plan, out, key, cfg.robot.radius)
             result.paths = write_plan_files(problem, plan, out, cfg.robot.radius, ("json", "gif") if draw else ("json",))
