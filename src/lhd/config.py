@@ -215,6 +215,9 @@ class PlannerConfig:
     def with_robot_radius(self, radius: float) -> "PlannerConfig":
         return replace(self, robot=replace(self.robot, radius=radius))
 
+    def with_coordination(self, method: str) -> "PlannerConfig":
+        return replace(self, coordination=replace(self.coordination, method=method))
+
 
 # -- learned score network ---------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -245,7 +248,7 @@ class ModelConfig:
 
 
 INPUT_NORMS = ("none", "image")
-AUGMENTS = ("paper", "robust")
+AUGMENTS = ("paper", "robust", "strong")
 
 
 @dataclass(frozen=True)
@@ -303,7 +306,8 @@ class TrainConfig:
     max_minutes: float | None = None  # stop (and checkpoint) after this wall time
     init_from: str | None = None  # start from this checkpoint's weights (fine-tuning; fresh optimizer, step 0)
     augment: str = "paper"        # "paper": brightness, contrast, noise, grayscale, inversion; "robust": also
-                                  # floor textures, clutter, icon colours, illumination, blur, JPEG (lhd.training.batches)
+                                  # floor textures, clutter, icon colours, illumination, blur, JPEG; "strong": the
+                                  # same, more often and stronger (lhd.training.batches.AUGMENT_LEVELS)
 
     def validate(self) -> "TrainConfig":
         self.model.validate(), self.data.validate(), self.heat.validate(), self.robot.validate()

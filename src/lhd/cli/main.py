@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lhd.config import ConfigError, PlannerConfig
+from lhd.config import COORDINATION_METHODS, ConfigError, CoordinationConfig, PlannerConfig
 from lhd.planning.interface import Problem, ProblemError, Task
 from lhd.scenes.objects import KINDS
 
@@ -72,12 +72,18 @@ def _add_scene_args(p: argparse.ArgumentParser) -> None:
     r.add_argument("--robot-radius-m", type=float, default=None, help="robot radius in metres")
     r.add_argument("--robot-radius-cells", type=float, default=None,
                    help="MovingAI: robot radius in map cells (default 0.25 on MovingAI maps)")
+    p.add_argument("--coordination", choices=COORDINATION_METHODS, default=None,
+                   help=f"how the team is coordinated: langevin (the paper's annealed Langevin sampler with its "
+                        f"barrier) or prioritised (space-time search on each robot's field; docs/coordination.md); "
+                        f"default {CoordinationConfig().method}")
 
 
 def _config(args) -> PlannerConfig:
     cfg = PlannerConfig()
     if args.robot_radius is not None:
         cfg = cfg.with_robot_radius(args.robot_radius)
+    if getattr(args, "coordination", None):
+        cfg = cfg.with_coordination(args.coordination)
     try:
         return cfg.validate()
     except ConfigError as e:
