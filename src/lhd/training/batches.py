@@ -7,7 +7,7 @@ Pure functions on numpy arrays (the loop turns them into tensors):
   vectors are mapped with the same linear map (x, y) -> (-x, y), (x, -y) or (-y, -x);
 * photometric augmentation as in the paper: brightness, contrast, Gaussian
   noise, occasional grayscale or inversion (`augment: "paper"`); or, with
-  `augment: "robust"`, first scene augmentation of the rendered image (random floor
+  `augment: "robust"` (or "strong": more often, stronger; AUGMENT_LEVELS), first scene augmentation of the rendered image (random floor
   textures, background clutter in the objects' colours, colour jitter of the icons,
   uneven illumination; `scene_augment`) and a camera model after it (stronger
   brightness / contrast / gamma / colour cast, blur, noise, JPEG; `camera_augment`).
@@ -18,6 +18,7 @@ Pure functions on numpy arrays (the loop turns them into tensors):
 from __future__ import annotations
 
 import io
+from dataclasses import dataclass
 
 import numpy as np
 from PIL import Image
@@ -91,10 +92,28 @@ def clutter_shape(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarra
     return m
 
 
-def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+@dataclass(frozen=True)
+class AugmentLevel:
+    """Probabilities and ranges of scene_augment and camera_augment (TrainConfig.augment names one)."""
+    clutter_p: float = 0.5        # clutter on the floor
+    clutter_max: int = 14         # at most this many shapes
+    light_p: float = 0.4          # uneven illumination
+    ramp: float = 0.35            # its linear gradient: gain 1 +- ramp across the picture
+    blot: float = 0.3             # its smooth gain field: amplitude
+    blur_p: float = 0.3           # Gaussian blur, sigma 0.3-1.0 px
+    noise_max: float = 0.1        # Gaussian noise std (p 0.7), up to this
+
+
+AUGMENT_LEVELS = {"robust": AugmentLevel(),
+                  "strong": AugmentLevel(clutter_p=0.7, clutter_max=18, light_p=0.6, ramp=0.5, blot=0.5, blur_p=0.5,
+                                         noise_max=0.15)}
+
+
+def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, rng: np.random.Generator,
+                  level: AugmentLevel = AugmentLevel()) -> np.ndarray:
     """One rendered image (H, W, 3) uint8 -> float32 (0-255) with, each at random: a floor colour change
-    and texture, wall texture, 2-14 clutter shapes on the floor (60% in an object's colour, no halo),
-    colour jitter of the icons and an uneven illumination (linear gradient and smooth gain).
+    and texture, wall texture, 2-`clutter_max` clutter shapes on the floor (60% in an object's colour, no
+    halo), colour jitter of the icons and an uneven illumination (linear gradient and smooth gain).
     obstacles (H, W) bool; icons (H, W) uint8 (lhd.scenes.render.icon_footprint: 1 icon, 2 halo)."""
     x = image.astype(np.float32)
     shape = image.shape[:2]
@@ -105,35 +124,35 @@ def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, r
         x[floor] *= floor_texture(shape, rng)[floor][:, None].astype(np.float32)
     if rng.random() < 0.3:
         x[obstacles] *= floor_texture(shape, rng)[obstacles][:, None].astype(np.float32)
-    if rng.random() < 0.5:
+    if rng.random() < level.clutter_p:
         free = floor & ~ndimage.binary_dilation(icons > 0, iterations=1)
-        for _ in range(int(rng.integers(2, 15))):
+        for _ in range(int(rng.integers(2, level.clutter_max + 1))):
             m = clutter_shape(shape, rng) & free
             colour = OBJECT_COLOURS[rng.integers(len(OBJECT_COLOURS))] if rng.random() < 0.6 else rng.uniform(0, 255, 3)
             x[m] = colour * rng.uniform(0.9, 1.1, 3)
     if rng.random() < 0.5:
         ic = icons == 1
         x[ic] = x[ic] * rng.uniform(0.85, 1.15, 3).astype(np.float32) + rng.uniform(-12, 12, 3).astype(np.float32)
-    if rng.random() < 0.4:
+    if rng.random() < level.light_p:
         h, w = shape
         rr, cc = np.mgrid[0:h, 0:w]
         t = rng.uniform(0, 2 * np.pi)
-        ramp = ((cc / w - 0.5) * np.cos(t) + (rr / h - 0.5) * np.sin(t)) * 2 * rng.uniform(0, 0.35)
+        ramp = ((cc / w - 0.5) * np.cos(t) + (rr / h - 0.5) * np.sin(t)) * 2 * rng.uniform(0, level.ramp)
         blot = ndimage.gaussian_filter(rng.normal(size=shape), max(shape) / 6)
-        gain = 1.0 + ramp + rng.uniform(0, 0.3) * blot / (np.abs(blot).max() + 1e-9)
+        gain = 1.0 + ramp + rng.uniform(0, level.blot) * blot / (np.abs(blot).max() + 1e-9)
         x *= gain[..., None].astype(np.float32)
     return np.clip(x, 0, 255)
 
 
-def camera_augment(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """images (B, H, W, 3) float 0-255 -> float32 in [0, 1]: per image blur (p 0.3, Gaussian 0.3-1.0 px),
-    contrast 0.4-1.6 and brightness +-0.2 about the mean, colour cast (p 0.5, gains 0.85-1.15), gamma
-    (p 0.3, 0.6-1.6), Gaussian noise (p 0.7, std 0-0.1), JPEG (p 0.3, quality 40-95), grayscale (p 0.1)
-    and inversion (p 0.05)."""
+def camera_augment(images: np.ndarray, rng: np.random.Generator, level: AugmentLevel = AugmentLevel()) -> np.ndarray:
+    """images (B, H, W, 3) float 0-255 -> float32 in [0, 1]: per image blur (p `blur_p`, Gaussian 0.3-1.0
+    px), contrast 0.4-1.6 and brightness +-0.2 about the mean, colour cast (p 0.5, gains 0.85-1.15), gamma
+    (p 0.3, 0.6-1.6), Gaussian noise (p 0.7, std 0-`noise_max`), JPEG (p 0.3, quality 40-95), grayscale
+    (p 0.1) and inversion (p 0.05)."""
     out = np.empty(images.shape, dtype=np.float32)
     for i, im in enumerate(images):
         x = im.astype(np.float32) / 255.0
-        if rng.random() < 0.3:
+        if rng.random() < level.blur_p:
             x = ndimage.gaussian_filter(x, (rng.uniform(0.3, 1.0),) * 2 + (0,))
         mean = x.mean()
         x = (x - mean) * rng.uniform(0.4, 1.6) + mean + rng.uniform(-0.2, 0.2)
@@ -142,7 +161,7 @@ def camera_augment(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         if rng.random() < 0.3:
             x = np.clip(x, 0, 1) ** rng.uniform(0.6, 1.6)
         if rng.random() < 0.7:
-            x = x + rng.normal(size=x.shape).astype(np.float32) * rng.uniform(0, 0.1)
+            x = x + rng.normal(size=x.shape).astype(np.float32) * rng.uniform(0, level.noise_max)
         x = np.clip(x, 0, 1)
         if rng.random() < 0.3:
             buf = io.BytesIO()

@@ -40,7 +40,7 @@ from lhd.model.checkpoint import CheckpointError, load_checkpoint, load_optimize
 from lhd.model.unet import ScoreNet, count_parameters
 from lhd.scenes.geometry import symmetry
 from lhd.text.encoders import load_encoder
-from lhd.training.batches import (camera_augment, photometric, sample_positions, scene_augment,
+from lhd.training.batches import (AUGMENT_LEVELS, camera_augment, photometric, sample_positions, scene_augment,
                                   training_instructions)
 from lhd.training.data import generate, load_split
 
@@ -77,8 +77,8 @@ class Batcher:
             sib = int(d["sibling"][i]) if cfg.distractor_share > 0 else -1
             w = d["weights"][i] if sib < 0 else np.concatenate([d["weights"][i], d["weights"][sib]])
             image = d["image"][i]
-            if augment and cfg.augment == "robust":
-                image = scene_augment(image, d["obstacles"][i], d["icons"][i], rng)
+            if augment and cfg.augment in AUGMENT_LEVELS:
+                image = scene_augment(image, d["obstacles"][i], d["icons"][i], rng, AUGMENT_LEVELS[cfg.augment])
             im, ob, f, w = symmetry(k, image, d["obstacles"][i], d["field"][i], w)
             imgs.append(im), obst.append(ob), fields.append(f), wts.append(w[:levels])
             if cfg.distractor_share > 0:
@@ -87,7 +87,8 @@ class Batcher:
         if not augment:
             image = imgs.astype(np.float32) / 255.0
         else:
-            image = camera_augment(imgs, rng) if cfg.augment == "robust" else photometric(imgs, rng)
+            image = (camera_augment(imgs, rng, AUGMENT_LEVELS[cfg.augment]) if cfg.augment in AUGMENT_LEVELS
+                     else photometric(imgs, rng))
         weights = np.stack(wts).astype(np.float32)
         distractor = np.stack(dis).astype(np.float32) if dis else None
         text_id = np.array([rng.choice(self.texts_of_kind[int(d["kind"][i])]) for i in index])
