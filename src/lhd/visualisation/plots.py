@@ -107,16 +107,18 @@ def _fits(bbox, placed, frame) -> bool:
             and not any(bbox.overlaps(b) for b in placed))
 
 
-def _goal_labels(fig, ax, plan: Plan, cols, fontsize: float) -> None:
+def _goal_labels(fig, ax, plan: Plan, cols, fontsize: float, radius: float) -> None:
     """Beside each goal star, 'i: instruction' where it fits (right, left, above, below), else 'i' alone:
-    no label overlaps another, a star or the border."""
+    no label overlaps another, a star, a start disc (radius in units) or the border."""
     renderer = fig.canvas.get_renderer()
     frame = ax.get_window_extent(renderer)
     placed = []
-    for r, c in zip(plan.robots, cols):                      # the stars themselves are obstacles to labels
+    for r in plan.robots:                    # the stars and the numbered start discs are obstacles to labels
         if r.goal is not None:
             x, y = ax.transData.transform(r.goal)
             placed.append(matplotlib.transforms.Bbox([[x - 5, y - 5], [x + 5, y + 5]]))
+        (x0, y0), (x1, y1) = ax.transData.transform(np.array(r.start) + [[-radius, -radius], [radius, radius]])
+        placed.append(matplotlib.transforms.Bbox([[x0, y0], [x1, y1]]))
     offsets = ((8, 0, "left", "center"), (-8, 0, "right", "center"), (0, 8, "center", "bottom"),
                (0, -8, "center", "top"))
     for r, c in zip(plan.robots, cols):
@@ -173,7 +175,7 @@ def plot_plan(scene: Scene, plan: Plan, path: str | Path, radius: float = 0.05) 
                  f"{plan.timings.get('total', 0):.2f} s planning")
     _legend(fig, failed=ok < plan.num_robots)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
-    _goal_labels(fig, ax, plan, cols, fontsize)
+    _goal_labels(fig, ax, plan, cols, fontsize, radius)
     _save(fig, path)
 
 
