@@ -4,7 +4,6 @@ import json
 
 import jsonschema
 import numpy as np
-import pytest
 
 from lhd.cli.main import main
 from lhd.schemas import plan_schema

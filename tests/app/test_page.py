@@ -43,6 +43,7 @@ def test_three_robots_clicked_typed_and_planned(app):
     assert plan["robots"][0]["start"] == pytest.approx([-0.6, -0.6], abs=0.01)
     csv = page.download("plan.csv").read_text().splitlines()
     assert csv[0] == "robot,t,x,y" and len(csv) == 1 + sum(len(r["waypoints"]) for r in plan["robots"])
+    assert page.hosts == {url.split("/")[2]}                      # offline: nothing but the app itself
 
 
 def test_a_robot_on_a_wall_is_a_message_and_the_page_keeps_working(app):

@@ -46,15 +46,15 @@ def test_uploads_are_refused_before_decoding(tmp_path):
 
 
 def test_an_uploaded_picture_with_and_without_mask(tmp_path):
-    mask = np.full((64, 64), 255, np.uint8)
-    mask[:, 30:34] = 0
-    Image.fromarray(mask).save(tmp_path / "mask.png")
-    Image.fromarray(np.full((64, 64, 3), 200, np.uint8)).save(tmp_path / "img.jpg")
+    room = benchmark("room", 3)
+    Image.fromarray(np.where(room.mask, 0, 255).astype(np.uint8)).save(tmp_path / "mask.png")
+    Image.fromarray(room.image).save(tmp_path / "img.jpg")
     only = uploaded(tmp_path / "img.jpg")
     assert not only.has_geometry and fields_for(only) == ("learned",)
     masked = uploaded(tmp_path / "img.jpg", tmp_path / "mask.png")
     assert masked.has_geometry and fields_for(masked) == ("learned", "oracle")
-    Image.fromarray(mask[:32]).save(tmp_path / "half.png")
+    Image.fromarray(np.full((32, 64), 255, np.uint8)).save(tmp_path / "half.png")
+    assert np.array_equal(masked.mask, room.mask)
     with pytest.raises(AppError, match="same size"):
         uploaded(tmp_path / "img.jpg", tmp_path / "half.png")
     with pytest.raises(AppError, match="unknown"):
@@ -129,3 +129,15 @@ def test_the_oracle_needs_a_mask(service):
     scene = image_scene(np.full((64, 64, 3), 200, np.uint8))
     with pytest.raises(AppError, match="the oracle field needs an obstacle mask"):
         service.plan(scene, [(0.0, 0.0)], ["go to the apple"], "oracle", 1, 0)
+
+
+def test_the_coordination_choice_reaches_the_planner(service):
+    from lhd.app.service import COORDINATIONS
+    if len(COORDINATIONS) < 2:
+        pytest.skip("the planner has one coordination method")
+    scene = benchmark("room", 3)
+    for method in COORDINATIONS:
+        r = service.plan(scene, [(-0.6, -0.6)], ["go to the apple"], "oracle", 1, 0, coordination=method)
+        assert r.plan.info["config"]["coordination"]["method"] == method
+    with pytest.raises(AppError, match="unknown coordination"):
+        service.plan(scene, [(-0.6, -0.6)], ["go to the apple"], "oracle", 1, 0, coordination="telepathy")

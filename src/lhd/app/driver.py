@@ -76,6 +76,8 @@ class Page:
 
     def __init__(self, browser, url: str, width: int = 1300, height: int = 1500):
         self.page = browser.new_page(viewport={"width": width, "height": height}, accept_downloads=True)
+        self.hosts: set[str] = set()                       # every host the page sent a request to
+        self.page.on("request", lambda r: self.hosts.add(r.url.split("/")[2]))
         self.page.goto(url)
         self.wait_text("#message", "objects")
 

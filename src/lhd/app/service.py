@@ -12,7 +12,7 @@ import os
 import shutil
 import tempfile
 import threading
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -75,15 +75,16 @@ def benchmark(family: str, variant: int, style: str = "default") -> Scene:
 
 
 def uploaded(image: str | Path, mask: str | Path | None = None) -> Scene:
-    """The user's picture, with its obstacle mask when given (else an image only: the learned field)."""
-    from lhd.scenes.scene import image_scene
+    """The user's picture, with its obstacle mask when given (else a picture alone: the learned field),
+    read as `lhd plan --image [--mask]` reads it (lhd.scenes.picture.picture_scene, scene_from_files)."""
+    from lhd.scenes.picture import picture_scene
     from lhd.scenes.user import read_image, scene_from_files
     check_upload(image, "picture")
     if mask is not None:
         check_upload(mask, "mask")
     try:
         if mask is None:
-            return image_scene(read_image(image), (), Path(image).stem)
+            return picture_scene(read_image(image), name=Path(image).stem)
         return scene_from_files(image, mask, None)
     except (SceneError, ValueError) as e:
         raise AppError(str(e)) from None
@@ -202,7 +203,7 @@ class PlanningService:
         if coordination and COORDINATIONS:
             if coordination not in COORDINATIONS:
                 raise AppError(f"unknown coordination {coordination!r}; choose one of {', '.join(COORDINATIONS)}")
-            cfg = replace(cfg, coordination=replace(cfg.coordination, method=coordination))
+            cfg = cfg.with_coordination(coordination)
         return cfg
 
     def _provider_args(self, field_name: str, views: int) -> dict:
