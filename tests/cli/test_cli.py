@@ -284,3 +284,10 @@ def test_plan_help_lists_every_known_object(capsys):
         main(["plan", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert all(k.name in text for k in CATALOGUE)
+
+
+def test_readme_lists_every_known_object():
+    from pathlib import Path
+    from lhd.scenes.objects import CATALOGUE
+    text = " ".join((Path(__file__).resolve().parents[2] / "README.md").read_text().split())
+    assert all(f" {k.name}," in text or f" {k.name} " in text for k in CATALOGUE)
