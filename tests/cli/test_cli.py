@@ -291,3 +291,14 @@ def test_readme_lists_every_known_object():
     from lhd.scenes.objects import CATALOGUE
     text = " ".join((Path(__file__).resolve().parents[2] / "README.md").read_text().split())
     assert all(f" {k.name}," in text or f" {k.name} " in text for k in CATALOGUE)
+
+
+def test_app_bad_port_or_a_taken_address_is_one_line(capsys):
+    import socket
+    code, _, err = run(["app", "--port", "0"], capsys)
+    assert code == 2 and "--port must be in 1..65535" in err
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        code, _, err = run(["app", "--port", str(taken.getsockname()[1])], capsys)
+    assert code == 2 and err.startswith("lhd: error: cannot serve on 127.0.0.1:") and err.count("\n") == 1

@@ -515,6 +515,12 @@ def cmd_app(args) -> int:
         raise UsageError("lhd app needs gradio: pip install 'lhd[app]' (or pip install gradio)") from None
     if not 0 < args.port < 65536:
         raise UsageError(f"--port must be in 1..65535, got {args.port}")
+    import socket
+    with socket.socket() as probe:                       # before loading anything: is the address free?
+        try:
+            probe.bind((args.host, args.port))
+        except OSError as e:
+            raise UsageError(f"cannot serve on {args.host}:{args.port}: {e.strerror or e}") from None
     from lhd.app.page import serve
     print(f"lhd app: loading the planner, then serving on http://{args.host}:{args.port} (Ctrl-C stops)", flush=True)
     try:
