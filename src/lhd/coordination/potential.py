@@ -29,6 +29,7 @@ from lhd.geometry.grid import cell_size, grid_to_world
 from lhd.geometry.readout import bilinear
 
 SILENT = 1e-9           # |s| below this (units^-1): the field gives no direction there
+NEAR_REGION = 1         # field cells: how near the grounding head's goal map a minimum of the field may lie
 
 
 def field_directions(score0: np.ndarray, grid: CoordinationGrid) -> np.ndarray:
@@ -71,8 +72,8 @@ def field_sinks(fields: ScoreFields, k: int, exact: bool, tol: float, descent_st
     """(m, 2) goal points of target k from the field alone. exact (fields solved from the scene's own
     goal positions, the oracle): the heat's sources. Learned: the field's sinks. Candidates are the
     cells of least smallest-level |sigma s| on each region of the grounding head's goal map, and the
-    field's local minima off the obstacles (a grounding map may miss an instance the field still
-    leads to); each is refined by a noise-free descent (descend) and kept where the field vanishes
+    field's local minima off the obstacles within NEAR_REGION cells of that map (its region of an
+    instance may be too small or shifted; far from it a minimum is not the instruction's object); each is refined by a noise-free descent (descend) and kept where the field vanishes
     there (sigma_min^2 |s| < tol units: a robot comes to rest) and flows in from every side (a sink,
     not a saddle in a door); sinks within a cell of each other are one."""
     if exact:
@@ -81,7 +82,10 @@ def field_sinks(fields: ScoreFields, k: int, exact: bool, tol: float, descent_st
     strength = np.linalg.norm(s0, axis=-1) * fields.sigma[0]
     if fields.obstacles is not None:
         strength = np.where(fields.obstacles, np.inf, strength)
-    cells = [np.argwhere((strength == ndimage.minimum_filter(strength, size=3)) & np.isfinite(strength))]
+    minima = (strength == ndimage.minimum_filter(strength, size=3)) & np.isfinite(strength)
+    if fields.goal_regions is not None:           # a minimum counts near the grounding map only
+        minima &= ndimage.binary_dilation(fields.goal_regions[k], iterations=NEAR_REGION)
+    cells = [np.argwhere(minima)]
     if fields.goal_regions is not None:
         regions, count = ndimage.label(fields.goal_regions[k])
         for label in range(1, count + 1):

@@ -86,7 +86,7 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
             continue
         slots, owner, slot_depth = np.array(slots), np.array(owner), np.array(slot_depth)
         estimate = per_sink[owner][:, start_cells[members]].T + slot_depth                     # (r, s)
-        pick = greedy_slots(estimate, slots, d_park, np.array(taken).reshape(-1, 2))
+        pick = greedy_slots(estimate, slots, robot.safe_distance * cfg.slack, np.array(taken).reshape(-1, 2))
         chosen = np.flatnonzero(pick >= 0)
         if not len(chosen):
             continue

@@ -47,7 +47,9 @@ class GridClearance:
     the nearest obstacle cell's edge (Euclidean distance transform, less half a cell) or the border;
     negative inside an obstacle (minus the depth), so that a step out of it increases the clearance.
     `margin` (units) is taken off the obstacle distance (not the border's, which is exact): a
-    grid knows an obstacle's edge only to within a cell. Segments are checked at `samples` points."""
+    grid knows an obstacle's edge only to within a cell. Segments are checked at `samples` points, or
+    at every half cell along the longest of them where that is more (a long segment sampled at five
+    points would step over a thin wall)."""
 
     def __init__(self, obstacles: np.ndarray, margin: float = 0.0, samples: int = 5):
         h, w = obstacles.shape
@@ -72,6 +74,8 @@ class GridClearance:
         return np.minimum(d, border_distance(flat, self.half)).reshape(p.shape[:-1])
 
     def segment(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
-        t = np.linspace(0.0, 1.0, self.samples)
+        longest = float(np.linalg.norm(np.asarray(p1) - np.asarray(p0), axis=-1).max(initial=0.0))
+        cell = 2 * min(self.half) / min(self.shape)
+        t = np.linspace(0.0, 1.0, max(self.samples, int(np.ceil(longest / (0.5 * cell))) + 1))
         pts = p0[None] + t[:, None, None] * (p1 - p0)[None]
         return self.point(pts).min(axis=0)

@@ -1,11 +1,12 @@
 """The methods a benchmark compares, by name; each is a Planner (plan(problem, seed) -> Plan).
 
 lhd-learned, lhd-oracle: HeatDiffusionPlanner on the learned field (the shipped checkpoint or
---checkpoint) and on the exact heat field. Baselines, each with its goal source as a suffix
+--checkpoint) and on the exact heat field, with the default coordination; lhd-learned:METHOD and
+lhd-oracle:METHOD name it (METHOD langevin or prioritised, lhd.config.CoordinationConfig). Baselines, each with its goal source as a suffix
 (-true: the object's true position; -grounding: lhd's grounding head, lhd.baselines.goals):
 eecbs-*, ompl-rrtc-* (joint RRT-Connect), ompl-prrt-* (prioritised RRT*). Ablation rows:
 lhd-oracle/ROW and lhd-learned/ROW for ROW in ABLATIONS (sampler switches off; no-heat-kernel*: the
-same sampler on an obstacle-free Gaussian kernel, oracle only). Group names expand: lhd, eecbs,
+same sampler on an obstacle-free Gaussian kernel, oracle only). Group names expand: lhd, coordination (the four named), eecbs,
 ompl, baselines, ablation, all (lhd and the baselines). lhd-learned@PATH: the learned field of the
 checkpoint at PATH (table4's rows).
 
@@ -17,8 +18,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from lhd.baselines.goals import GOAL_SOURCES
+from lhd.config import COORDINATION_METHODS
 
 LHD = ("lhd-learned", "lhd-oracle")
+# lhd with its coordination named: lhd-learned:prioritised, lhd-oracle:langevin, ... (the plain names take the default)
+COORDINATED = tuple(f"{base}:{c}" for base in LHD for c in COORDINATION_METHODS)
 BASELINE_KINDS = ("eecbs", "ompl-rrtc", "ompl-prrt")
 BASELINES = tuple(f"{k}-{g}" for k in BASELINE_KINDS for g in GOAL_SOURCES)
 # ablation rows: (kernel, SamplerConfig switches); "gaussian": the obstacle-free kernel (lhd.evaluation.bench.gaussian).
@@ -35,8 +39,8 @@ ABLATIONS = {"full": ("heat", {}),
              "no-second-pass": ("heat", {"restarts": 0})}
 ABLATION_METHODS = tuple(f"{base}/{a}" for base in LHD for a in ABLATIONS
                          if not (ABLATIONS[a][0] == "gaussian" and base == "lhd-learned"))
-METHODS = LHD + BASELINES + ABLATION_METHODS
-GROUPS = {"lhd": LHD, "eecbs": tuple(m for m in BASELINES if m.startswith("eecbs-")),
+METHODS = LHD + COORDINATED + BASELINES + ABLATION_METHODS
+GROUPS = {"lhd": LHD, "coordination": COORDINATED, "eecbs": tuple(m for m in BASELINES if m.startswith("eecbs-")),
           "ompl": tuple(m for m in BASELINES if m.startswith("ompl-")),
           "ompl-rrtc": ("ompl-rrtc-true", "ompl-rrtc-grounding"),
           "ompl-prrt": ("ompl-prrt-true", "ompl-prrt-grounding"), "baselines": BASELINES,
@@ -100,6 +104,11 @@ class MethodSet:
             return HeatDiffusionPlanner(self.learned_provider())
         if name == "lhd-oracle":
             return HeatDiffusionPlanner()
+        if name in COORDINATED:
+            from lhd.config import PlannerConfig
+            base, _, method = name.partition(":")
+            provider = self.learned_provider() if base == "lhd-learned" else None
+            return HeatDiffusionPlanner(provider, PlannerConfig().with_coordination(method))
         if name in ABLATION_METHODS:
             return self._ablation(name)
         if name.startswith("lhd-learned@"):
@@ -147,7 +156,7 @@ class MethodSet:
         if name in self.warmed:
             return
         self.warmed.add(name)
-        if name.split("/")[0].split("@")[0] == "lhd-learned":
+        if name.split("/")[0].split("@")[0].split(":")[0] == "lhd-learned":
             planner.plan(problem, seed=0)
         elif getattr(planner, "grounding", None) is not None:
             planner.grounding(problem)

@@ -1,0 +1,159 @@
+"""Prioritised coordination on the robots' fields: the grid, the potential, the conflict rule, the
+shortcuts, and whole plans judged by the validator."""
+import numpy as np
+import pytest
+
+from lhd.config import CoordinationConfig, PlannerConfig, RobotConfig
+from lhd.coordination.grid import MOVES, coordination_grid
+from lhd.coordination.potential import move_prices, navigation_potential
+from lhd.coordination.slots import arrival_slots
+from lhd.coordination.smoothing import shortcut
+from lhd.coordination.spacetime import Reservations, space_time_astar
+from lhd.evaluation.metrics import path_lengths
+from lhd.planning.heat_planner import HeatDiffusionPlanner
+from lhd.planning.interface import Problem
+from lhd.planning.problems import sample_case
+from lhd.planning.trajectory import Trajectory
+from lhd.planning.validation import closest_approach, validate_plan
+from lhd.scenes.geometry import Box
+from lhd.scenes.objects import ObjectInstance
+from lhd.scenes.scene import make_scene
+
+PRIORITISED = PlannerConfig().with_coordination("prioritised")
+WALL = make_scene([Box(0.0, 0.0, 0.1, 0.8)], (64, 64), (ObjectInstance("apple", 0.6, 0.0),))
+
+
+def test_no_move_of_the_grid_comes_closer_than_r_to_an_obstacle():
+    grid = coordination_grid((32, 32), WALL.exact_clearance, 0.05)
+    a = np.repeat(np.arange(len(grid.centres)), len(MOVES))
+    b = grid.neighbours.ravel()
+    a, b = a[b >= 0], b[b >= 0]
+    assert len(a) > 1000
+    assert WALL.exact_clearance.segment(grid.centres[a], grid.centres[b]).min() >= 0.05
+    in_band = (np.abs(grid.centres[:, 0]) < 0.099) & (np.abs(grid.centres[:, 1]) < 0.4)   # within r of the wall
+    assert in_band.sum() > 10 and not grid.free[in_band].any()
+
+
+def test_potential_without_field_weight_is_the_grid_distance_and_the_field_prices_moves():
+    empty = make_scene([], (64, 64), ())
+    grid = coordination_grid((16, 16), empty.exact_clearance, 0.05)
+    flat = np.zeros((len(grid.centres), 2))
+    h = navigation_potential(move_prices(grid, flat, 0.0), grid.cell_of(np.array([[0.0625, 0.0625]])))
+    c = grid.cell
+    d = np.abs(grid.centres - grid.centres[grid.cell_of(np.array([[0.0625, 0.0625]]))[0]]) / c
+    octile = (np.maximum(d[:, 0], d[:, 1]) + (np.sqrt(2) - 1) * np.minimum(d[:, 0], d[:, 1])) * c
+    assert np.allclose(h, octile)
+    east = np.tile([1.0, 0.0], (len(grid.centres), 1))
+    prices = move_prices(grid, east, 0.5)
+    i = grid.cell_of(np.array([[0.0, 0.0]]))[0]
+    right, left = grid.neighbours[i, 4], grid.neighbours[i, 3]
+    assert prices[i, right] == pytest.approx(c) and prices[i, left] == pytest.approx(2 * c)
+
+
+def test_a_move_outside_every_soft_disc_never_comes_closer_than_d_safe():
+    rng = np.random.default_rng(0)
+    empty = make_scene([], (64, 64), ())
+    grid = coordination_grid((32, 32), empty.exact_clearance, 0.05)
+    step = float(grid.lengths.max())
+    res = Reservations(grid, 0.1, step)
+    other = np.cumsum(np.vstack([[[0.0, 0.0]], rng.uniform(-1, 1, (40, 2)) * step / np.sqrt(2)]), axis=0)
+    res.add(other)
+    checked = 0
+    for t in range(39):
+        for _ in range(50):
+            a = other[t] + rng.uniform(-0.2, 0.2, 2)
+            b = a + rng.uniform(-1, 1, 2) * step / np.sqrt(2)
+            ca, cb = grid.cell_of(np.stack([a, b]))
+            a, b = grid.centres[ca], grid.centres[cb]
+            if np.abs(np.array(np.divmod(ca, 32)) - np.array(np.divmod(cb, 32))).max() > 1:
+                continue
+            if not res.soft_at(t)[ca] and not res.soft_at(t + 1)[cb]:
+                checked += 1
+                assert closest_approach(a - other[t], b - other[t + 1]) >= 0.1
+            assert res.moves_ok(a, b[None], t)[0] == (closest_approach(a - other[t], b - other[t + 1]) >= 0.1)
+    assert checked > 100
+
+
+def test_a_robot_waits_or_steps_aside_for_a_planned_one_crossing_its_way():
+    empty = make_scene([], (64, 64), ())
+    grid = coordination_grid((32, 32), empty.exact_clearance, 0.05)
+    res = Reservations(grid, 0.102, float(grid.lengths.max()))
+    crossing = np.column_stack([np.linspace(-0.3, 0.3, 15), np.zeros(15)])   # at x = 0 when the robot would be
+    res.add(crossing)
+    start, goal = np.array([0.0, -0.4]), np.array([0.0, 0.4])
+    h = navigation_potential(move_prices(grid, np.zeros((len(grid.centres), 2)), 0.0), grid.cell_of(goal[None]))
+    path, _ = space_time_astar(grid, res, start, goal, h, 0.5 * grid.cell, 200, 20000)
+    assert path is not None and np.allclose(path[0], start) and np.allclose(path[-1], goal)
+    full = np.concatenate([crossing, np.repeat(crossing[-1:], max(0, len(path) - len(crossing)), 0)])[:len(path)]
+    assert closest_approach(path[:-1] - full[:-1], path[1:] - full[1:]).min() >= 0.102 - 1e-9
+    assert len(path) > 14                                  # longer than the straight 0.8 / 0.0625 cells: it gave way
+
+
+def test_slots_are_d_safe_apart_within_the_packing_radius_and_off_obstacles():
+    grid = coordination_grid((32, 32), WALL.exact_clearance, 0.051)
+    centre = np.array([0.2, 0.0])                          # beside the wall: part of the lattice is blocked
+    h = navigation_potential(move_prices(grid, np.zeros((len(grid.centres), 2)), 0.0), grid.cell_of(centre[None]))
+    slots = arrival_slots(grid, WALL.exact_clearance, centre, 7, 0.1022, 0.125, 0.051, h)
+    assert len(slots) >= 4
+    d = np.linalg.norm(slots[:, None] - slots[None], axis=-1) + np.eye(len(slots))
+    assert d.min() >= 0.1022 - 1e-9
+    assert np.linalg.norm(slots - centre, axis=1).max() <= 0.125 + 1e-9
+    assert WALL.exact_clearance.point(slots).min() >= 0.051
+    assert np.allclose(slots[0], centre)
+
+
+def test_shortcuts_keep_every_clearance_and_never_lengthen_a_path():
+    prob = sample_case("room", 2, 6, 0)
+    plan = HeatDiffusionPlanner(config=PRIORITISED).plan(prob)
+    raw = CoordinationConfig(method="prioritised", smooth=False)
+    plan_raw = HeatDiffusionPlanner(config=PlannerConfig(coordination=raw)).plan(prob)
+    assert plan.success and plan_raw.success
+    assert path_lengths(plan.positions()).sum() <= path_lengths(plan_raw.positions()).sum() + 1e-9
+    smoothed = shortcut(plan_raw.positions(), prob.scene.exact_clearance, 0.051, 0.102)
+    assert path_lengths(smoothed).sum() < path_lengths(plan_raw.positions()).sum()
+    v = validate_plan(prob, Trajectory.from_states(smoothed, 0.5), RobotConfig())
+    assert all(r.success for r in v.robots)
+
+
+@pytest.mark.parametrize("family", ["drop_region", "conveyor", "room", "shelf"])
+def test_prioritised_plans_nine_robots_on_every_family(family):
+    prob = sample_case(family, 5, 9, 1)
+    plan = HeatDiffusionPlanner(config=PRIORITISED).plan(prob)
+    assert plan.success, [r.reasons for r in plan.robots if not r.success]
+    assert plan.info["coordination"] == "prioritised" and plan.info["orderings"] >= 1
+
+
+def test_six_robots_on_three_objects_each_end_at_its_own_slot():
+    objs = (ObjectInstance("apple", 0.6, 0.5), ObjectInstance("pear", 0.6, -0.5), ObjectInstance("mug", -0.6, 0.0))
+    scene = make_scene([Box(0.0, 0.0, 0.1, 0.6)], (64, 64), objs)
+    starts = [[-0.7, 0.7], [-0.7, -0.7], [0.2, 0.8], [0.2, -0.8], [-0.3, 0.4], [-0.3, -0.4]]
+    texts = ["go to the apple", "go to the apple", "go to the pear", "go to the pear", "go to the mug",
+             "go to the mug"]
+    plan = HeatDiffusionPlanner(config=PRIORITISED).plan(Problem.from_instructions(scene, starts, texts))
+    assert plan.success, [r.reasons for r in plan.robots]
+    ends = plan.positions()[-1]
+    assert (np.linalg.norm(ends[:, None] - ends[None], axis=-1) + np.eye(6)).min() >= 0.1
+    moved_after = [np.linalg.norm(np.diff(plan.positions()[:, i], axis=0), axis=1) for i in range(6)]
+    assert all((m[np.flatnonzero(m > 0)[-1] + 1:] == 0).all() for m in moved_after)   # parked robots stay still
+
+
+def test_two_robots_swap_through_one_door():
+    boxes = [Box(0.0, 0.55, 0.05, 0.9), Box(0.0, -0.55, 0.05, 0.9)]      # a wall with a 0.2 door at y = 0
+    scene = make_scene(boxes, (64, 64), ())
+    prob = Problem.from_goals(scene, [[-0.5, 0.0], [0.5, 0.0]], [[0.5, 0.0], [-0.5, 0.0]])
+    plan = HeatDiffusionPlanner(config=PRIORITISED).plan(prob)
+    assert plan.success, [r.reasons for r in plan.robots]
+
+
+def test_the_learned_field_plans_from_the_image_alone():
+    from lhd.planning.learned import LearnedFieldProvider
+    prob = sample_case("drop_region", 3, 6, 0)
+    plan = HeatDiffusionPlanner(LearnedFieldProvider(), PRIORITISED).plan(prob)
+    assert plan.success, [r.reasons for r in plan.robots if not r.success]
+    assert plan.info["field"] == "learned"
+
+
+def test_the_coordination_setting_is_checked():
+    from lhd.config import ConfigError
+    with pytest.raises(ConfigError, match="coordination must be one of"):
+        CoordinationConfig(method="pibt").validate()
