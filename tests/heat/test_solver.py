@@ -233,3 +233,16 @@ def test_reachable_from_marks_only_the_connected_component():
     src[0, 2, 1] = 1
     r = reachable_from(src, ins)[0]
     assert r[:, :4].all() and not r[:, 4:].any()
+
+
+def test_the_field_cache_never_drops_a_source_set_the_same_call_still_needs():
+    from lhd.heat.oracle import OracleFieldProvider
+    from lhd.planning.interface import Task
+    from lhd.scenes.scene import make_scene
+    scene = make_scene([], (32, 32), ())
+    provider = OracleFieldProvider(cache_size=3)
+    goals = [Task(goal=(0.1 * i - 0.5, 0.2)) for i in range(5)]
+    fields = provider.fields(scene, goals[:2])
+    assert fields.score.shape[1] == 2
+    fields = provider.fields(scene, goals)                  # 5 source sets through a cache of 3
+    assert fields.score.shape[1] == 5 and len(provider._cache) == 3

@@ -115,12 +115,12 @@ class OracleFieldProvider:
             _, s, reach = self.solve_heat(scene, [source_sets[i] for i in idx])
             for j, i in enumerate(idx):
                 self._cache[keys[i]] = (s[:, j], reach[j])
-            while len(self._cache) > self.cache_size:
-                self._cache.popitem(last=False)
         for k in keys:
             self._cache.move_to_end(k)
         score = np.stack([self._cache[k][0] for k in keys], axis=1)
         reach = np.stack([self._cache[k][1] for k in keys])
+        while len(self._cache) > self.cache_size:        # the oldest go, after this call has read its own
+            self._cache.popitem(last=False)
         return score, reach
 
     def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
