@@ -1,7 +1,7 @@
 """Cold start: wall time from the shell prompt to the written plan of the learned demo.
 
 Each run is a fresh process (`lhd demo --out DIR`, as a user types it), timed from launch to exit
-(plan.json, plan.png, plan.gif written). Rows: the demo with the instruction embeddings in the
+(plan.json, plan.png, plan.gif written) and to plan.json's modification time. Rows: the demo with the instruction embeddings in the
 disk cache (the usual case after a first call), and with an empty cache (the text encoder
 imported and run), and `python -c "import torch"` for reference (the floor of a learned plan).
 Prints a markdown table and writes it to docs/benchmarks/cold_start.md.
@@ -26,14 +26,17 @@ from common import emit_table  # noqa: E402
 LHD = [sys.executable, "-m", "lhd.cli.main"]
 
 
-def wall(cmd: list[str], env: dict) -> float:
-    """Seconds from launch to exit of one fresh process (fails loudly on a non-zero exit)."""
-    t0 = time.perf_counter()
+def wall(cmd: list[str], env: dict, plan: Path | None = None) -> tuple[float, float]:
+    """(seconds from launch to exit, seconds from launch to `plan`'s modification, nan without it)
+    of one fresh process (fails loudly on a non-zero exit)."""
+    if plan is not None and plan.exists():
+        plan.unlink()
+    t0, start = time.perf_counter(), time.time()
     p = subprocess.run(cmd, env=env, capture_output=True, text=True)
     dt = time.perf_counter() - t0
     if p.returncode:
         raise SystemExit(f"{' '.join(cmd)} failed ({p.returncode}): {p.stderr.strip()[-400:]}")
-    return dt
+    return dt, (plan.stat().st_mtime - start if plan is not None else float("nan"))
 
 
 def main() -> None:
@@ -44,14 +47,11 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="lhd-cold-"))
     try:
         cached = {**os.environ, "LHD_CACHE_DIR": str(tmp / "cache")}
-        demo = LHD + ["demo", "--out", str(tmp / "demo")]
+        demo, plan = LHD + ["demo", "--out", str(tmp / "demo")], tmp / "demo" / "plan.json"
         wall(demo, cached)                                  # fills the embedding cache (and the OS file cache)
-        rows = {"lhd demo, embeddings cached": [wall(demo, cached) for _ in range(args.runs)]}
-        empty = []
-        for k in range(args.runs):
-            env = {**os.environ, "LHD_CACHE_DIR": str(tmp / f"empty{k}")}
-            empty.append(wall(demo, env))
-        rows["lhd demo, empty embedding cache"] = empty
+        rows = {"lhd demo, embeddings cached": [wall(demo, cached, plan) for _ in range(args.runs)]}
+        rows["lhd demo, empty embedding cache"] = [
+            wall(demo, {**os.environ, "LHD_CACHE_DIR": str(tmp / f"empty{k}")}, plan) for k in range(args.runs)]
         rows["python -c 'import torch' (floor)"] = [wall([sys.executable, "-c", "import torch"], dict(os.environ))
                                                     for _ in range(args.runs)]
     finally:
@@ -60,10 +60,12 @@ def main() -> None:
     lines = [f"Cold start, {args.runs} fresh processes each ({os.cpu_count()} CPU cores, load average "
              f"{load:.1f} at the end; target: <= 3 s for the cached demo). "
              "Command: `python benchmarks/cold_start.py`.", "",
-             "| run | median s | min s | max s | runs (s) |", "|---|---|---|---|---|"]
-    for name, ts in rows.items():
+             "| run | median s to exit (plan.json, .png, .gif written) | min | max | median s to plan.json | "
+             "runs to exit (s) |", "|---|---|---|---|---|---|"]
+    for name, runs in rows.items():
+        ts, js = [r[0] for r in runs], [r[1] for r in runs]
         lines.append(f"| {name} | {statistics.median(ts):.2f} | {min(ts):.2f} | {max(ts):.2f} | "
-                     + ", ".join(f"{t:.2f}" for t in ts) + " |")
+                     f"{statistics.median(js):.2f} | " + ", ".join(f"{t:.2f}" for t in ts) + " |")
     emit_table(lines, Path(args.out))
 
 

@@ -33,12 +33,13 @@ def write_plan_files(problem: Problem, plan: Plan, out: str | Path, radius: floa
                      csv: str | Path | None = None) -> dict[str, Path]:
     """Write the plan's files of `kinds` into out/: plan.json, plan.png, plan.gif; and the CSV at
     `csv` when given. `radius` in units (the robots' discs in the figures). Returns {kind: path}."""
-    from lhd.visualisation.plots import animate_plan, plot_plan
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {k: out / f"plan.{k}" for k in kinds}
     if "json" in paths:
         atomic_write_text(paths["json"], json.dumps(plan.to_dict(), indent=1))
+    if "gif" in paths or "png" in paths:
+        from lhd.visualisation.plots import animate_plan, plot_plan     # matplotlib: after plan.json is written
     if "gif" in paths:
         animate_plan(problem.scene, plan, paths["gif"], radius)
     if "png" in paths:

@@ -71,3 +71,20 @@ def test_an_upload_that_is_not_an_image_is_a_message(app, tmp_path):
     page.page.locator("#picture input[type=file]").set_input_files(str(tmp_path / "notes.png"))
     page.wait_text("#message", "Problem")
     assert "is not a PNG or JPEG image" in page.text("#message")
+
+
+def test_two_tabs_planning_at_once_get_their_own_results(app):
+    url, b, _ = app
+    one, two = Page(b, url), Page(b, url)
+    one.click_picture(0.2, 0.8)
+    for fx, fy in ((0.8, 0.2), (0.25, 0.3)):
+        two.click_picture(fx, fy)
+    one.instructions(["go to the apple"])
+    two.instructions(["go to the pear", "go to the banana"])
+    one.page.locator("#plan").click()
+    two.page.locator("#plan").click()
+    one.wait_downloads()
+    two.wait_downloads()
+    assert [r[1] for r in one.summary_rows()] == ["go to the apple"]
+    assert [r[1] for r in two.summary_rows()] == ["go to the pear", "go to the banana"]
+    assert one.animation_src() != two.animation_src()
