@@ -179,6 +179,8 @@ class CoordinationConfig:
     slack: float = 1.02           # robots are kept slack * d_safe apart, and slack * r from obstacles
     estimated_margin: float = 0.25  # obstacles seen in the image (learned): this many field cells more
     smooth: bool = True           # shortcut each path where the straight line keeps every clearance
+    fallback: bool = True         # prioritised: a robot left without a plan -> the Langevin sampler also runs,
+                                  # the team with more robots at their goals is kept
 
     def validate(self) -> "CoordinationConfig":
         if self.method not in COORDINATION_METHODS:

@@ -57,6 +57,14 @@ class HeatDiffusionPlanner:
         rng = np.random.default_rng(seed)
         if self.config.coordination.method == "prioritised":
             states, arrived, run_info = self.coordinate(problem, fields, groups, clearance, rng)
+            if self.config.coordination.fallback and not arrived.all():
+                # a robot without a plan: the paper's sampler gets its chance, the team with more robots
+                # at their goals (each method's own claim) is kept
+                other = self.langevin(problem, fields, groups, clearance, rng)
+                run_info["fallback"] = {"langevin_arrived": int(other[1].sum()), "prioritised_planned": int(arrived.sum())}
+                if other[1].sum() > arrived.sum():
+                    states, arrived = other[0], other[1]
+                    run_info = {**run_info, **other[2], "coordination_used": "langevin"}
         else:
             states, arrived, run_info = self.langevin(problem, fields, groups, clearance, rng)
         t2 = time.perf_counter()
@@ -100,10 +108,14 @@ class HeatDiffusionPlanner:
         (states (T, N, 2), planned (N,), info)."""
         robot, cfg = self.config.robot, self.config.coordination
         exact = self.provider.capabilities.exact_obstacles
-        keep = robot.radius * cfg.slack + (0.0 if exact else cfg.estimated_margin * cell_size(fields.shape)[0])
-        grid = coordination_grid(grid_shape(fields.shape, cfg.cell), clearance, keep)
-        goals = robot_goals(grid, fields, problem.starts, groups, clearance, robot, cfg,
-                            self.config.sampler.goal_eps, exact)
+        margins = (0.0,) if exact else (cfg.estimated_margin * cell_size(fields.shape)[0], 0.0)
+        for margin in margins:          # a margin that walls a robot's start or goal in is dropped
+            keep = robot.radius * cfg.slack + margin
+            grid = coordination_grid(grid_shape(fields.shape, cfg.cell), clearance, keep)
+            goals = robot_goals(grid, fields, problem.starts, groups, clearance, robot, cfg,
+                                self.config.sampler.goal_eps, exact)
+            if np.isfinite(goals.cost_to_go[np.arange(problem.num_robots), grid.cell_of(problem.starts)]).all():
+                break
         result = prioritised_plan(grid, goals, problem.starts, groups, clearance, robot, cfg, keep, rng)
         return result.states, result.planned, {
             "steps": int(len(result.states) - 1), "orderings": result.orderings, "expansions": result.expansions,
