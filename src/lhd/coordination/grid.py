@@ -54,20 +54,6 @@ class CoordinationGrid:
         d = np.linalg.norm(self.centres[free][None] - pts[:, None], axis=-1)
         return free[d.argmin(axis=1)]
 
-    def cells_within(self, point: np.ndarray, radius: float) -> tuple[slice, slice, np.ndarray]:
-        """(rows, cols, inside): the bounding box of the cells around `point` whose centres lie closer
-        than `radius`, and the (h, w) mask of those inside it."""
-        h, w = self.shape
-        rc = world_to_grid(point, self.shape)
-        r = radius / self.cell
-        r0, r1 = max(int(np.ceil(rc[0] - r)), 0), min(int(np.floor(rc[0] + r)), h - 1)
-        c0, c1 = max(int(np.ceil(rc[1] - r)), 0), min(int(np.floor(rc[1] + r)), w - 1)
-        rows, cols = slice(r0, r1 + 1), slice(c0, c1 + 1)
-        if r1 < r0 or c1 < c0:
-            return rows, cols, np.zeros((0, 0), bool)
-        cen = self.centres.reshape(h, w, 2)[rows, cols]
-        return rows, cols, np.linalg.norm(cen - point, axis=-1) < radius
-
 
 def grid_shape(field_shape: tuple[int, int], cell: float | None) -> tuple[int, int]:
     """(H, W) of a grid of cells of about `cell` units over the workspace of a field grid (None: two field

@@ -93,29 +93,36 @@ def field_sinks(fields: ScoreFields, k: int, exact: bool, tol: float, descent_st
             if np.isfinite(inside).any():
                 cells.append(np.array([np.unravel_index(np.argmin(inside), inside.shape)]))
     cell = cell_size(fields.shape)[0]
+    starts = grid_to_world(np.concatenate(cells).astype(float), strength.shape)
+    if not len(starts):
+        return np.zeros((0, 2))
+    x = descend(fields, k, starts, descent_steps)
     points: list[np.ndarray] = []
-    for rc in np.concatenate(cells):
-        x = descend(fields, k, grid_to_world(rc.astype(float), strength.shape), descent_steps)
-        if is_sink(fields, k, x, tol, cell) and all(np.linalg.norm(x - p) > cell for p in points):
-            points.append(x)
+    for p, ok in zip(x, is_sink(fields, k, x, tol, cell)):
+        if ok and all(np.linalg.norm(p - q) > cell for q in points):
+            points.append(p)
     return np.array(points).reshape(-1, 2)
 
 
-def is_sink(fields: ScoreFields, k: int, x: np.ndarray, tol: float, cell: float) -> bool:
-    """Whether target k's smallest-level field vanishes at x (sigma_min^2 |s| < tol) and points back
-    toward x from a cell away on all four sides."""
-    around = x + cell * np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
-    s = bilinear(fields.score[0], np.full(5, k), np.vstack([x[None], around]))
-    return bool(np.linalg.norm(s[0]) * fields.sigma[0] ** 2 < tol and ((s[1:] * (x - around)).sum(-1) > 0).all())
+def is_sink(fields: ScoreFields, k: int, x: np.ndarray, tol: float, cell: float) -> np.ndarray:
+    """(m,) whether target k's smallest-level field vanishes at each point of x (m, 2)
+    (sigma_min^2 |s| < tol) and points back toward it from a cell away on all four sides."""
+    side = cell * np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    around = x[:, None] + side[None]                                                    # (m, 4, 2)
+    s = bilinear(fields.score[0], np.full(len(x), k), x)
+    s_around = bilinear(fields.score[0], np.full(4 * len(x), k), around.reshape(-1, 2)).reshape(-1, 4, 2)
+    inward = ((s_around * -side[None]).sum(-1) > 0).all(axis=1)
+    return (np.linalg.norm(s, axis=1) * fields.sigma[0] ** 2 < tol) & inward
 
 
 def descend(fields: ScoreFields, k: int, x: np.ndarray, steps: int) -> np.ndarray:
-    """x (2,) moved `steps` times along sigma_min^2 s / 2 of target k's smallest level (each step at
-    most half a field cell): the bottom of the field's well near x."""
+    """Points x (m, 2) moved `steps` times along sigma_min^2 s / 2 of target k's smallest level (each
+    step at most half a field cell): the bottom of the field's well near each."""
     cap = 0.5 * cell_size(fields.shape)[0]
+    x = np.array(x, dtype=float)
+    target = np.full(len(x), k)
     for _ in range(steps):
-        s = bilinear(fields.score[0], np.array([k]), x[None])[0]
-        step = 0.5 * fields.sigma[0] ** 2 * s
-        norm = np.linalg.norm(step)
-        x = x + (step if norm <= cap else step * cap / norm)
+        step = 0.5 * fields.sigma[0] ** 2 * bilinear(fields.score[0], target, x)
+        norm = np.linalg.norm(step, axis=1, keepdims=True)
+        x = x + np.where(norm <= cap, step, step * cap / np.maximum(norm, 1e-300))
     return x

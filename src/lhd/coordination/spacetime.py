@@ -22,6 +22,7 @@ import itertools
 import numpy as np
 
 from lhd.coordination.grid import CoordinationGrid
+from lhd.geometry.grid import world_to_grid
 from lhd.planning.validation import closest_approach
 
 START, GOAL = -1, -2       # the two off-grid nodes: the exact start and goal points
@@ -51,11 +52,23 @@ class Reservations:
     def at(self, t: int) -> np.ndarray:
         return self.positions[min(t, len(self.positions) - 1)]
 
-    def _stamp(self, t: int, point: np.ndarray) -> None:
+    def _stamp(self, t0: int, points: np.ndarray) -> None:
+        """Mark, for steps t0, t0 + 1, ..., the cells whose centres lie within the hard and soft radii
+        of the points (T, 2), one point per step."""
         h, w = self.grid.shape
+        cell = self.grid.cell
+        reach = int(np.ceil(self.d_soft / cell)) + 1
+        off = np.arange(-reach, reach + 1)
+        dr, dc = (a.ravel() for a in np.meshgrid(off, off, indexing="ij"))
+        rc = np.round(world_to_grid(points, self.grid.shape)).astype(int)                 # (T, 2)
+        rows, cols = rc[:, :1] + dr[None], rc[:, 1:] + dc[None]                            # (T, S)
+        inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+        flat = np.where(inside, rows.clip(0, h - 1) * w + cols.clip(0, w - 1), 0)
+        dist = np.linalg.norm(self.grid.centres[flat] - points[:, None], axis=-1)
+        steps = np.broadcast_to(np.arange(t0, t0 + len(points))[:, None], flat.shape)
         for mask, radius in ((self.hard, self.d_hard), (self.soft, self.d_soft)):
-            rows, cols, inside = self.grid.cells_within(point, radius)
-            mask[t].reshape(h, w)[rows, cols] |= inside
+            hit = inside & (dist < radius)
+            mask[steps[hit], flat[hit]] = True
 
     def add(self, path: np.ndarray) -> None:
         """Reserve a robot's positions (T, 2), one per step from step 0; it stays at the last after."""
@@ -66,8 +79,7 @@ class Reservations:
             self.positions = np.concatenate([self.positions, np.repeat(self.positions[-1:], extra, 0)])
         full = np.concatenate([path, np.repeat(path[-1:], len(self.hard) - len(path), 0)])
         self.positions = np.concatenate([self.positions, full[:, None]], axis=1)
-        for t in range(len(full)):
-            self._stamp(t, full[t])
+        self._stamp(0, full)
 
     def moves_ok(self, a: np.ndarray, b: np.ndarray, t: int) -> np.ndarray:
         """(m,) whether a robot moving from a (2,) to each of b (m, 2) over step t -> t+1 stays D from
