@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 
 from lhd.geometry.clearance import Clearance
-from lhd.geometry.grid import cell_centres, cell_size, half_extent, world_to_grid
+from lhd.geometry.grid import cell_centres, cell_size, half_extent
 
 # (d_row, d_col) of the moves; index 0 is the wait
 MOVES = np.array([(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)])
