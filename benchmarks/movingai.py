@@ -157,7 +157,7 @@ def main() -> None:
                 k = args.cells_per_cell if coordination == "prioritised" else None
                 scene = movingai_scene(map_path, cells_per_cell=k)
                 planners[method] = (scene, HeatDiffusionPlanner(config=base.with_coordination(coordination)))
-                planners[method][1].provider.warm_up(scene)
+                planners[method][1].warm_up(scene)
         scene_any = movingai_scene(map_path, cells_per_cell=1)
         for s in scens:
             scen = map_path.with_name(f"{map_path.stem}-random-{s}.scen")

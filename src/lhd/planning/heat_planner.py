@@ -9,6 +9,7 @@ and validation is the one judge every planner's output goes through (validate_pl
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 
 import numpy as np
 
@@ -45,6 +46,28 @@ class HeatDiffusionPlanner:
         self.config = (config or PlannerConfig()).validate()
         self.provider = provider or OracleFieldProvider(self.config.heat, self.config.robot)
         self.name = f"lhd-{self.provider.name}"
+        self._grids: OrderedDict = OrderedDict()     # coordination grids of exact scenes (per map, as the solver)
+
+    def warm_up(self, scene: Scene) -> None:
+        """Per-map set-up ahead of timing: the provider's, and the coordination grid of an exact scene."""
+        if self.provider.capabilities.warm_up:
+            self.provider.warm_up(scene)
+        cfg = self.config.coordination
+        if cfg.method == "prioritised" and self.provider.capabilities.exact_obstacles:
+            shape = grid_shape(scene.shape, cfg.cell)
+            self.grid(scene, shape, scene.exact_clearance, self.config.robot.radius * cfg.slack)
+
+    def grid(self, scene: Scene, shape: tuple[int, int], clearance: Clearance, keep: float):
+        """The coordination grid; kept per map for exact scenes (their segment clearances cost the most)."""
+        if clearance is not scene.exact_clearance:
+            return coordination_grid(shape, clearance, keep)
+        key = (scene.fingerprint, tuple(shape), round(keep, 12))
+        if key not in self._grids:
+            self._grids[key] = coordination_grid(shape, clearance, keep)
+            while len(self._grids) > 8:
+                self._grids.popitem(last=False)
+        self._grids.move_to_end(key)
+        return self._grids[key]
 
     def plan(self, problem: Problem, seed: int = 0) -> Plan:
         robot, sampler_cfg = self.config.robot, self.config.sampler
@@ -111,7 +134,7 @@ class HeatDiffusionPlanner:
         margins = (0.0,) if exact else (cfg.estimated_margin * cell_size(fields.shape)[0], 0.0)
         for margin in margins:          # a margin that walls a robot's start or goal in is dropped
             keep = robot.radius * cfg.slack + margin
-            grid = coordination_grid(grid_shape(fields.shape, cfg.cell), clearance, keep)
+            grid = self.grid(problem.scene, grid_shape(fields.shape, cfg.cell), clearance, keep)
             goals = robot_goals(grid, fields, problem.starts, groups, clearance, robot, cfg,
                                 self.config.sampler.goal_eps, exact)
             if np.isfinite(goals.cost_to_go[np.arange(problem.num_robots), grid.cell_of(problem.starts)]).all():

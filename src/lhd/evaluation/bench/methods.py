@@ -150,7 +150,7 @@ class MethodSet:
         provider = getattr(planner, "provider", None)
         if provider is not None and provider.capabilities.warm_up:
             if (name, problem.scene.fingerprint) not in self.warmed:
-                provider.warm_up(problem.scene)
+                planner.warm_up(problem.scene)         # the provider's, and lhd's coordination grid
                 self.warmed.add((name, problem.scene.fingerprint))
             return
         if name in self.warmed:
