@@ -574,5 +574,14 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
 
 
+def run() -> None:
+    """The `lhd` console script: main(), then exit without the collector walking every object torch
+    and matplotlib made (gc.freeze: the interpreter's teardown took 0.5-0.7 s of a 4 s plan here)."""
+    code = main()
+    import gc
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
