@@ -141,3 +141,12 @@ def test_the_coordination_choice_reaches_the_planner(service):
         assert r.plan.info["config"]["coordination"]["method"] == method
     with pytest.raises(AppError, match="unknown coordination"):
         service.plan(scene, [(-0.6, -0.6)], ["go to the apple"], "oracle", 1, 0, coordination="telepathy")
+
+
+@pytest.mark.slow
+def test_the_objects_list_of_a_picture_alone_is_what_the_grounding_head_finds(service):
+    """Room variant 3's image without its objects: the shipped network finds exactly the nine it shows."""
+    from lhd.scenes.scene import image_scene
+    room = benchmark("room", 3)
+    assert service.objects(room) == sorted(room.kinds)                 # known objects: the scene's own
+    assert sorted(service.objects(image_scene(room.image))) == sorted(room.kinds)
