@@ -289,8 +289,10 @@ def test_plan_help_lists_every_known_object(capsys):
 def test_readme_lists_every_known_object():
     from pathlib import Path
     from lhd.scenes.objects import CATALOGUE
+    import re
     text = " ".join((Path(__file__).resolve().parents[2] / "README.md").read_text().split())
-    assert all(f" {k.name}," in text or f" {k.name} " in text for k in CATALOGUE)
+    listed = re.search(r"The known objects[^:]*:([^.]*)\.", text).group(1)
+    assert sorted(n.strip() for n in listed.split(",")) == sorted(k.name for k in CATALOGUE)
 
 
 def test_app_bad_port_or_a_taken_address_is_one_line(capsys):
