@@ -295,8 +295,9 @@ def test_readme_lists_every_known_object():
     assert sorted(n.strip() for n in listed.split(",")) == sorted(k.name for k in CATALOGUE)
 
 
-def test_app_bad_port_or_a_taken_address_is_one_line(capsys):
+def test_app_bad_port_a_taken_address_or_a_bad_checkpoint_is_one_line(capsys):
     import socket
+    from lhd.app.driver import free_port
     code, _, err = run(["app", "--port", "0"], capsys)
     assert code == 2 and "--port must be in 1..65535" in err
     with socket.socket() as taken:
@@ -304,3 +305,5 @@ def test_app_bad_port_or_a_taken_address_is_one_line(capsys):
         taken.listen()
         code, _, err = run(["app", "--port", str(taken.getsockname()[1])], capsys)
     assert code == 2 and err.startswith("lhd: error: cannot serve on 127.0.0.1:") and err.count("\n") == 1
+    code, _, err = run(["app", "--port", str(free_port()), "--checkpoint", "/nonexistent/ck"], capsys)
+    assert code == 2 and "no checkpoint directory" in err and err.count("\n") == 1

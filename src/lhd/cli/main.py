@@ -522,9 +522,12 @@ def cmd_app(args) -> int:
         except OSError as e:
             raise UsageError(f"cannot serve on {args.host}:{args.port}: {e.strerror or e}") from None
     from lhd.app.page import serve
+    from lhd.app.service import AppError
     print(f"lhd app: loading the planner, then serving on http://{args.host}:{args.port} (Ctrl-C stops)", flush=True)
     try:
         serve(args.host, args.port, args.checkpoint)
+    except AppError as e:                                # e.g. a --checkpoint that does not load
+        raise UsageError(str(e)) from None
     except KeyboardInterrupt:
         return 0
     return 0
