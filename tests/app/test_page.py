@@ -88,3 +88,33 @@ def test_two_tabs_planning_at_once_get_their_own_results(app):
     assert [r[1] for r in one.summary_rows()] == ["go to the apple"]
     assert [r[1] for r in two.summary_rows()] == ["go to the pear", "go to the banana"]
     assert one.animation_src() != two.animation_src()
+
+
+def test_an_uploaded_picture_alone_lists_the_objects_found_and_plans(app, tmp_path):
+    """Room variant 3's image without a mask: the objects list is what the network finds; two robots
+    clicked and planned by the learned field; 'remove all robots' clears the picture."""
+    from PIL import Image
+    from lhd.scenes.scene import benchmark_scene
+    url, b, _ = app
+    Image.fromarray(benchmark_scene("room", 3).image).save(tmp_path / "room.png")
+    page = Page(b, url)
+    page.page.locator("#source label", has_text="my picture").click()
+    page.page.locator("#picture input[type=file]").set_input_files(str(tmp_path / "room.png"))
+    page.wait_text("#message", "your picture")
+    assert "not validated" in page.text("#message")
+    page.click_picture(0.2, 0.8)
+    page.click_picture(0.8, 0.2)
+    page.page.locator("#clear").click()
+    page.wait_text("#robots", "no robots yet")
+    page.click_picture(0.2, 0.8)
+    page.click_picture(0.8, 0.2)
+    page.page.locator("#add").click()                              # the first object found, for robot 0
+    page.page.wait_for_function("document.querySelector('#instructions textarea').value.startsWith('go to the')")
+    first = page.page.locator("#instructions textarea").input_value().strip()
+    page.instructions([first, "go to the pear"])
+    page.plan()
+    page.wait_downloads()
+    rows = page.summary_rows()
+    assert [r[1] for r in rows] == [first, "go to the pear"]
+    assert "reached" not in {r[4] for r in rows}                    # no goal positions: nothing judged reached
+    assert "image only" in page.text("#message")

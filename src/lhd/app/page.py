@@ -75,7 +75,9 @@ def build(service: PlanningService) -> gr.Blocks:
                 canvas = gr.Image(label="click to place a robot, click a robot to remove it", interactive=False,
                                   type="numpy", format="png", elem_id="canvas", height=DISPLAY_SIDE,
                                   buttons=[])
-                robots_md = gr.Markdown("no robots yet", elem_id="robots")
+                with gr.Row():
+                    robots_md = gr.Markdown("no robots yet", elem_id="robots")
+                    clear = gr.Button("remove all robots", elem_id="clear", size="sm", scale=0)
                 with gr.Row():
                     objects = gr.Dropdown([], label="objects in the scene", elem_id="objects", scale=2)
                     add = gr.Button("add 'go to' this object for the next robot", elem_id="add", scale=1)
@@ -140,6 +142,12 @@ def build(service: PlanningService) -> gr.Blocks:
             return starts, picture(scene, starts, RADIUS), robots_text(starts), ""
         on_click.on_error = lambda m: [gr.update()] * 3 + [_message(m, True)]
 
+        def on_clear(scene):
+            if scene is None:
+                raise AppError("choose a scene first")
+            return [], picture(scene, [], RADIUS), robots_text([]), ""
+        on_clear.on_error = on_click.on_error
+
         def on_add(kind, text):
             if not kind:
                 raise AppError("no object chosen")
@@ -195,6 +203,8 @@ def build(service: PlanningService) -> gr.Blocks:
         canvas.select(_guard(on_click), [scene_s, starts_s], [starts_s, canvas, robots_md, message], api_name=False,
                       show_progress="hidden")
         add.click(_guard(on_add), [objects, instructions], [instructions, message], api_name=False)
+        clear.click(_guard(on_clear), [scene_s], [starts_s, canvas, robots_md, message], api_name=False,
+                    show_progress="hidden")
         plan_btn.click(plan_guarded, [scene_s, starts_s, instructions, field, views, seed, coordination, result_s],
                        [result_s, animation, summary, downloads, field_robot, message], api_name=False).then(
             _guard(on_field), [result_s, field_robot, field_level], [field_img, message], api_name=False)
