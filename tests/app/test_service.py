@@ -97,9 +97,9 @@ def test_the_service_plans_as_the_cli_does_and_keeps_its_provider(service):
     scene = benchmark("room", 3)
     starts, lines = [(-0.6, -0.6), (0.6, 0.6)], ["go to the apple", "head over to the pear"]
     first = service.plan(scene, starts, lines, "oracle", 1, 0)
-    provider = service.providers[first.provider_key]
     second = service.plan(scene, starts, lines, "oracle", 1, 0, previous=first)
-    assert service.providers[second.provider_key] is provider and not first.out.exists()
+    assert second.provider is first.provider and not first.out.exists()           # loaded once, kept warm
+    assert list(service.providers.values()).count(first.provider) == 1
     cli, _ = plan_problem(Problem.from_instructions(scene, starts, lines), PlannerConfig(), "oracle", seed=0)
     np.testing.assert_array_equal(second.plan.positions(), cli.positions())       # the same call, the same plan
     paths = service.finish(second)

@@ -169,7 +169,7 @@ class Result:
     problem: Problem
     plan: Plan
     out: Path
-    provider_key: tuple
+    provider: object                            # the field provider that planned it (warm, shared)
     radius: float                               # units, the robots' discs
     paths: dict = field(default_factory=dict)
 
@@ -220,9 +220,9 @@ class PlanningService:
         self.plan(scene, d["starts"][:3], d["instructions"][:3], "learned", 1, 0)
 
     def plan(self, scene: Scene, starts, instructions, field_name: str = "learned", views: int = 1, seed: int = 0,
-             coordination: str | None = None, previous: Result | None = None, draw: bool = True) -> Result:
-        """Plan with lhd.cli.main.plan_problem and write plan.json and plan.gif (draw=False: only
-        plan.json); finish() writes plan.png and plan.csv. `previous`'s files are removed."""
+             coordination: str | None = None, previous: Result | None = None) -> Result:
+        """Plan with lhd.cli.main.plan_problem and write plan.json and plan.gif (the page shows the
+        animation first); finish() writes plan.png and plan.csv. `previous`'s files are removed."""
         if field_name not in fields_for(scene):
             raise AppError("the oracle field needs an obstacle mask: upload one, or choose the learned field"
                            if field_name == "oracle" else f"unknown field {field_name!r}")
@@ -238,7 +238,8 @@ class PlanningService:
         args = self._provider_args(field_name, views)
         with self.lock:
             try:
-                plan, _ = plan_problem(problem, cfg, field_name, seed=int(seed), providers=self.providers, **args)
+                plan, planner = plan_problem(problem, cfg, field_name, seed=int(seed), providers=self.providers,
+                                             **args)
             except (UsageError, ProblemError, ConfigError) as e:
                 raise AppError(str(e)) from None
             if previous is not None:
@@ -247,9 +248,8 @@ class PlanningService:
             self.kept.append(out)
             while len(self.kept) > KEPT_RESULTS:
                 shutil.rmtree(self.kept.popleft(), ignore_errors=True)
-            key = (field_name, args["checkpoint"], args["device"], args["views"], cfg.heat, cfg.robot)
-            result = Result(problem, plan, out, key, cfg.robot.radius)
-            result.paths = write_plan_files(problem, plan, out, cfg.robot.radius, ("json", "gif") if draw else ("json",))
+            result = Result(problem, plan, out, planner.provider, cfg.robot.radius)
+            result.paths = write_plan_files(problem, plan, out, cfg.robot.radius, ("json", "gif"))
         return result
 
     def finish(self, result: Result) -> dict:
@@ -264,10 +264,9 @@ class PlanningService:
         if not 0 <= int(robot) < result.problem.num_robots:
             raise AppError(f"robot {robot} is not in the plan (0..{result.problem.num_robots - 1})")
         with self.lock:
-            provider = self.providers[result.provider_key]
             path = result.out / f"field-{int(robot)}-{int(level)}.png"
             try:
-                draw_score_fields(provider, result.problem.scene, result.problem.tasks[int(robot)], [int(level)], path)
+                draw_score_fields(result.provider, result.problem.scene, result.problem.tasks[int(robot)], [int(level)], path)
             except UsageError as e:
                 raise AppError(str(e)) from None
         return path
