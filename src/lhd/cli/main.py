@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 from dataclasses import replace
@@ -555,6 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+INFERENCE_COMMANDS = ("plan", "demo", "fields", "app")     # the network only infers (not train, data, bench)
 _XY_TOKEN = re.compile(r"^-\d*\.?\d+(e-?\d+)?,")
 
 
@@ -564,6 +566,11 @@ def main(argv: list[str] | None = None) -> int:
     # "-0.5,0.2" would read as an option to argparse; a leading space keeps it a value
     argv = [" " + a if _XY_TOKEN.match(a) else a for a in argv]
     args = parser.parse_args(argv)
+    if args.command in INFERENCE_COMMANDS:
+        # before torch loads: OpenMP threads that sleep instead of spinning while they wait. On a
+        # machine whose cores are busy, spinning threads made the network's first pass 1-2.4 s
+        # instead of 0.12-0.19 s (benchmarks/cold_start.py); an OMP_WAIT_POLICY set by the user stays
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     try:
         return args.func(args)
     except UsageError as e:
