@@ -124,7 +124,7 @@ def test_strict_exits_3_when_the_team_fails(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(hp, "annealed_langevin", lambda sampler, starts, rng: SampleResult(
         np.stack([starts, starts]), np.array([0]), np.zeros(len(starts), bool), 0))
     args = ["plan", "--family", "empty", "--field", "oracle", "--starts", "-0.5,0", "0.5,0", "--goals-xy", "0,0.5",
-            "0.5,0.5", "--out", str(tmp_path), "--no-gif"]
+            "0.5,0.5", "--out", str(tmp_path), "--no-gif", "--coordination", "langevin"]
     code, out, err = run(args + ["--strict"], capsys)
     assert code == 3, err
     assert json.loads((tmp_path / "plan.json").read_text())["team_success"] is False
@@ -275,7 +275,7 @@ def test_the_validation_note_names_only_what_was_not_checked():
     assert validation_note(Plan("x", (), info={"validated": ["robot pairs", "obstacles", "goals"]})) == ""
     assert "image only" in validation_note(Plan("x", (), info={"validated": ["robot pairs"]}))
     masked = validation_note(Plan("x", (), info={"validated": ["robot pairs", "obstacles"]}))
-    assert "image only" not in masked and "no --goals" in masked
+    assert "image only" not in masked and "goal positions are unknown" in masked
 
 
 def test_plan_help_lists_every_known_object(capsys):

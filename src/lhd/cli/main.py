@@ -225,9 +225,9 @@ def validation_note(plan) -> str:
     """What the plan's validation could not check, in words ('' when everything was checked)."""
     checked = plan.info.get("validated", ["obstacles", "goals"])
     if "obstacles" not in checked:
-        return "an image only: obstacles and goals not validated; give --mask / --goals to check them"
+        return "an image only: obstacles and goals not validated (an obstacle mask and goal positions check them)"
     if "goals" not in checked:
-        return "the goal positions are unknown (no --goals): arrivals not validated; give --goals to check them"
+        return "the goal positions are unknown: arrivals not validated (goal positions check them)"
     return ""
 
 
