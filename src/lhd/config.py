@@ -167,8 +167,9 @@ class CoordinationConfig:
     method "langevin": the paper's annealed Langevin sampler with its barrier (lhd.planning.sampler);
     "prioritised": prioritised planning in space and time on a grid of the workspace, each robot's
     cost-to-go the navigation potential of its own score field, then smoothed (lhd.coordination)."""
-    method: str = "langevin"
-    cell: float | None = None     # grid cell (units); None -> two field cells (a grid map: its own cells)
+    method: str = "prioritised"
+    cell: float = 0.0625          # grid cell (units; 32 x 32 on the paper's maps), rounded to whole field cells
+                                  # that divide the field grid (a grid map: its own cells)
     field_weight: float = 0.5     # a move against the field's direction costs up to 1 + 2 field_weight its length
     wait_cost: float = 0.5        # a wait step costs this many cells of path
     heuristic_weight: float = 2.0  # weighted A*: the cost-to-go counts this many times (1: plain A*)
@@ -177,7 +178,9 @@ class CoordinationConfig:
     max_expansions: int = 10000   # space-time A* states expanded per robot before it gives up
     horizon: float = 4.0          # a robot's plan may take at most horizon x (its path + N) steps
     slack: float = 1.02           # robots are kept slack * d_safe apart, and slack * r from obstacles
-    estimated_margin: float = 0.25  # obstacles seen in the image (learned): this many field cells more
+    wall_band: float = 0.05       # estimated obstacles: moves within this of their edge cost up to 2x (units)
+    estimated_margin: float = 0.0156  # obstacles seen in the image (learned) are kept this much further (units:
+                                      # half a cell of the network's 64 x 64 grid)
     smooth: bool = True           # shortcut each path where the straight line keeps every clearance
     fallback: bool = True         # prioritised: a robot left without a plan -> the Langevin sampler also runs,
                                   # the team with more robots at their goals is kept
@@ -186,8 +189,8 @@ class CoordinationConfig:
         if self.method not in COORDINATION_METHODS:
             raise ConfigError(f"coordination must be one of {', '.join(COORDINATION_METHODS)}, got {self.method!r}")
         _check(self, positive=("cell", "budget_s", "horizon"), non_negative=("field_weight", "wait_cost", "restarts",
-                                                                          "estimated_margin"),
-               at_least_one=("max_expansions",), optional=("cell",))
+                                                                          "estimated_margin", "wall_band"),
+               at_least_one=("max_expansions",))
         if self.slack < 1.0 or self.heuristic_weight < 1.0:
             raise ConfigError(f"slack and heuristic_weight must be >= 1, got {self.slack}, {self.heuristic_weight}")
         return self

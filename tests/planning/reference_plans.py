@@ -1,6 +1,7 @@
 """A fixed set of reference plans, recorded before the sampler was split into stages.
 
     python tests/planning/reference_plans.py      # re-record (only when a change of behaviour is intended)
+    python tests/planning/reference_plans.py learned   # re-record only the learned field's cases (a new checkpoint)
 
 tests/planning/test_reference_plans.py re-plans every case and asks for the same
 waypoints, success and shield count: a refactor of the sampler, the planner or the
@@ -29,7 +30,9 @@ CASES = (("oracle", "drop_region", 0, 3, 2), ("oracle", "conveyor", 7, 9, 3), ("
 def planners():
     from lhd.planning.heat_planner import HeatDiffusionPlanner
     from lhd.planning.learned import LearnedFieldProvider
-    return {"oracle": HeatDiffusionPlanner(), "learned": HeatDiffusionPlanner(LearnedFieldProvider())}
+    from lhd.config import PlannerConfig
+    langevin = PlannerConfig().with_coordination("langevin")      # the plans recorded are the sampler's
+    return {"oracle": HeatDiffusionPlanner(config=langevin), "learned": HeatDiffusionPlanner(LearnedFieldProvider(), langevin)}
 
 
 def plan_case(planners_, case):
@@ -47,9 +50,13 @@ def record(plan) -> dict[str, np.ndarray]:
 
 
 def main() -> None:
+    import sys
+    only = sys.argv[1] if len(sys.argv) > 1 else None          # a field: re-record its cases, keep the others
     ps = planners()
-    out = {}
+    out = dict(np.load(FIXTURE)) if only else {}
     for k, case in enumerate(CASES):
+        if only and case[0] != only:
+            continue
         for name, value in record(plan_case(ps, case)).items():
             out[f"{k}/{name}"] = value
         print(case, "success", out[f"{k}/success"].mean(), "steps", out[f"{k}/waypoints"].shape[1])

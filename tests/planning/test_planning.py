@@ -89,7 +89,7 @@ def test_oracle_planner_succeeds_on_every_family(family):
 
 def test_planner_is_deterministic_for_a_seed():
     problem = sample_case("room", 2, 4, 0)
-    planner = HeatDiffusionPlanner()
+    planner = HeatDiffusionPlanner(config=PlannerConfig().with_coordination("langevin"))   # the seed drives its noise
     a, b = planner.plan(problem, seed=3), planner.plan(problem, seed=3)
     c = planner.plan(problem, seed=4)
     np.testing.assert_array_equal(a.positions(), b.positions())
@@ -313,17 +313,18 @@ def test_a_pass_with_a_robot_not_arrived_is_run_again_and_the_better_pass_kept(m
         return SampleResult(states, np.array([0]), arrived, 0)
 
     monkeypatch.setattr(hp, "annealed_langevin", fake)
-    plan = HeatDiffusionPlanner().plan(prob, seed=3)
+    langevin = PlannerConfig().with_coordination("langevin")
+    plan = HeatDiffusionPlanner(config=langevin).plan(prob, seed=3)
     assert len(passes) == 2 and plan.info["sampling_passes"] == 2
     np.testing.assert_allclose(plan.robots[0].waypoints[-1, 1:], prob.starts[0] + 0.02)   # the second pass
     passes.clear()
-    HeatDiffusionPlanner(config=PlannerConfig(sampler=SamplerConfig(restarts=0))).plan(prob, seed=3)
+    HeatDiffusionPlanner(config=PlannerConfig(sampler=SamplerConfig(restarts=0)).with_coordination("langevin")).plan(prob, seed=3)
     assert len(passes) == 1
     passes.clear()                              # teams above restart_max_robots: one pass
-    HeatDiffusionPlanner(config=PlannerConfig(sampler=SamplerConfig(restart_max_robots=1))).plan(prob, seed=3)
+    HeatDiffusionPlanner(config=PlannerConfig(sampler=SamplerConfig(restart_max_robots=1)).with_coordination("langevin")).plan(prob, seed=3)
     assert len(passes) == 1
     passes.clear()
     monkeypatch.setattr(hp, "annealed_langevin", lambda sampler, starts, rng: passes.append(rng) or SampleResult(
         np.stack([starts, starts]), np.array([0]), np.array([True, True]), 0))
-    HeatDiffusionPlanner().plan(prob, seed=3)
+    HeatDiffusionPlanner(config=langevin).plan(prob, seed=3)
     assert len(passes) == 1                     # every robot arrived: no second pass

@@ -1,9 +1,10 @@
 """The grid a team is coordinated on: free cell centres of the workspace and the moves between them.
 
 Cells are square and cover the workspace rectangle as the heat grid does (lhd.geometry.grid), at
-their own size: two field cells by default (0.0625 units, 32 x 32 on the paper's maps: measured at
-30 robots, the field's own 64 x 64 grid made the search about 3x slower and failed more often, four
-times the states for paths of twice the steps), a grid map's own cells on a MovingAI map. A cell is
+their own size: about 0.0625 units by default, in whole field cells (32 x 32 on the paper's 64 x 64
+maps: measured at 30 robots, the field's own 64 x 64 grid made the search about 3x slower and failed
+more often, four times the states for paths of twice the steps), a grid map's own cells on a
+MovingAI map. A cell is
 free where a robot's centre there keeps clearance >= r from every obstacle (as the robot's planner
 sees the obstacles: the scene's exact boxes with the oracle field, the network's obstacle map with
 the learned one); a move (one of 8 neighbours, or a wait) is allowed where the straight segment
@@ -17,7 +18,7 @@ from functools import cached_property
 import numpy as np
 
 from lhd.geometry.clearance import Clearance
-from lhd.geometry.grid import cell_centres, cell_size, half_extent
+from lhd.geometry.grid import cell_centres, cell_size
 
 # (d_row, d_col) of the moves; index 0 is the wait
 MOVES = np.array([(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)])
@@ -27,12 +28,14 @@ WAIT = 0
 @dataclass(frozen=True, eq=False)
 class CoordinationGrid:
     """shape (H, W); centres (H*W, 2) units; free (H*W,) bool; neighbours (H*W, 9) flat index of the
-    cell each move leads to, -1 where the move is not allowed; lengths (9,) of the moves (units)."""
+    cell each move leads to, -1 where the move is not allowed; lengths (9,) of the moves (units);
+    clearance (H*W,) of each centre (units, as the planner sees the obstacles)."""
     shape: tuple[int, int]
     centres: np.ndarray
     free: np.ndarray
     neighbours: np.ndarray
     lengths: np.ndarray
+    clearance: np.ndarray
 
     @cached_property
     def moves(self) -> list[list[tuple[int, float]]]:
@@ -55,20 +58,21 @@ class CoordinationGrid:
         return free[d.argmin(axis=1)]
 
 
-def grid_shape(field_shape: tuple[int, int], cell: float | None) -> tuple[int, int]:
-    """(H, W) of a grid of cells of about `cell` units over the workspace of a field grid (None: two field
-    cells, 32 x 32 on the paper's 64 x 64 maps)."""
-    a, b = half_extent(field_shape)
-    if cell is None:
-        cell = 2 * cell_size(field_shape)[0]
-    return max(1, int(round(2 * b / cell))), max(1, int(round(2 * a / cell)))
+def grid_shape(field_shape: tuple[int, int], cell: float) -> tuple[int, int]:
+    """(H, W) of the coordination grid over the workspace of a field grid (H_f, W_f): the field's cells
+    merged f x f, f the largest whole number up to cell / field cell that divides both sides (so that
+    the grid covers exactly the field's rectangle; f = 1 where none does)."""
+    want = max(1, int(round(cell / cell_size(field_shape)[0])))
+    f = max(d for d in range(1, want + 1) if field_shape[0] % d == 0 and field_shape[1] % d == 0)
+    return field_shape[0] // f, field_shape[1] // f
 
 
 def coordination_grid(shape: tuple[int, int], clearance: Clearance, radius: float) -> CoordinationGrid:
     """The grid of this shape over the workspace for robots of this radius (module docstring)."""
     h, w = shape
     centres = cell_centres(shape).reshape(-1, 2)
-    free = clearance.point(centres) >= radius
+    clear = clearance.point(centres)
+    free = clear >= radius
     rows, cols = np.divmod(np.arange(h * w), w)
     nb = np.full((h * w, len(MOVES)), -1, dtype=np.int64)
     for m, (dr, dc) in enumerate(MOVES):
@@ -81,4 +85,4 @@ def coordination_grid(shape: tuple[int, int], clearance: Clearance, radius: floa
             ok[idx] = clearance.segment(centres[idx], centres[to[idx]]) >= radius
         nb[:, m] = np.where(ok, to, -1)
     lengths = np.linalg.norm(MOVES, axis=1) * cell_size(shape)[0]
-    return CoordinationGrid(tuple(shape), centres, free, nb, lengths)
+    return CoordinationGrid(tuple(shape), centres, free, nb, lengths, clear)

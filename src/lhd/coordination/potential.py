@@ -42,9 +42,12 @@ def field_directions(score0: np.ndarray, grid: CoordinationGrid) -> np.ndarray:
     return np.where(mag > SILENT, s / np.maximum(mag, SILENT), 0.0)
 
 
-def move_prices(grid: CoordinationGrid, direction: np.ndarray, field_weight: float) -> sparse.csr_matrix:
+def move_prices(grid: CoordinationGrid, direction: np.ndarray, field_weight: float,
+                wall_band: float = 0.0) -> sparse.csr_matrix:
     """(n, n) sparse prices w(x -> y) of the grid's moves (module docstring) for one field's
-    directions (n, 2)."""
+    directions (n, 2); wall_band > 0 (units): a move into a cell whose clearance exceeds the least
+    free cell's by less than wall_band costs up to twice as much (obstacles known only from the image:
+    the path keeps off their estimated edges where that is cheap)."""
     n = len(grid.centres)
     rows, cols, vals = [], [], []
     for m in range(len(MOVES)):
@@ -55,7 +58,11 @@ def move_prices(grid: CoordinationGrid, direction: np.ndarray, field_weight: flo
         step = grid.centres[y] - grid.centres[x]
         l = grid.lengths[m]
         along = (direction[x] * step).sum(-1) / l
-        rows.append(x), cols.append(y), vals.append(l * (1.0 + field_weight * (1.0 - along)))
+        price = l * (1.0 + field_weight * (1.0 - along))
+        if wall_band > 0:
+            near = grid.clearance[y] - grid.clearance[grid.free].min()
+            price = price * (1.0 + np.clip(1.0 - near / wall_band, 0.0, 1.0))
+        rows.append(x), cols.append(y), vals.append(price)
     return sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
 
 

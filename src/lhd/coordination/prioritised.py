@@ -53,11 +53,13 @@ class CoordinationResult:
 def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray, groups: np.ndarray,
                 clearance: Clearance, robot: RobotConfig, cfg: CoordinationConfig, eps: float,
                 exact: bool) -> RobotGoals:
-    """Each robot's goal point and cost-to-go (module docstring)."""
+    """Each robot's goal point and cost-to-go (module docstring); with estimated obstacles (not exact)
+    the moves near their edges cost more (move_prices' wall_band = cfg.wall_band)."""
     n_robots, n = len(starts), len(grid.centres)
     directions = field_directions(fields.score[0], grid)
     start_cells = grid.cell_of(starts)
-    prices = {int(k): move_prices(grid, directions[k], cfg.field_weight) for k in np.unique(fields.target_of_robot)}
+    band = 0.0 if exact else cfg.wall_band
+    prices = {int(k): move_prices(grid, directions[k], cfg.field_weight, band) for k in np.unique(fields.target_of_robot)}
     points, cost, depth = np.zeros((n_robots, 2)), np.full((n_robots, n), np.inf), np.zeros(n_robots)
     d_park = robot.safe_distance * cfg.slack * 1.001
     taken = []                                  # goal points chosen so far: a slot keeps d_park from each

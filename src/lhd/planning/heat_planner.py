@@ -131,7 +131,7 @@ class HeatDiffusionPlanner:
         (states (T, N, 2), planned (N,), info)."""
         robot, cfg = self.config.robot, self.config.coordination
         exact = self.provider.capabilities.exact_obstacles
-        margins = (0.0,) if exact else (cfg.estimated_margin * cell_size(fields.shape)[0], 0.0)
+        margins = (0.0,) if exact else (cfg.estimated_margin, 0.0)
         for margin in margins:          # a margin that walls a robot's start or goal in is dropped
             keep = robot.radius * cfg.slack + margin
             grid = self.grid(problem.scene, grid_shape(fields.shape, cfg.cell), clearance, keep)
@@ -139,7 +139,8 @@ class HeatDiffusionPlanner:
                                 self.config.sampler.goal_eps, exact)
             if np.isfinite(goals.cost_to_go[np.arange(problem.num_robots), grid.cell_of(problem.starts)]).all():
                 break
-        result = prioritised_plan(grid, goals, problem.starts, groups, clearance, robot, cfg, keep, rng)
+        # a shortcut pulls a path tight round a corner: where the corner is an estimate, it keeps a margin more
+        result = prioritised_plan(grid, goals, problem.starts, groups, clearance, robot, cfg, keep + margin, rng)
         return result.states, result.planned, {
             "steps": int(len(result.states) - 1), "orderings": result.orderings, "expansions": result.expansions,
             "grid": list(grid.shape)}
