@@ -116,6 +116,7 @@ def test_planner_config_dict_records_the_values_used():
     """PlannerConfig.to_dict (plan.json's info.config) resolves every None default; given values stay."""
     d = PlannerConfig().with_robot_radius(0.1).to_dict()
     assert d["robot"]["d_safe"] == pytest.approx(0.2) and d["robot"]["heat_margin"] == pytest.approx(0.03)
+    assert d["robot"]["inflation"] == pytest.approx(0.13)                       # r + margin
     assert d["sampler"]["arrive_tol"] == pytest.approx(0.025) and d["sampler"]["settle_tol"] == pytest.approx(0.01)
     given = replace(PlannerConfig(), sampler=replace(SamplerConfig(), settle_tol=0.004)).to_dict()
     assert given["sampler"]["settle_tol"] == 0.004

@@ -212,10 +212,13 @@ class PlannerConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Every setting with the values used (None defaults resolved: d_safe, heat_margin,
-        arrive_tol, settle_tol; inflation_cap None means no cap), as plan.json records them."""
+        arrive_tol, settle_tol; inflation_cap None means no cap), and robot.inflation, how far the
+        insulators were inflated (units), as plan.json records them."""
         resolved = replace(self, robot=self.robot.resolved(), sampler=self.sampler.resolved())
-        return {f.name: {g.name: getattr(getattr(resolved, f.name), g.name)
-                         for g in fields(getattr(resolved, f.name))} for f in fields(resolved)}
+        d = {f.name: {g.name: getattr(getattr(resolved, f.name), g.name)
+                      for g in fields(getattr(resolved, f.name))} for f in fields(resolved)}
+        d["robot"]["inflation"] = self.robot.inflation
+        return d
 
     def with_robot_radius(self, radius: float) -> "PlannerConfig":
         return replace(self, robot=replace(self.robot, radius=radius))
