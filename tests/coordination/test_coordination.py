@@ -1,5 +1,7 @@
 """Prioritised coordination on the robots' fields: the grid, the potential, the conflict rule, the
 shortcuts, and whole plans judged by the validator."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -19,7 +21,8 @@ from lhd.scenes.geometry import Box
 from lhd.scenes.objects import ObjectInstance
 from lhd.scenes.scene import make_scene
 
-PRIORITISED = PlannerConfig().with_coordination("prioritised")
+# a generous time budget: the orderings tried then depend on the restarts only, not on the machine's load
+PRIORITISED = replace(PlannerConfig(), coordination=CoordinationConfig(method="prioritised", budget_s=120.0))
 WALL = make_scene([Box(0.0, 0.0, 0.1, 0.8)], (64, 64), (ObjectInstance("apple", 0.6, 0.0),))
 
 
@@ -105,7 +108,7 @@ def test_slots_are_d_safe_apart_within_the_packing_radius_and_off_obstacles():
 def test_shortcuts_keep_every_clearance_and_never_lengthen_a_path():
     prob = sample_case("room", 2, 6, 0)
     plan = HeatDiffusionPlanner(config=PRIORITISED).plan(prob)
-    raw = CoordinationConfig(method="prioritised", smooth=False)
+    raw = CoordinationConfig(method="prioritised", smooth=False, budget_s=120.0)
     plan_raw = HeatDiffusionPlanner(config=PlannerConfig(coordination=raw)).plan(prob)
     assert plan.success and plan_raw.success
     assert path_lengths(plan.positions()).sum() <= path_lengths(plan_raw.positions()).sum() + 1e-9

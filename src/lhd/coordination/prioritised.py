@@ -152,8 +152,9 @@ def prioritised_plan(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarr
     deadline = time.perf_counter() + cfg.budget_s
     order, best, tried, expansions = first_ordering(goals, start_cells, groups), None, 0, 0
 
-    def attempt(order: list[int], standing: list[int]) -> tuple[dict, list[int]]:
-        """One ordering: the robots in `standing` reserved at their starts first, the rest planned in order."""
+    def attempt(order: list[int], standing: list[int], effort: int = 30) -> tuple[dict, list[int]]:
+        """One ordering: the robots in `standing` reserved at their starts first, the rest planned in order,
+        each search given effort x its step limit in expansions."""
         nonlocal expansions
         res, paths, failed = Reservations(grid, d_hard, delta), {}, []
         for i in standing:
@@ -163,7 +164,7 @@ def prioritised_plan(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarr
             length = goals.cost_to_go[i, start_cells[i]]
             t_max = int(cfg.horizon * ((length if np.isfinite(length) else 0.0) / grid.cell + n_robots)) + 20
             path, used = space_time_astar(grid, res, starts[i], goals.points[i], goals.cost_to_go[i],
-                                          cfg.wait_cost * grid.cell, t_max, min(cfg.max_expansions, 30 * t_max),
+                                          cfg.wait_cost * grid.cell, t_max, min(cfg.max_expansions, effort * t_max),
                                           cfg.heuristic_weight)
             expansions += used
             if path is None:
@@ -186,9 +187,10 @@ def prioritised_plan(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarr
         order = failed + rest
     order, failed = best
     standing: list[int] = []
-    while failed:        # robots without a plan stand at their starts, and every other robot must know it
+    while failed:        # robots without a plan stand at their starts, and every other robot must know it (a
+                         # quicker search now: the budget is spent, and a robot that needs long gives up)
         standing += failed
-        paths, failed = attempt([i for i in order if i not in standing], standing)
+        paths, failed = attempt([i for i in order if i not in standing], standing, effort=10)
     failed = standing
     horizon = max(len(p) for p in paths.values())
     states = np.stack([np.concatenate([paths[i], np.repeat(paths[i][-1:], horizon - len(paths[i]), 0)])
