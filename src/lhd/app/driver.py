@@ -94,7 +94,16 @@ class Page:
         robots line to change and return it."""
         before = self.text("#robots").strip()
         img = self.page.locator("#canvas img")
+        # the picture is replaced when a scene loads: click only once it has loaded and stopped moving
+        self.page.wait_for_function("(() => { const i = document.querySelector('#canvas img'); "
+                                    "return i && i.complete && i.naturalWidth > 0; })()")
         box = img.bounding_box()
+        for _ in range(20):
+            time.sleep(0.05)
+            again = img.bounding_box()
+            if again == box:
+                break
+            box = again
         img.click(position={"x": box["width"] * fx, "y": box["height"] * fy})
         self.page.wait_for_function(
             "(() => { const t = document.querySelector('#robots').innerText.trim(); "

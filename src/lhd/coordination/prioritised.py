@@ -12,7 +12,9 @@ Goals: a robot with an object of its own goes to the nearest instance it can rea
 potential's minimum); k robots sharing an object go to k arrival slots packed around the
 instance of least total cost (lhd.coordination.slots), matched by the Hungarian assignment, the
 slots nearest the object planned first (a robot parked on an outer slot then never walls in an
-inner one). The first ordering: longest cost-to-go first.
+inner one). The first ordering (cfg.ordering "in-the-way"): robots whose goals lie on fewer of the
+others' paths first (a parked robot walls in those planned after it), then the longest cost-to-go
+first; "longest": only the latter.
 """
 from __future__ import annotations
 
@@ -122,11 +124,47 @@ def greedy_slots(costs: np.ndarray, slots: np.ndarray, spacing: float, fixed: np
     return out
 
 
-def first_ordering(goals: RobotGoals, start_cells: np.ndarray, groups: np.ndarray) -> list[int]:
-    """Longest cost-to-go first; within a shared goal, the places its robots hold in that order go
-    to them slot by slot, nearest the object first."""
+def descent_path(grid: CoordinationGrid, cost_to_go: np.ndarray, start_cell: int) -> np.ndarray:
+    """(m,) cells of the path down a potential (n,) from a start cell, alone on the map: each step to the
+    neighbour of least cost-to-go, until none is lower."""
+    path, cell = [start_cell], start_cell
+    for _ in range(len(cost_to_go)):
+        nb = grid.neighbours[cell]
+        nb = nb[nb >= 0]
+        nxt = int(nb[np.argmin(cost_to_go[nb])])
+        if not cost_to_go[nxt] < cost_to_go[cell]:
+            break
+        path.append(nxt)
+        cell = nxt
+    return np.array(path)
+
+
+def in_the_way(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarray, start_cells: np.ndarray,
+               d_safe: float) -> np.ndarray:
+    """(N,) how many other robots' paths alone (descent_path) pass within d_safe of each robot's goal,
+    less how many pass within d_safe of its start: a robot parked on its goal walls in the first
+    kind for the robots planned after it, so it goes later; one still on its start, the second kind,
+    so it goes earlier."""
+    n = len(starts)
+    score = np.zeros(n)
+    for j in range(n):
+        if not np.isfinite(goals.cost_to_go[j, start_cells[j]]):
+            continue
+        path = grid.centres[descent_path(grid, goals.cost_to_go[j], int(start_cells[j]))]
+        near_goal = np.linalg.norm(path[:, None] - goals.points[None], axis=-1).min(axis=0) < d_safe
+        near_start = np.linalg.norm(path[1:, None] - starts[None], axis=-1).min(axis=0, initial=np.inf) < d_safe
+        near_goal[j] = near_start[j] = False
+        score += near_goal.astype(float) - near_start.astype(float)
+    return score
+
+
+def first_ordering(goals: RobotGoals, start_cells: np.ndarray, groups: np.ndarray,
+                   blocking: np.ndarray) -> list[int]:
+    """Robots whose goals are least in the others' way first (in_the_way), then the longest cost-to-go
+    first; within a shared goal, the places its robots hold in that order go to them slot by slot,
+    nearest the object first."""
     length = goals.cost_to_go[np.arange(len(start_cells)), start_cells]
-    order = list(np.argsort(-np.where(np.isfinite(length), length, 0.0), kind="stable"))
+    order = list(np.lexsort((-np.where(np.isfinite(length), length, 0.0), blocking)))
     for g in np.unique(groups):
         members = [i for i in order if groups[i] == g]
         if len(members) > 1:
@@ -150,7 +188,9 @@ def prioritised_plan(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarr
     delta = step + 0.5 * float(legs.max())      # half the longest relative step: a move and a leg to a neighbour
     d_hard = robot.safe_distance * cfg.slack
     deadline = time.perf_counter() + cfg.budget_s
-    order, best, tried, expansions = first_ordering(goals, start_cells, groups), None, 0, 0
+    blocking = in_the_way(grid, goals, starts, start_cells, d_hard) if cfg.ordering == "in-the-way" else \
+        np.zeros(n_robots)
+    order, best, tried, expansions = first_ordering(goals, start_cells, groups, blocking), None, 0, 0
 
     def attempt(order: list[int], standing: list[int], effort: int = 30) -> tuple[dict, list[int]]:
         """One ordering: the robots in `standing` reserved at their starts first, the rest planned in order,
