@@ -174,69 +174,90 @@ def first_ordering(goals: RobotGoals, start_cells: np.ndarray, groups: np.ndarra
     return [int(i) for i in order]
 
 
+@dataclass
+class TeamSearch:
+    """One team's prioritised search: the robots planned one after another in an ordering."""
+    grid: CoordinationGrid
+    goals: RobotGoals
+    starts: np.ndarray
+    cfg: CoordinationConfig
+    d_hard: float
+    expansions: int = 0
+
+    def __post_init__(self):
+        self.start_cells = self.grid.cell_of(self.starts)
+        goal_cells = self.grid.cell_of(self.goals.points)
+        legs = np.concatenate([np.linalg.norm(self.grid.centres[self.start_cells] - self.starts, axis=1),
+                               np.linalg.norm(self.grid.centres[goal_cells] - self.goals.points, axis=1)])
+        # half the longest relative step: a move and a leg to a neighbour
+        self.delta = float(self.grid.lengths.max()) + 0.5 * float(legs.max())
+
+    def attempt(self, order: list[int], standing: list[int], effort: int = 30) -> tuple[dict, list[int]]:
+        """(paths, robots without a plan) of one ordering: the robots in `standing` reserved at their
+        starts first, the rest planned in order, each search given effort x its step limit in expansions."""
+        cfg, grid, goals = self.cfg, self.grid, self.goals
+        res, paths, failed = Reservations(grid, self.d_hard, self.delta), {}, []
+        for i in standing:
+            paths[i] = self.starts[i][None]
+            res.add(paths[i])
+        for i in order:
+            length = goals.cost_to_go[i, self.start_cells[i]]
+            steps = (length if np.isfinite(length) else 0.0) / grid.cell + len(self.starts)
+            t_max = int(cfg.horizon * steps) + 20
+            path, used = space_time_astar(grid, res, self.starts[i], goals.points[i], goals.cost_to_go[i],
+                                          cfg.wait_cost * grid.cell, t_max, min(cfg.max_expansions, effort * t_max),
+                                          cfg.heuristic_weight)
+            self.expansions += used
+            if path is None:
+                failed.append(i)
+                path = self.starts[i][None]
+            res.add(path)
+            paths[i] = path
+        return paths, failed
+
+
+def search_orderings(search: TeamSearch, order: list[int],
+                     rng: np.random.Generator) -> tuple[list[int], list[int], dict, int]:
+    """(the ordering with the fewest robots left without a plan, those robots, its paths, orderings
+    tried): a failed
+    robot goes first next time, the rest shuffled after the second try, until none fails, `restarts`
+    orderings were tried or the time budget is spent."""
+    deadline = time.perf_counter() + search.cfg.budget_s
+    best, tried = None, 0
+    while True:
+        paths, failed = search.attempt(order, [])
+        tried += 1
+        if best is None or len(failed) < len(best[1]):
+            best = (order, failed, paths)
+        if not failed or tried > search.cfg.restarts or time.perf_counter() > deadline:
+            return best[0], best[1], best[2], tried
+        rest = [i for i in order if i not in failed]
+        if tried > 1:
+            rng.shuffle(rest)
+        order = failed + rest
+
+
 def prioritised_plan(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarray, groups: np.ndarray,
                      clearance: Clearance, robot: RobotConfig, cfg: CoordinationConfig, keep: float,
                      rng: np.random.Generator) -> CoordinationResult:
     """The team's states on the grid's clock (module docstring), shortcut when cfg.smooth keeping
     `keep` (units) from the obstacles, as the grid does."""
     n_robots = len(starts)
-    start_cells = grid.cell_of(starts)
-    goal_cells = grid.cell_of(goals.points)
-    legs = np.concatenate([np.linalg.norm(grid.centres[start_cells] - starts, axis=1),
-                           np.linalg.norm(grid.centres[goal_cells] - goals.points, axis=1)])
-    step = float(grid.lengths.max())
-    delta = step + 0.5 * float(legs.max())      # half the longest relative step: a move and a leg to a neighbour
-    d_hard = robot.safe_distance * cfg.slack
-    deadline = time.perf_counter() + cfg.budget_s
-    blocking = in_the_way(grid, goals, starts, start_cells, d_hard) if cfg.ordering == "in-the-way" else \
-        np.zeros(n_robots)
-    order, best, tried, expansions = first_ordering(goals, start_cells, groups, blocking), None, 0, 0
-
-    def attempt(order: list[int], standing: list[int], effort: int = 30) -> tuple[dict, list[int]]:
-        """One ordering: the robots in `standing` reserved at their starts first, the rest planned in order,
-        each search given effort x its step limit in expansions."""
-        nonlocal expansions
-        res, paths, failed = Reservations(grid, d_hard, delta), {}, []
-        for i in standing:
-            paths[i] = starts[i][None]
-            res.add(paths[i])
-        for i in order:
-            length = goals.cost_to_go[i, start_cells[i]]
-            t_max = int(cfg.horizon * ((length if np.isfinite(length) else 0.0) / grid.cell + n_robots)) + 20
-            path, used = space_time_astar(grid, res, starts[i], goals.points[i], goals.cost_to_go[i],
-                                          cfg.wait_cost * grid.cell, t_max, min(cfg.max_expansions, effort * t_max),
-                                          cfg.heuristic_weight)
-            expansions += used
-            if path is None:
-                failed.append(i)
-                path = starts[i][None]
-            res.add(path)
-            paths[i] = path
-        return paths, failed
-
-    while True:
-        paths, failed = attempt(order, [])
-        tried += 1
-        if best is None or len(failed) < len(best[1]):
-            best = (order, failed)
-        if not failed or tried > cfg.restarts or time.perf_counter() > deadline:
-            break
-        rest = [i for i in order if i not in failed]
-        if tried > 1:
-            rng.shuffle(rest)
-        order = failed + rest
-    order, failed = best
+    search = TeamSearch(grid, goals, starts, cfg, robot.safe_distance * cfg.slack)
+    blocking = in_the_way(grid, goals, starts, search.start_cells, search.d_hard) if cfg.ordering == "in-the-way" \
+        else np.zeros(n_robots)
+    order, failed, paths, tried = search_orderings(search, first_ordering(goals, search.start_cells, groups, blocking),
+                                                   rng)
     standing: list[int] = []
     while failed:        # robots without a plan stand at their starts, and every other robot must know it (a
                          # quicker search now: the budget is spent, and a robot that needs long gives up)
         standing += failed
-        paths, failed = attempt([i for i in order if i not in standing], standing, effort=10)
-    failed = standing
+        paths, failed = search.attempt([i for i in order if i not in standing], standing, effort=10)
     horizon = max(len(p) for p in paths.values())
     states = np.stack([np.concatenate([paths[i], np.repeat(paths[i][-1:], horizon - len(paths[i]), 0)])
                        for i in range(n_robots)], axis=1)
     if cfg.smooth:
-        states = shortcut(states, clearance, keep, d_hard)
+        states = shortcut(states, clearance, keep, search.d_hard)
     planned = np.ones(n_robots, bool)
-    planned[failed] = False
-    return CoordinationResult(states, planned, tried, expansions)
+    planned[standing] = False
+    return CoordinationResult(states, planned, tried, search.expansions)
