@@ -179,6 +179,8 @@ class CoordinationConfig:
     max_expansions: int = 10000   # space-time A* states expanded per robot before it gives up
     horizon: float = 4.0          # a robot's plan may take at most horizon x (its path + N) steps
     slack: float = 1.02           # robots are kept slack * d_safe apart, and slack * r from obstacles
+    slot_depth_weight: float = 1.0  # a shared object's slot d off an instance's centre costs this x d of path
+                                    # (10, spreading robots over instances first: Table III at 30, 0.58 vs 0.63)
     wall_band: float = 0.05       # estimated obstacles: moves within this of their edge cost up to 2x (units)
     estimated_margin: float = 0.0156  # obstacles seen in the image (learned) are kept this much further (units:
                                       # half a cell of the network's 64 x 64 grid)
@@ -190,7 +192,8 @@ class CoordinationConfig:
         if self.method not in COORDINATION_METHODS:
             raise ConfigError(f"coordination must be one of {', '.join(COORDINATION_METHODS)}, got {self.method!r}")
         _check(self, positive=("cell", "budget_s", "horizon"), non_negative=("field_weight", "wait_cost", "restarts",
-                                                                          "estimated_margin", "wall_band"),
+                                                                          "estimated_margin", "wall_band",
+                                                                          "slot_depth_weight"),
                at_least_one=("max_expansions",))
         if self.ordering not in ("in-the-way", "longest"):
             raise ConfigError(f"ordering must be in-the-way or longest, got {self.ordering!r}")

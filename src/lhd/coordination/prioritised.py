@@ -89,7 +89,8 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
         if not slots:
             continue
         slots, owner, slot_depth = np.array(slots), np.array(owner), np.array(slot_depth)
-        estimate = per_sink[owner][:, start_cells[members]].T + slot_depth                     # (r, s)
+        # a slot off an instance's centre costs slot_depth_weight x its depth more
+        estimate = per_sink[owner][:, start_cells[members]].T + cfg.slot_depth_weight * slot_depth         # (r, s)
         pick = greedy_slots(estimate, slots, robot.safe_distance * cfg.slack, np.array(taken).reshape(-1, 2))
         chosen = np.flatnonzero(pick >= 0)
         if not len(chosen):
