@@ -1,6 +1,10 @@
 """The heat-diffusion multi-robot planner, the paper's pipeline:
 
-    check the starts -> score fields (provider) -> annealed Langevin sampling -> time stamps -> validate
+    check the starts -> score fields (provider) -> coordination -> time stamps -> validate
+
+The coordination is prioritised planning in space and time on each robot's field (lhd.coordination,
+the default) or the paper's annealed Langevin sampling (lhd.planning.sampler), by
+PlannerConfig.coordination.method.
 
 `HeatDiffusionPlanner.plan` reads as that pipeline; the provider decides where the
 fields come from (lhd.heat.oracle: exact heat; lhd.planning.learned: the score network),
@@ -78,18 +82,8 @@ class HeatDiffusionPlanner:
         groups = task_groups(problem)
         clearance = self.shield_clearance(problem, fields)
         rng = np.random.default_rng(seed)
-        if self.config.coordination.method == "prioritised":
-            states, arrived, run_info = self.coordinate(problem, fields, groups, clearance, rng)
-            if self.config.coordination.fallback and not arrived.all():
-                # a robot without a plan: the paper's sampler gets its chance, the team with more robots
-                # at their goals (each method's own claim) is kept
-                other = self.langevin(problem, fields, groups, clearance, rng)
-                run_info["fallback"] = {"langevin_arrived": int(other[1].sum()), "prioritised_planned": int(arrived.sum())}
-                if other[1].sum() > arrived.sum():
-                    states, arrived = other[0], other[1]
-                    run_info = {**run_info, **other[2], "coordination_used": "langevin"}
-        else:
-            states, arrived, run_info = self.langevin(problem, fields, groups, clearance, rng)
+        coordinate = self.prioritised if self.config.coordination.method == "prioritised" else self.langevin
+        states, arrived, run_info = coordinate(problem, fields, groups, clearance, rng)
         t2 = time.perf_counter()
         trajectory = Trajectory.from_states(states, max_speed_units(sampler_cfg, problem.scene), arrived)
         validation = validate_plan(problem, trajectory, robot, sampler_cfg.goal_eps)
@@ -124,6 +118,20 @@ class HeatDiffusionPlanner:
         return result.states, result.arrived, {
             "steps": int(len(result.states) - 1), "settle_steps": int((result.level_of_step < 0).sum()),
             "sampling_passes": passes, "shield_holds": result.held}
+
+    def prioritised(self, problem: Problem, fields: ScoreFields, groups: np.ndarray, clearance: Clearance,
+                    rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict]:
+        """The default coordination (prioritised_plan), with the paper's sampler as its fallback: when a
+        robot is left without a plan, the sampler also runs and the team with more robots at their goals
+        (each method's own claim) is kept. (states (T, N, 2), arrived (N,), info)."""
+        states, arrived, info = self.coordinate(problem, fields, groups, clearance, rng)
+        if not self.config.coordination.fallback or arrived.all():
+            return states, arrived, info
+        other = self.langevin(problem, fields, groups, clearance, rng)
+        info["fallback"] = {"langevin_arrived": int(other[1].sum()), "prioritised_planned": int(arrived.sum())}
+        if other[1].sum() > arrived.sum():
+            return other[0], other[1], {**info, **other[2], "coordination_used": "langevin"}
+        return states, arrived, info
 
     def coordinate(self, problem: Problem, fields: ScoreFields, groups: np.ndarray, clearance: Clearance,
                    rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict]:
