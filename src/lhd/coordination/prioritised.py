@@ -14,7 +14,8 @@ instance of least total cost (lhd.coordination.slots), matched by the Hungarian 
 slots nearest the object planned first (a robot parked on an outer slot then never walls in an
 inner one). The first ordering (cfg.ordering "in-the-way"): robots whose goals lie on fewer of the
 others' paths first (a parked robot walls in those planned after it), then the longest cost-to-go
-first; "longest": only the latter.
+first; the second, longest cost-to-go first alone (each wins on some maps: warehouse at 100 agents
+the first, maze at 50 the second); "longest": only the second.
 """
 from __future__ import annotations
 
@@ -217,14 +218,14 @@ class TeamSearch:
         return paths, failed
 
 
-def search_orderings(search: TeamSearch, order: list[int],
+def search_orderings(search: TeamSearch, orders: list[list[int]],
                      rng: np.random.Generator) -> tuple[list[int], list[int], dict, int]:
     """(the ordering with the fewest robots left without a plan, those robots, its paths, orderings
-    tried): a failed
-    robot goes first next time, the rest shuffled after the second try, until none fails, `restarts`
-    orderings were tried or the time budget is spent."""
+    tried): the given orderings first, then the best so far with its failed robots first, the rest
+    shuffled from the second promotion on, until none fails, `restarts` orderings were tried or the
+    time budget is spent."""
     deadline = time.perf_counter() + search.cfg.budget_s
-    best, tried = None, 0
+    best, tried, order = None, 0, orders[0]
     while True:
         paths, failed = search.attempt(order, [])
         tried += 1
@@ -232,10 +233,13 @@ def search_orderings(search: TeamSearch, order: list[int],
             best = (order, failed, paths)
         if not failed or tried > search.cfg.restarts or time.perf_counter() > deadline:
             return best[0], best[1], best[2], tried
-        rest = [i for i in order if i not in failed]
-        if tried > 1:
+        if tried < len(orders):
+            order = orders[tried]
+            continue
+        rest = [i for i in best[0] if i not in best[1]]         # promote from the best ordering so far
+        if tried > len(orders):
             rng.shuffle(rest)
-        order = failed + rest
+        order = best[1] + rest
 
 
 def prioritised_plan(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarray, groups: np.ndarray,
@@ -245,10 +249,12 @@ def prioritised_plan(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarr
     `keep` (units) from the obstacles, as the grid does."""
     n_robots = len(starts)
     search = TeamSearch(grid, goals, starts, cfg, robot.safe_distance * cfg.slack)
-    blocking = in_the_way(grid, goals, starts, search.start_cells, search.d_hard) if cfg.ordering == "in-the-way" \
-        else np.zeros(n_robots)
-    order, failed, paths, tried = search_orderings(search, first_ordering(goals, search.start_cells, groups, blocking),
-                                                   rng)
+    longest = first_ordering(goals, search.start_cells, groups, np.zeros(n_robots))
+    orders = [longest]
+    if cfg.ordering == "in-the-way":     # then longest-first is the second ordering tried
+        blocking = in_the_way(grid, goals, starts, search.start_cells, search.d_hard)
+        orders = [first_ordering(goals, search.start_cells, groups, blocking), longest]
+    order, failed, paths, tried = search_orderings(search, orders, rng)
     standing: list[int] = []
     while failed:        # robots without a plan stand at their starts, and every other robot must know it (a
                          # quicker search now: the budget is spent, and a robot that needs long gives up)
