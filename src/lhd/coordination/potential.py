@@ -49,6 +49,7 @@ def move_prices(grid: CoordinationGrid, direction: np.ndarray, field_weight: flo
     free cell's by less than wall_band costs up to twice as much (obstacles known only from the image:
     the path keeps off their estimated edges where that is cheap)."""
     n = len(grid.centres)
+    least = grid.clearance[grid.free].min() if wall_band > 0 else 0.0
     rows, cols, vals = [], [], []
     for m in range(len(MOVES)):
         if m == WAIT:
@@ -60,7 +61,7 @@ def move_prices(grid: CoordinationGrid, direction: np.ndarray, field_weight: flo
         along = (direction[x] * step).sum(-1) / l
         price = l * (1.0 + field_weight * (1.0 - along))
         if wall_band > 0:
-            near = grid.clearance[y] - grid.clearance[grid.free].min()
+            near = grid.clearance[y] - least
             price = price * (1.0 + np.clip(1.0 - near / wall_band, 0.0, 1.0))
         rows.append(x), cols.append(y), vals.append(price)
     return sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))

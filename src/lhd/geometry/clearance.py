@@ -75,7 +75,7 @@ class GridClearance:
 
     def segment(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         longest = float(np.linalg.norm(np.asarray(p1) - np.asarray(p0), axis=-1).max(initial=0.0))
-        cell = 2 * min(self.half) / min(self.shape)
+        cell = cell_size(self.shape)[0]
         t = np.linspace(0.0, 1.0, max(self.samples, int(np.ceil(longest / (0.5 * cell))) + 1))
         pts = p0[None] + t[:, None, None] * (p1 - p0)[None]
         return self.point(pts).min(axis=0)

@@ -58,8 +58,11 @@ class HeatDiffusionPlanner:
             self.provider.warm_up(scene)
         cfg = self.config.coordination
         if cfg.method == "prioritised" and self.provider.capabilities.exact_obstacles:
-            shape = grid_shape(scene.shape, cfg.cell)
-            self.grid(scene, shape, scene.exact_clearance, self.config.robot.radius * cfg.slack)
+            self.grid(scene, grid_shape(scene.shape, cfg.cell), scene.exact_clearance, self.keep(0.0))
+
+    def keep(self, margin: float) -> float:
+        """The clearance (units) a coordination grid cell keeps from the obstacles: slack * r, plus a margin."""
+        return self.config.robot.radius * self.config.coordination.slack + margin
 
     def grid(self, scene: Scene, shape: tuple[int, int], clearance: Clearance, keep: float):
         """The coordination grid; kept per map for exact scenes (their segment clearances cost the most)."""
@@ -141,7 +144,7 @@ class HeatDiffusionPlanner:
         exact = self.provider.capabilities.exact_obstacles
         margins = (0.0,) if exact else (cfg.estimated_margin, 0.0)
         for margin in margins:          # a margin that walls a robot's start or goal in is dropped
-            keep = robot.radius * cfg.slack + margin
+            keep = self.keep(margin)
             grid = self.grid(problem.scene, grid_shape(fields.shape, cfg.cell), clearance, keep)
             goals = robot_goals(grid, fields, problem.starts, groups, clearance, robot, cfg,
                                 self.config.sampler.goal_eps, exact)
