@@ -186,6 +186,14 @@ def test_ablation_rows_switch_one_heuristic_off(tmp_path):
     assert sampler.retreat_steps == 0 and not sampler.pair_shield and sampler.barrier_gain == 0 and sampler.trust_region
 
 
+def test_ablation_rows_use_the_langevin_sampler():
+    """The switches are the Langevin sampler's; under the default (prioritised) coordination every row
+    would plan as the full planner."""
+    methods = bench_methods.MethodSet(bench_methods.MethodOptions())
+    for name in ("lhd-oracle/full", "lhd-oracle/no-guidance", "lhd-oracle/no-heat-kernel-no-shield"):
+        assert methods.get(name).config.coordination.method == "langevin"
+
+
 def test_gaussian_kernel_points_through_walls_at_the_goal():
     from lhd.evaluation.bench.gaussian import gaussian_score
     pts = np.array([[[0.0, 0.0], [1.0, 0.0]]])

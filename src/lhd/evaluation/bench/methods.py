@@ -130,13 +130,17 @@ class MethodSet:
         return PrioritisedRRTStarPlanner(chunk=opt.prrt_chunk, **kw)
 
     def _ablation(self, name: str):
-        """lhd with one heuristic of the sampler switched off, or on the Gaussian kernel."""
+        """lhd with one heuristic of the sampler switched off, or on the Gaussian kernel.
+
+        Always the Langevin coordination (the paper's sampler, lhd.planning.sampler): the switches are
+        its stages, and the default prioritised coordination replaces it by a space-time grid search
+        (lhd.coordination), under which every row would plan as the full planner."""
         from dataclasses import replace
         from lhd.config import PlannerConfig, SamplerConfig
         from lhd.planning.heat_planner import HeatDiffusionPlanner
         base, _, row = name.partition("/")
         kernel, switches = ABLATIONS[row]
-        config = PlannerConfig(sampler=replace(SamplerConfig(), **switches))
+        config = PlannerConfig(sampler=replace(SamplerConfig(), **switches)).with_coordination("langevin")
         if kernel == "gaussian":
             from lhd.evaluation.bench.gaussian import GaussianFieldProvider
             return HeatDiffusionPlanner(GaussianFieldProvider(), config)
