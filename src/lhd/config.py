@@ -346,6 +346,140 @@ class TrainConfig:
         return _from_dict(cls, d, "train config")
 
 
+# -- trajectory-diffusion baselines (lhd.baselines.diffusion: DM, MPD, MMD, SMD) ---------------
+@dataclass(frozen=True)
+class TrajectoryModelConfig:
+    """The baselines' temporal U-Net over a waypoint sequence and its DDPM (MPD's recipe).
+
+    robots N: the state is 2N per waypoint (1: the single-robot model of MPD and MMD; 3, 6, 9: the
+    joint model of DM and SMD). channels per resolution horizon -> horizon/2 -> ...; the map image
+    (resolution^2 RGB) and the N starts and goals condition every block.
+    """
+    robots: int = 1
+    horizon: int = 64             # waypoints (x, y) per robot, start and goal included
+    channels: tuple[int, ...] = (16, 32, 64)
+    embed_dim: int = 64           # sinusoidal step embedding width
+    cond_dim: int = 128           # width of the condition (step + map + ends) fed to every block
+    resolution: int = 64          # map image side (pixels)
+    steps: int = 25               # diffusion steps K
+    beta_start: float = 1e-4      # exponential schedule: beta_k geometric from beta_start to beta_end
+    beta_end: float = 1.0         # (clipped at 0.999 so that every step stays invertible)
+
+    def validate(self) -> "TrajectoryModelConfig":
+        levels = len(self.channels)
+        if levels < 2 or self.horizon % (2 ** (levels - 1)):
+            raise ConfigError(f"horizon {self.horizon} must divide by 2^(levels-1) for channels {self.channels}")
+        if any(c % 8 for c in self.channels):
+            raise ConfigError(f"every channel width must be a multiple of 8 (GroupNorm), got {self.channels}")
+        if self.resolution % 16:
+            raise ConfigError(f"resolution must be a multiple of 16, got {self.resolution}")
+        if not 0 < self.beta_start < self.beta_end <= 1:
+            raise ConfigError(f"need 0 < beta_start < beta_end <= 1, got {self.beta_start}, {self.beta_end}")
+        return _check(self, at_least_one=("robots", "horizon", "embed_dim", "cond_dim", "steps"))
+
+
+@dataclass(frozen=True)
+class ExpertDataConfig:
+    """Expert trajectories for the baselines (lhd.baselines.diffusion.data): random layouts of the
+    families (never a benchmark variant; seed stream 3, apart from the score network's 0 and 1 and the
+    unseen test layouts' 2), one oracle-planned team per team size, kept only when validate_plan
+    passes every robot."""
+    layouts: int = 2000
+    families: tuple[str, ...] = ("drop_region", "conveyor", "room", "shelf", "empty")
+    family_weights: tuple[float, ...] = (0.225, 0.225, 0.225, 0.225, 0.1)
+    teams: tuple[int, ...] = (3, 6, 9)
+    resolution: int = 64
+    shard_size: int = 50          # layouts per cached shard file
+    seed: int = 0
+
+    def validate(self) -> "ExpertDataConfig":
+        if len(self.families) != len(self.family_weights) or not self.families:
+            raise ConfigError("families and family_weights must have the same, non-zero length")
+        if not self.teams or any(n < 1 for n in self.teams):
+            raise ConfigError(f"teams must list team sizes >= 1, got {self.teams}")
+        return _check(self, at_least_one=("layouts", "shard_size", "resolution"))
+
+
+@dataclass(frozen=True)
+class TrajectoryTrainConfig:
+    """`lhd baselines train`: epsilon prediction, Adam, the 8 symmetries of the square as augmentation
+    (and a random robot order for a joint model)."""
+    model: TrajectoryModelConfig = field(default_factory=TrajectoryModelConfig)
+    data: ExpertDataConfig = field(default_factory=ExpertDataConfig)
+    steps: int = 6000
+    batch_size: int = 32          # MPD's
+    lr: float = 1e-3              # linear warm-up, then cosine decay to 10 % (lhd.training.loop.learning_rate)
+    warmup_steps: int = 200
+    val_fraction: float = 0.05    # share of the layouts held out for the validation loss
+    log_every: int = 100
+    checkpoint_every: int = 500
+    seed: int = 0
+
+    def validate(self) -> "TrajectoryTrainConfig":
+        self.model.validate()
+        self.data.validate()
+        if self.model.robots > 1 and self.model.robots not in self.data.teams:
+            raise ConfigError(f"a joint model of {self.model.robots} robots needs that team size in data.teams "
+                              f"{self.data.teams}")
+        return _check(self, positive=("lr",), non_negative=("warmup_steps",), unit=("val_fraction",),
+                      at_least_one=("steps", "batch_size", "log_every", "checkpoint_every"))
+
+    def to_dict(self) -> dict[str, Any]:
+        return _as_dict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "TrajectoryTrainConfig":
+        return _from_dict(cls, d, "baseline train config")
+
+
+HIGH_LEVELS = ("cbs", "ecbs")
+
+
+@dataclass(frozen=True)
+class DiffusionPlannerConfig:
+    """Inference of the diffusion baselines (lhd.baselines.diffusion.planners). Lengths in units.
+
+    MPD: the last guide_fraction of the reverse steps take guide_steps gradient steps on
+    obstacle + smoothness (+ inter-robot, for a team) costs; samples per call, the best kept.
+    MMD: CBS over robots with MPD below; a conflict becomes the soft cost
+    sum_t max(0, rho - |q_t - c|), rho = rho_factor r, over +-window waypoints.
+    SMD: the joint sample projected at the last project_steps reverse steps (and the output) by an
+    augmented Lagrangian (al_iterations outer updates, al_rho growing by al_growth).
+    """
+    samples: int = 50             # MPD's scripts: 50; MMD's low level: 64 (mmd_samples)
+    mmd_samples: int = 64
+    guide_fraction: float = 0.25  # MPD: 25 % of the steps; MMD's settings: 50 % (mmd_guide_fraction)
+    mmd_guide_fraction: float = 0.5
+    guide_steps: int = 3
+    guide_lr: float = 0.5         # gradient step on the costs (a Gauss-Newton step for the squared hinges)
+    max_guide_step: float = 0.03  # per waypoint per gradient step (units)
+    clearance_margin: float = 0.01  # the costs keep r + margin from obstacles and d_safe + margin between robots
+    obstacle_weight: float = 1.0
+    smooth_weight: float = 0.05
+    robot_weight: float = 1.0
+    constraint_weight: float = 1.0
+    rho_factor: float = 2.4       # MMD: rho = 2.4 r
+    window: int = 3               # MMD: constraint window, waypoints either side of the conflict
+    high_level: str = "cbs"       # "cbs" or "ecbs" (focal search on the number of conflicts)
+    focal_weight: float = 1.5
+    project_steps: int = 5        # SMD
+    al_iterations: int = 100
+    al_inner: int = 5             # gradient steps of the inner minimisation per multiplier update
+    al_rho: float = 5.0
+    al_growth: float = 1.05
+    al_tol: float = 1e-3
+    speed_limit: float = 0.15     # SMD: |p_(t+1) - p_t| <= speed_limit (units per waypoint)
+
+    def validate(self) -> "DiffusionPlannerConfig":
+        if self.high_level not in HIGH_LEVELS:
+            raise ConfigError(f"high_level must be one of {', '.join(HIGH_LEVELS)}, got {self.high_level!r}")
+        return _check(self, positive=("guide_lr", "max_guide_step", "rho_factor", "al_rho", "al_tol", "speed_limit"),
+                      non_negative=("clearance_margin", "obstacle_weight", "smooth_weight", "robot_weight",
+                                    "constraint_weight", "guide_steps", "window", "project_steps", "al_inner"),
+                      unit=("guide_fraction", "mmd_guide_fraction"),
+                      at_least_one=("samples", "mmd_samples", "al_iterations", "focal_weight", "al_growth"))
+
+
 def _as_dict(obj) -> Any:
     if hasattr(obj, "__dataclass_fields__"):
         return {f.name: _as_dict(getattr(obj, f.name)) for f in fields(obj)}

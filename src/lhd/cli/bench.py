@@ -56,6 +56,8 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shard", default=None, help="run slice I of N (1-based), e.g. 2/8, for job arrays")
     p.add_argument("--cutoff", type=float, default=None, help="seconds per case (default 180; --quick 8)")
     p.add_argument("--eecbs", default=None, help="official EECBS binary (default $LHD_EECBS, else the stand-in)")
+    p.add_argument("--diffusion", default=None,
+                   help="folder of the diffusion baselines' models (single, joint-N; default: the shipped ones)")
     p.add_argument("--checkpoint", default=None,
                    help="learned field checkpoint (default: the shipped one); table4: A,B for one row each")
     p.set_defaults(func=cmd_bench)
@@ -132,7 +134,7 @@ def _run_experiment(args) -> int:
     cases = experiments.shard(build(s["methods"], s["families"], s["robots"], s["variants"], s["cases"]), *shard)
     store = Store(out / f"{name}.jsonl")
     options = MethodOptions(time_budget=s["cutoff"], eecbs=eecbs, checkpoint=args.checkpoint,
-                            prrt_chunk=0.25 if args.quick else 1.0)
+                            prrt_chunk=0.25 if args.quick else 1.0, diffusion=args.diffusion)
     try:
         run(cases, store, options, s["cutoff"], args.workers, name + (f" shard {args.shard}" if args.shard else ""))
     except KeyboardInterrupt:

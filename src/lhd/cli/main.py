@@ -553,6 +553,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_app_parser(sub)
     from lhd.cli.bench import add_bench_parser
     add_bench_parser(sub)
+    from lhd.cli.baselines import add_baselines_parser
+    add_baselines_parser(sub)
     return p
 
 

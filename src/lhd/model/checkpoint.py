@@ -50,9 +50,12 @@ def _load_tensors(path: Path) -> dict[str, torch.Tensor]:
         raise CheckpointError(f"checkpoint file {path} is truncated or corrupt ({e})") from None
 
 
-def save_checkpoint(directory: str | Path, model: torch.nn.Module, config: TrainConfig, step: int,
-                    optimizer: torch.optim.Optimizer | None = None, metrics: dict | None = None) -> Path:
-    """Write (or overwrite) a checkpoint; each file is replaced atomically, the config last."""
+def save_checkpoint(directory: str | Path, model: torch.nn.Module, config, step: int,
+                    optimizer: torch.optim.Optimizer | None = None, metrics: dict | None = None,
+                    fmt: str = CHECKPOINT_FORMAT) -> Path:
+    """Write (or overwrite) a checkpoint; each file is replaced atomically, the config last.
+    config: any config with to_dict() (TrainConfig here; the baselines' TrajectoryTrainConfig),
+    recorded with the format name `fmt` that its loader checks."""
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     _save_tensors(d / WEIGHTS, dict(model.state_dict()))
@@ -69,13 +72,13 @@ def save_checkpoint(directory: str | Path, model: torch.nn.Module, config: Train
         _save_tensors(d / OPT_TENSORS, tensors)
         atomic_write_text(d / OPT_STATE, json.dumps(scalars))
     n = sum(p.numel() for p in model.parameters())
-    atomic_write_text(d / CONFIG, json.dumps({"format": CHECKPOINT_FORMAT, "train": config.to_dict(), "step": step,
+    atomic_write_text(d / CONFIG, json.dumps({"format": fmt, "train": config.to_dict(), "step": step,
                                               "metrics": metrics or {}, "parameters": n}, indent=1))
     return d
 
 
-def load_checkpoint(directory: str | Path, device: str = "cpu") -> Checkpoint:
-    """Model (eval mode), config and step of a checkpoint; CheckpointError names what is wrong."""
+def read_config(directory: str | Path, fmt: str = CHECKPOINT_FORMAT) -> dict:
+    """The parsed config.json of a checkpoint directory of format `fmt`; CheckpointError otherwise."""
     d = Path(directory)
     if not d.is_dir():
         raise CheckpointError(f"no checkpoint directory at {d}")
@@ -86,14 +89,15 @@ def load_checkpoint(directory: str | Path, device: str = "cpu") -> Checkpoint:
         meta = json.loads(cfg_file.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise CheckpointError(f"checkpoint config {cfg_file} is unreadable ({e})") from None
-    if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
+    if not isinstance(meta, dict) or meta.get("format") != fmt:
         raise CheckpointError(f"{cfg_file} is not an lhd checkpoint config (format "
-                              f"{meta.get('format') if isinstance(meta, dict) else None!r}, expected {CHECKPOINT_FORMAT!r})")
-    try:
-        cfg = TrainConfig.from_dict(meta["train"]).validate()
-    except (KeyError, ConfigError) as e:
-        raise CheckpointError(f"checkpoint config {cfg_file} is invalid: {e}") from None
-    model = ScoreNet(cfg.model)
+                              f"{meta.get('format') if isinstance(meta, dict) else None!r}, expected {fmt!r})")
+    return meta
+
+
+def load_weights_into(model: torch.nn.Module, directory: str | Path) -> None:
+    """Load model.safetensors of `directory` into `model`, naming any tensor that does not fit."""
+    d = Path(directory)
     state = _load_tensors(d / WEIGHTS)
     own = model.state_dict()
     missing = sorted(set(own) - set(state))
@@ -110,6 +114,18 @@ def load_checkpoint(directory: str | Path, device: str = "cpu") -> Checkpoint:
             parts.append(f"{len(wrong)} with other shapes (e.g. {k}: {tuple(state[k].shape)} vs {tuple(own[k].shape)})")
         raise CheckpointError(f"weights in {d / WEIGHTS} do not match the model of its config: " + "; ".join(parts))
     model.load_state_dict(state)
+
+
+def load_checkpoint(directory: str | Path, device: str = "cpu") -> Checkpoint:
+    """Model (eval mode), config and step of a checkpoint; CheckpointError names what is wrong."""
+    d = Path(directory)
+    meta = read_config(d)
+    try:
+        cfg = TrainConfig.from_dict(meta["train"]).validate()
+    except (KeyError, ConfigError) as e:
+        raise CheckpointError(f"checkpoint config {d / CONFIG} is invalid: {e}") from None
+    model = ScoreNet(cfg.model)
+    load_weights_into(model, d)
     model.to(device).eval()
     return Checkpoint(model, cfg, int(meta.get("step", 0)), dict(meta.get("metrics", {})), d)
 

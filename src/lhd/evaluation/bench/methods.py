@@ -4,7 +4,8 @@ lhd-learned, lhd-oracle: HeatDiffusionPlanner on the learned field (the shipped 
 --checkpoint) and on the exact heat field, with the default coordination; lhd-learned:METHOD and
 lhd-oracle:METHOD name it (METHOD langevin or prioritised, lhd.config.CoordinationConfig). Baselines, each with its goal source as a suffix
 (-true: the object's true position; -grounding: lhd's grounding head, lhd.baselines.goals):
-eecbs-*, ompl-rrtc-* (joint RRT-Connect), ompl-prrt-* (prioritised RRT*). Ablation rows:
+eecbs-*, ompl-rrtc-* (joint RRT-Connect), ompl-prrt-* (prioritised RRT*), and the trajectory-diffusion
+baselines dm-*, mpd-*, mmd-*, smd-* (lhd.baselines.diffusion; group diffusion). Ablation rows:
 lhd-oracle/ROW and lhd-learned/ROW for ROW in ABLATIONS (sampler switches off; no-heat-kernel*: the
 same sampler on an obstacle-free Gaussian kernel, oracle only). Group names expand: lhd, coordination (the four named), eecbs,
 ompl, baselines, ablation, all (lhd and the baselines). lhd-learned@PATH: the learned field of the
@@ -23,7 +24,8 @@ from lhd.config import COORDINATION_METHODS
 LHD = ("lhd-learned", "lhd-oracle")
 # lhd with its coordination named: lhd-learned:prioritised, lhd-oracle:langevin, ... (the plain names take the default)
 COORDINATED = tuple(f"{base}:{c}" for base in LHD for c in COORDINATION_METHODS)
-BASELINE_KINDS = ("eecbs", "ompl-rrtc", "ompl-prrt")
+DIFFUSION_KINDS = ("dm", "mpd", "mmd", "smd")      # lhd.baselines.diffusion
+BASELINE_KINDS = ("eecbs", "ompl-rrtc", "ompl-prrt") + DIFFUSION_KINDS
 BASELINES = tuple(f"{k}-{g}" for k in BASELINE_KINDS for g in GOAL_SOURCES)
 # ablation rows: (kernel, SamplerConfig switches); "gaussian": the obstacle-free kernel (lhd.evaluation.bench.gaussian).
 # The paper's two rows, as lhd without its safety layers would be: no heat kernel (and no obstacle shield),
@@ -44,6 +46,8 @@ GROUPS = {"lhd": LHD, "coordination": COORDINATED, "eecbs": tuple(m for m in BAS
           "ompl": tuple(m for m in BASELINES if m.startswith("ompl-")),
           "ompl-rrtc": ("ompl-rrtc-true", "ompl-rrtc-grounding"),
           "ompl-prrt": ("ompl-prrt-true", "ompl-prrt-grounding"), "baselines": BASELINES,
+          **{k: (f"{k}-true", f"{k}-grounding") for k in DIFFUSION_KINDS},
+          "diffusion": tuple(m for m in BASELINES if m.split("-")[0] in DIFFUSION_KINDS),
           "ablation": ABLATION_METHODS, "all": LHD + BASELINES}
 EXTRA: dict = {}       # name -> factory(MethodOptions) -> Planner: methods added by a caller (tests)
 
@@ -58,6 +62,7 @@ class MethodOptions:
     eecbs: str | None = None            # the official EECBS binary (else LHD_EECBS, else the stand-in)
     checkpoint: str | None = None       # learned field checkpoint (default: the shipped one)
     prrt_chunk: float = 1.0             # RRT* refinement chunk (s)
+    diffusion: str | None = None        # the diffusion baselines' checkpoint folder (default: the shipped one)
 
 
 def expand_methods(names) -> list[str]:
@@ -123,6 +128,11 @@ class MethodSet:
         if kind == "eecbs":
             from lhd.baselines.eecbs import EECBSPlanner
             return EECBSPlanner(binary=opt.eecbs, **kw)
+        if kind in DIFFUSION_KINDS:
+            from lhd.baselines.diffusion import planners
+            cls = {"dm": planners.DMPlanner, "mpd": planners.MPDPlanner, "mmd": planners.MMDPlanner,
+                   "smd": planners.SMDPlanner}[kind]
+            return cls(checkpoints=opt.diffusion, **kw)
         if kind == "ompl-rrtc":
             from lhd.baselines.ompl_joint import JointRRTConnectPlanner
             return JointRRTConnectPlanner(**kw)
@@ -157,6 +167,9 @@ class MethodSet:
                 planner.warm_up(problem.scene)         # the provider's, and lhd's coordination grid
                 self.warmed.add((name, problem.scene.fingerprint))
             return
+        if hasattr(planner, "warm_models") and (name, problem.num_robots) not in self.warmed:
+            planner.warm_models(problem)                        # the diffusion baselines' networks, per team size
+            self.warmed.add((name, problem.num_robots))
         if name in self.warmed:
             return
         self.warmed.add(name)
