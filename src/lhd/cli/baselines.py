@@ -1,7 +1,7 @@
 """`lhd baselines`: expert data and training of the trajectory-diffusion baselines (docs/baselines.md).
 
-    lhd baselines data --out DIR [--layouts N] [--config FILE]
-    lhd baselines train --robots N --data DIR --out DIR [--steps S] [--config FILE] [--resume]
+    lhd baselines data --out DIR [--layouts N] [--config FILE] [--quick]
+    lhd baselines train --robots N --data DIR --out DIR [--steps S] [--config FILE] [--resume] [--quick]
 
 --robots 1: the single-robot model of MPD and MMD; 3, 6, 9: the joint model of DM and SMD for that
 team size. Both commands resume where they stopped (the same command again; train: --resume).
@@ -16,6 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 
 EXIT_BAD_INPUT = 2
+QUICK = {"layouts": 8, "shard_size": 4, "steps": 50}
 
 
 def _config(args):
@@ -26,6 +27,9 @@ def _config(args):
             cfg = TrajectoryTrainConfig.from_dict(json.loads(Path(args.config).read_text()))
         except (OSError, json.JSONDecodeError) as e:
             raise ValueError(f"cannot read config {args.config}: {e}") from None
+    if getattr(args, "quick", False):                   # a first look and the tests: 8 layouts, 50 steps
+        cfg = replace(cfg, data=replace(cfg.data, layouts=QUICK["layouts"], shard_size=QUICK["shard_size"]),
+                      steps=QUICK["steps"], log_every=10, checkpoint_every=25)
     if getattr(args, "layouts", None):
         cfg = replace(cfg, data=replace(cfg.data, layouts=args.layouts))
     if getattr(args, "robots", None):
@@ -79,6 +83,7 @@ def add_baselines_parser(subparsers) -> None:
     pd.add_argument("--out", required=True, help="data directory")
     pd.add_argument("--layouts", type=int, default=None, help="random layouts (default 2000)")
     pd.add_argument("--config", default=None, help="JSON file of a TrajectoryTrainConfig (its data part is used)")
+    pd.add_argument("--quick", action="store_true", help="8 layouts (seconds), for a first look and tests")
     pd.set_defaults(func=cmd_data)
     pt = sub.add_parser("train", help="train a trajectory model (resumable)")
     pt.add_argument("--robots", type=int, required=True, help="1: MPD/MMD's single-robot model; N: DM/SMD's joint model")
@@ -88,4 +93,5 @@ def add_baselines_parser(subparsers) -> None:
     pt.add_argument("--layouts", type=int, default=None, help="layouts of the data set (default 2000)")
     pt.add_argument("--config", default=None, help="JSON file of a TrajectoryTrainConfig")
     pt.add_argument("--resume", action="store_true", help="continue the checkpoint in --out")
+    pt.add_argument("--quick", action="store_true", help="50 steps on the --quick data (seconds)")
     pt.set_defaults(func=cmd_train)
