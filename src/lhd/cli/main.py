@@ -12,12 +12,15 @@ import re
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
+# numpy, scipy and the planner's modules are imported where they are used: the one-shot commands
+# choose their thread settings (main) before numpy loads its BLAS
 from lhd.config import COORDINATION_METHODS, ConfigError, CoordinationConfig, PlannerConfig
-from lhd.planning.interface import Problem, ProblemError, Task
 from lhd.scenes.objects import KINDS
+
+if TYPE_CHECKING:
+    from lhd.planning.interface import Problem, Task
 
 EXIT_BAD_INPUT, EXIT_TEAM_FAILED = 2, 3
 KNOWN_OBJECTS = ", ".join(KINDS)           # the goal-object catalogue (lhd.scenes.objects)
@@ -155,6 +158,8 @@ def _load_scene(args, robots_for_case: int | None = None):
 
 
 def _problem(args, cfg: PlannerConfig) -> Problem:
+    import numpy as np
+    from lhd.planning.interface import Problem, Task
     from lhd.scenes.instructions import instruction
     from lhd.scenes.scene import SceneError, sample_free_points
     starts = [_xy(s, "--starts") for s in args.starts] if args.starts else None
@@ -249,6 +254,7 @@ def make_provider(field: str, cfg: PlannerConfig, checkpoint: str | None = None,
         from lhd.heat.oracle import OracleFieldProvider
         return OracleFieldProvider(cfg.heat, cfg.robot)
     from lhd.model.checkpoint import CheckpointError
+    from lhd.planning.interface import ProblemError
     from lhd.planning.learned import LearnedFieldProvider
     from lhd.text.encoders import EncoderError
     from lhd.device import resolve_device
@@ -294,6 +300,7 @@ def plan_problem(problem: Problem, cfg: PlannerConfig, field: str | None = None,
     HeatDiffusionPlanner(provider, cfg).plan(problem, seed). Returns (plan, planner); bad input
     raises UsageError (one line)."""
     from lhd.planning.heat_planner import HeatDiffusionPlanner
+    from lhd.planning.interface import ProblemError
     field = choose_field(field, checkpoint, problem.scene, problem.tasks)
     provider = provider_for(field, cfg, checkpoint, device, views, providers)
     try:
@@ -325,6 +332,7 @@ def cmd_plan(args) -> int:
 def draw_score_fields(provider, scene, task: Task, levels, path):
     """The score field of one task at `levels` (None: four spread levels) drawn to `path` (PNG), as
     `lhd fields` and the app draw it; returns the ScoreFields. Bad input raises UsageError."""
+    from lhd.planning.interface import ProblemError
     from lhd.visualisation.plots import plot_fields
     try:
         f = provider.fields(scene, [task])
@@ -340,8 +348,10 @@ def draw_score_fields(provider, scene, task: Task, levels, path):
 
 
 def cmd_fields(args) -> int:
-    from lhd.io import atomic_write_bytes
     import io
+    import numpy as np
+    from lhd.io import atomic_write_bytes
+    from lhd.planning.interface import Task
     cfg = _config(args)
     scene, _ = _load_scene(args)
     cfg = _scene_config(args, cfg, scene)
@@ -368,6 +378,7 @@ def cmd_fields(args) -> int:
 
 
 def cmd_demo(args) -> int:
+    from lhd.planning.interface import Problem
     from lhd.scenes.scene import Scene
     d = json.loads(DEMO_FILE.read_text())
     scene = Scene.from_dict(d["scene"])
@@ -559,20 +570,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 INFERENCE_COMMANDS = ("plan", "demo", "fields", "app")     # the network only infers (not train, data, bench)
+ONE_SHOT_COMMANDS = ("plan", "demo", "fields")              # a process that plans once and exits
 _XY_TOKEN = re.compile(r"^-\d*\.?\d+(e-?\d+)?,")
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    argv = sys.argv[1:] if argv is None else list(argv)
-    # "-0.5,0.2" would read as an option to argparse; a leading space keeps it a value
-    argv = [" " + a if _XY_TOKEN.match(a) else a for a in argv]
-    args = parser.parse_args(argv)
-    if args.command in INFERENCE_COMMANDS:
-        # before torch loads: OpenMP threads that sleep instead of spinning while they wait. On a
-        # machine whose cores are busy, spinning threads made the network's first pass 1-2.4 s
-        # instead of 0.12-0.19 s (benchmarks/cold_start.py); an OMP_WAIT_POLICY set by the user stays
-        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+def _one_shot_settings() -> None:
+    """Before numpy loads: one BLAS thread (an OPENBLAS_NUM_THREADS set by the user stays). On this
+    2-core machine under load, numpy's and scipy's OpenBLAS thread pools cost 0.1-0.3 s of wall time
+    at import and made the oracle's dense sweeps of a 256-cell shelf 16.2 s instead of 9.0 s
+    (docs/benchmarks.md, Cold start)."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def _run_command(args) -> int:
+    """args.func(args), its bad input as one line on stderr and exit status 2."""
+    from lhd.planning.interface import ProblemError     # numpy and scipy load here
     try:
         return args.func(args)
     except UsageError as e:
@@ -586,12 +598,57 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
 
 
+def main(argv: list[str] | None = None) -> int:
+    import gc
+    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # "-0.5,0.2" would read as an option to argparse; a leading space keeps it a value
+    argv = [" " + a if _XY_TOKEN.match(a) else a for a in argv]
+    args = parser.parse_args(argv)
+    if args.command in INFERENCE_COMMANDS:
+        # before torch loads: OpenMP threads that sleep instead of spinning while they wait. On a
+        # machine whose cores are busy, spinning threads made the network's first pass 1-2.4 s
+        # instead of 0.12-0.19 s (benchmarks/cold_start.py); an OMP_WAIT_POLICY set by the user stays
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    collecting = gc.isenabled()
+    if args.command in ONE_SHOT_COMMANDS:
+        _one_shot_settings()
+        # no cyclic collection in a process that exits after one plan: importing torch, scipy and
+        # matplotlib makes some 220,000 long-lived objects and the collector's passes over them took
+        # 0.2-0.3 s of the demo (a 256-cell plan of 30 robots: 1.5 s); its garbage is freed at exit
+        gc.disable()
+    try:
+        return _run_command(args)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _exit_without_teardown(code: int) -> None:
+    """Exit with `code` as the interpreter does, less its teardown: stdout and stderr flushed, the
+    atexit handlers run (logging, weakref finalizers such as temporary directories, torch's), then
+    os._exit. Freeing the modules and objects of torch, scipy and matplotlib one by one took 0.15 s
+    of the demo here (benchmarks/cold_start.py); the operating system frees the memory at once."""
+    import atexit
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):              # a closed pipe (lhd plan ... | head): nothing to add
+            pass
+    atexit._run_exitfuncs()
+    os._exit(code)
+
+
 def run() -> None:
     """The `lhd` console script: main(), then exit without the collector walking every object torch
-    and matplotlib made (gc.freeze: the interpreter's teardown took 0.5-0.7 s of a 4 s plan here)."""
+    and matplotlib made (gc.freeze: the interpreter's teardown took 0.5-0.7 s of a 4 s plan here)
+    and, when no other thread is left to wait for (lhd app's server threads), without the teardown."""
     code = main()
     import gc
+    import threading
     gc.freeze()
+    if threading.active_count() == 1:
+        _exit_without_teardown(code)
     sys.exit(code)
 
 
