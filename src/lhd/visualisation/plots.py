@@ -209,7 +209,7 @@ def animation_frames(scene: Scene, plan: Plan, radius: float = 0.05, frames: int
     canvas = fig.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
-    height = canvas.get_width_height()[1]
+    width, height = canvas.get_width_height()
     xy = ax.transData.transform(p.reshape(-1, 2)).reshape(p.shape)             # display pixels, y up
     xy[..., 1] = height - xy[..., 1]                                           # PIL: y down
     rad = max(abs(ax.transData.transform([radius, 0])[0] - ax.transData.transform([0, 0])[0]), 3.0)
@@ -225,7 +225,9 @@ def animation_frames(scene: Scene, plan: Plan, radius: float = 0.05, frames: int
         for i, trail in enumerate(trails):
             trail.set_data(p[:k + 1, i, 0], p[:k + 1, i, 1])
             ax.draw_artist(trail)
-        frame = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3])
+        # the canvas's RGBA buffer read in place, its alpha dropped in PIL (one copy; a numpy view of
+        # the RGB channels was copied twice, 0.7 ms a frame)
+        frame = Image.frombuffer("RGBA", (width, height), canvas.buffer_rgba(), "raw", "RGBA", 0, 1).convert("RGB")
         draw = ImageDraw.Draw(frame)
         draw.text(clock_at, f"t = {t[k]:4.1f} s of {t[-1]:.1f} s", fill=(0, 0, 0), font=clock_font, anchor="mb")
         for i, r in enumerate(plan.robots):
