@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 # numpy, scipy and the planner's modules are imported where they are used: the one-shot commands
-# choose their thread settings (main) before numpy loads its BLAS
+# choose their thread settings (command_settings) before numpy loads its BLAS
 from lhd.config import COORDINATION_METHODS, ConfigError, CoordinationConfig, PlannerConfig
 from lhd.scenes.objects import KINDS
 
@@ -574,12 +574,24 @@ ONE_SHOT_COMMANDS = ("plan", "demo", "fields")              # a process that pla
 _XY_TOKEN = re.compile(r"^-\d*\.?\d+(e-?\d+)?,")
 
 
-def _one_shot_settings() -> None:
-    """Before numpy loads: one BLAS thread (an OPENBLAS_NUM_THREADS set by the user stays). On this
-    2-core machine under load, numpy's and scipy's OpenBLAS thread pools cost 0.1-0.3 s of wall time
-    at import and made the oracle's dense sweeps of a 256-cell shelf 16.2 s instead of 9.0 s
-    (docs/benchmarks.md, Cold start)."""
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+def command_settings(command: str) -> None:
+    """The process settings of `command`, made before numpy and torch load (a value the user set in
+    the environment stays); main() gives the collector back after the command.
+
+    Inference commands: OpenMP threads that sleep instead of spinning while they wait (on a machine
+    whose cores are busy, spinning threads made the network's first pass 1-2.4 s instead of
+    0.12-0.19 s). One-shot commands (plan, demo, fields) also: one OpenBLAS thread (numpy's and
+    scipy's thread pools cost 0.1-0.3 s of wall time at import on this 2-core machine under load, and
+    made the oracle's dense sweeps of a 256-cell shelf 16.2 s instead of 9.0 s), and no cyclic
+    collection (importing torch, scipy and matplotlib makes some 220,000 long-lived objects, and the
+    collector's passes over them took 0.2-0.3 s of the demo; a process that exits after one plan
+    frees its garbage at exit). docs/benchmarks.md, Cold start."""
+    import gc
+    if command in INFERENCE_COMMANDS:
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    if command in ONE_SHOT_COMMANDS:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+        gc.disable()
 
 
 def _run_command(args) -> int:
@@ -605,18 +617,8 @@ def main(argv: list[str] | None = None) -> int:
     # "-0.5,0.2" would read as an option to argparse; a leading space keeps it a value
     argv = [" " + a if _XY_TOKEN.match(a) else a for a in argv]
     args = parser.parse_args(argv)
-    if args.command in INFERENCE_COMMANDS:
-        # before torch loads: OpenMP threads that sleep instead of spinning while they wait. On a
-        # machine whose cores are busy, spinning threads made the network's first pass 1-2.4 s
-        # instead of 0.12-0.19 s (benchmarks/cold_start.py); an OMP_WAIT_POLICY set by the user stays
-        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     collecting = gc.isenabled()
-    if args.command in ONE_SHOT_COMMANDS:
-        _one_shot_settings()
-        # no cyclic collection in a process that exits after one plan: importing torch, scipy and
-        # matplotlib makes some 220,000 long-lived objects and the collector's passes over them took
-        # 0.2-0.3 s of the demo (a 256-cell plan of 30 robots: 1.5 s); its garbage is freed at exit
-        gc.disable()
+    command_settings(args.command)
     try:
         return _run_command(args)
     finally:
