@@ -90,7 +90,8 @@ def table(rows: dict, runs: int, loads: tuple[float, float]) -> list[str]:
 
 
 PHASES = ("lhd.cli.main imported", "numpy, scipy, PIL; the demo scene", "import torch",
-          "checkpoint loaded (make_provider)", "planner imported, plan (network, coordination)",
+          "checkpoint loaded (make_provider)", "planner imported (lhd.planning.heat_planner)",
+          "plan (network, coordination, validation)",
           "plan.json written", "matplotlib imported (lhd.visualisation.plots)", "plan.gif drawn",
           "plan.png drawn")
 
@@ -119,8 +120,8 @@ def phase_child(out: str) -> None:
     provider = cli.make_provider("learned", cfg)
     mark()
     from lhd.planning.heat_planner import HeatDiffusionPlanner
-    planner = HeatDiffusionPlanner(provider, config=cfg)
-    plan = planner.plan(problem, seed=0)
+    mark()
+    plan = HeatDiffusionPlanner(provider, config=cfg).plan(problem, seed=0)
     mark()
     from lhd.export import write_plan_files
     write_plan_files(problem, plan, out, cfg.robot.radius, ("json",))
@@ -132,11 +133,12 @@ def phase_child(out: str) -> None:
     plot_plan(problem.scene, plan, Path(out) / "plan.png", cfg.robot.radius)
     mark()
     print(json.dumps({name: [b[0] - a[0], b[1] - a[1]] for name, a, b in zip(PHASES, marks, marks[1:])}))
+    cli._exit_without_teardown(0)                    # as the console script exits
 
 
 def phases(runs: int, tmp: Path) -> list[str]:
     """The phase table: medians over `runs` fresh processes; the rest of each run's wall time (the
-    interpreter's start and exit) in the last row."""
+    interpreter's start, this script's imports, the exit) in the last row."""
     import json
     env = {**os.environ, "LHD_CACHE_DIR": str(tmp / "cache")}
     rows, rest = [], []
@@ -151,7 +153,7 @@ def phases(runs: int, tmp: Path) -> list[str]:
     for name in PHASES:
         lines.append(f"| {name} | {statistics.median(r[name][0] for r in rows):.3f} | "
                      f"{statistics.median(r[name][1] for r in rows):.3f} |")
-    lines.append(f"| the rest: interpreter start and exit | {statistics.median(rest):.3f} | |")
+    lines.append(f"| the rest: interpreter start, this script's imports, exit | {statistics.median(rest):.3f} | |")
     return lines
 
 
