@@ -461,6 +461,8 @@ class DiffusionPlannerConfig:
     rho_factor: float = 2.4       # MMD: rho = 2.4 r
     window: int = 3               # MMD: constraint window, waypoints either side of the conflict
     high_level: str = "cbs"       # "cbs" or "ecbs" (focal search on the number of conflicts)
+    mmd_renoise: int = 3          # a replanned robot: its path noised 3 steps and denoised 3 (MMD's "x"
+                                  # variants, xCBS / xECBS); 0: sampled from scratch
     focal_weight: float = 1.5
     project_steps: int = 5        # SMD
     al_iterations: int = 100
@@ -475,7 +477,8 @@ class DiffusionPlannerConfig:
             raise ConfigError(f"high_level must be one of {', '.join(HIGH_LEVELS)}, got {self.high_level!r}")
         return _check(self, positive=("guide_lr", "max_guide_step", "rho_factor", "al_rho", "al_tol", "speed_limit"),
                       non_negative=("clearance_margin", "obstacle_weight", "smooth_weight", "robot_weight",
-                                    "constraint_weight", "guide_steps", "window", "project_steps", "al_inner"),
+                                    "constraint_weight", "guide_steps", "window", "project_steps", "al_inner",
+                                    "mmd_renoise"),
                       unit=("guide_fraction", "mmd_guide_fraction"),
                       at_least_one=("samples", "mmd_samples", "al_iterations", "focal_weight", "al_growth"))
 

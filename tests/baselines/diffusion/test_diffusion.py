@@ -184,10 +184,12 @@ def test_cbs_resolves_a_crossing_by_constraining_one_robot():
     a = np.stack([np.linspace(-0.5, 0.5, k), np.zeros(k)], -1)
     b = np.stack([np.zeros(k), np.linspace(-0.5, 0.5, k)], -1)
     root = np.stack([a, b], 1)
-    assert conflicts(root, 0.1)[0] == 1
+    count, (i, j, kc, p_i, p_j) = conflicts(root, 0.1)
+    assert count == 1 and (i, j) == (0, 1) and kc == 4                 # closest approach: both at the centre
+    assert np.allclose(p_i, 0.0) and np.allclose(p_j, 0.0)
     calls = []
 
-    def replan(requests):                                        # a low level that detours away from a constraint
+    def replan(requests, paths):                                 # a low level that detours away from a constraint
         out = []
         for robot, cons in requests:
             calls.append((robot, cons))
@@ -206,7 +208,7 @@ def test_cbs_resolves_a_crossing_by_constraining_one_robot():
 def test_cbs_gives_up_at_its_deadline():
     k = 9
     root = np.stack([np.stack([np.linspace(-0.5, 0.5, k), np.zeros(k)], -1)] * 2, 1)
-    node, _ = cbs(root, lambda reqs: [root[:, r] for r, _ in reqs], 0.1, 2, deadline=0.0)
+    node, _ = cbs(root, lambda reqs, paths: [root[:, r] for r, _ in reqs], 0.1, 2, deadline=0.0)
     assert node is None
 
 
@@ -231,3 +233,18 @@ def test_a_team_size_without_a_joint_model_is_a_recorded_failure(models):
     problem = Problem.from_goals(scene, [[-0.6, -0.6], [0.6, 0.6], [0.0, 0.6]], [[0.6, -0.6], [-0.6, 0.6], [0, -0.6]])
     plan = DMPlanner(checkpoints=models, time_budget=10).plan(problem)
     assert not plan.success and not plan.info["solved"] and "no 3-robot trajectory model" in plan.info["failure"]
+
+
+def test_best_per_robot_avoids_the_robots_chosen_before_and_the_walls(wall_scene):
+    lat = costs.clearance_lattice(make_scene([], (64, 64)))
+    k = torch.linspace(-0.6, 0.6, 16)
+    x = torch.zeros(3, 16, 2, 2)
+    x[:, :, 0, 0], x[:, :, 0, 1] = k, 0.0                     # robot 0: the same line in every sample
+    x[:, :, 1, 0] = -k                                        # robot 1: head-on, at three offsets
+    for b, y in enumerate((0.0, 0.3, 0.08)):
+        x[b, :, 1, 1] = y
+    team = costs.best_per_robot(x, lat, 0.05, 0.1)
+    assert torch.allclose(team[:, 1, 1], torch.full((16,), 0.3))    # the only offset that keeps d_safe
+    x[1, :, 1, 1] = 0.98                                     # that one now grazes the border all along:
+    team = costs.best_per_robot(x, lat, 0.05, 0.1)           # the fewest collisions: the 0.08 offset
+    assert torch.allclose(team[:, 1, 1], torch.full((16,), 0.08))

@@ -98,6 +98,21 @@ def best_sample(x: torch.Tensor, lattice, radius: float, d_safe: float) -> int:
     return int(torch.argmin(score))
 
 
+def best_per_robot(x: torch.Tensor, lattice, radius: float, d_safe: float) -> torch.Tensor:
+    """(K, N, 2) from independent per-robot samples x (B, K, N, 2): robot by robot, the sample with the
+    fewest collisions with the map and with the robots chosen before it, then the shortest."""
+    xd = densify(x)                                                     # (B, K', N, 2)
+    obstacle = (clearance_at(lattice, xd) < radius).sum(1)              # (B, N)
+    length = (x[:, 1:] - x[:, :-1]).norm(dim=-1).sum(1)                 # (B, N)
+    chosen: list[int] = []
+    for i in range(x.shape[2]):
+        bad = obstacle[:, i].clone()
+        for j, b in enumerate(chosen):
+            bad += ((xd[:, :, i] - xd[b, :, j]).norm(dim=-1) < d_safe).sum(1)
+        chosen.append(int(torch.argmin(bad.double() * 1e6 + length[:, i].double())))
+    return torch.stack([x[b, :, i] for i, b in enumerate(chosen)], dim=1)
+
+
 def guide(mean: torch.Tensor, cost, steps: int, lr: float, max_step: float) -> torch.Tensor:
     """`steps` gradient steps of cost (x -> (B,)) on mean (B, K, N, 2), each waypoint's step at most
     max_step long; the start and goal waypoints stay where they are."""

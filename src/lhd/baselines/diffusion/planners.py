@@ -108,7 +108,8 @@ def as_team(x: torch.Tensor, n: int, b: int) -> torch.Tensor:
 
 class MPDPlanner(DiffusionBaseline):
     """MPD: each robot from the single-robot model, guided in the last guide_fraction of the steps by
-    obstacle + smoothness costs and, across the team's b-th samples, an inter-robot distance cost."""
+    obstacle + smoothness costs and, across the team's b-th samples, an inter-robot distance cost; of
+    each robot's samples the best given the robots chosen before it (costs.best_per_robot)."""
     method = "mpd"
 
     def model_robots(self, n: int) -> int:
@@ -126,7 +127,8 @@ class MPDPlanner(DiffusionBaseline):
         guidance = Guidance(cost, guide_steps(schedule.steps, s.guide_fraction), s.guide_steps, s.guide_lr,
                             s.max_guide_step)
         x = sample(model, schedule, self.image(problem, model), ends, self.generator(rng), guidance)
-        return self.best(as_team(x, n, b), lattice)
+        robot = self.config.robot
+        return costs.best_per_robot(as_team(x, n, b), lattice, robot.radius, robot.safe_distance).numpy()
 
 
 class DMPlanner(DiffusionBaseline):
@@ -167,8 +169,10 @@ class MMDPlanner(DiffusionBaseline):
     def model_robots(self, n: int) -> int:
         return 1
 
-    def low_level(self, problem, goals, requests, rng) -> list[np.ndarray]:
-        """A path (K, 2) per (robot, constraints) request, all sampled in one batch of mmd_samples each."""
+    def low_level(self, problem, goals, requests, rng, paths: np.ndarray | None = None) -> list[np.ndarray]:
+        """A path (K, 2) per (robot, constraints) request, all sampled in one batch of mmd_samples each:
+        from scratch, or with the current paths (K, N, 2) given and mmd_renoise > 0, from each robot's
+        current path re-noised mmd_renoise steps."""
         s = self.settings
         model, schedule = self.model(1)
         lattice, (keep_o, _), b = self.lattice(problem.scene), self.keep, s.mmd_samples
@@ -184,7 +188,11 @@ class MMDPlanner(DiffusionBaseline):
             return total
         guidance = Guidance(cost, guide_steps(schedule.steps, s.mmd_guide_fraction), s.guide_steps, s.guide_lr,
                             s.max_guide_step)
-        x = sample(model, schedule, self.image(problem, model), ends, self.generator(rng), guidance)
+        init = None
+        if paths is not None and s.mmd_renoise > 0:
+            init = torch.from_numpy(paths[:, robots].transpose(1, 0, 2)[:, :, None]).float().repeat_interleave(b, 0)
+        x = sample(model, schedule, self.image(problem, model), ends, self.generator(rng), guidance,
+                   init=init, renoise=s.mmd_renoise)
         out = []
         for q, (_, constraints) in enumerate(requests):
             xs = x[q * b:(q + 1) * b]
@@ -198,8 +206,8 @@ class MMDPlanner(DiffusionBaseline):
     def solve(self, problem, goals, deadline, rng):
         s, n = self.settings, problem.num_robots
         root = np.stack(self.low_level(problem, goals, [(i, ()) for i in range(n)], rng), axis=1)
-        node, expanded = cbs(root, lambda reqs: self.low_level(problem, goals, reqs, rng), self.keep[1], s.window,
-                             deadline, s.focal_weight if s.high_level == "ecbs" else None)
+        node, expanded = cbs(root, lambda reqs, paths: self.low_level(problem, goals, reqs, rng, paths), self.keep[1],
+                             s.window, deadline, s.focal_weight if s.high_level == "ecbs" else None)
         if node is None:
             raise BaselineFailure(f"no conflict-free set of paths within the budget ({expanded} nodes expanded)")
         return node.paths

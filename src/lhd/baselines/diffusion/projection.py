@@ -7,8 +7,9 @@
           p(0), p(K-1) fixed                   (start and goal)
 
 Constraints are written g(p) <= 0. Outer iterations: the inner problem
-f(p) + 1/(2 rho) sum (max(0, lambda + rho g)^2 - lambda^2) is minimised by a few Adam steps,
-then lambda <- max(0, lambda + rho g), rho <- growth * rho, until max g <= tol.
+f(p) + 1/(2 rho) sum (max(0, lambda + rho g)^2 - lambda^2) is minimised by a few Adam steps (their
+size decaying by LR_DECAY per iteration), then lambda <- max(0, lambda + rho g), rho <- growth * rho,
+until max g <= tol. (SMD's code solves the inner problem with IPOPT.)
 """
 from __future__ import annotations
 
@@ -16,6 +17,8 @@ import torch
 import torch.nn.functional as F
 
 from lhd.baselines.diffusion.costs import clearance_at, densify, pair_distances
+
+LR_DECAY = 0.97      # per outer iteration
 
 
 def constraint_values(p: torch.Tensor, lattice, keep_obstacle: float, keep_robot: float,
@@ -38,7 +41,8 @@ def project(x: torch.Tensor, lattice, keep_obstacle: float, keep_robot: float, s
         lam = torch.zeros_like(constraint_values(x, lattice, keep_obstacle, keep_robot, speed))
     free = torch.ones_like(x)
     free[:, 0], free[:, -1] = 0.0, 0.0
-    for _ in range(iterations):
+    for it in range(iterations):
+        opt.param_groups[0]["lr"] = lr * LR_DECAY ** it        # Adam's steps shrink as the multipliers settle
         for _ in range(inner):
             g = constraint_values(p, lattice, keep_obstacle, keep_robot, speed)
             f = ((p - x) ** 2).flatten(1).sum(1) + ((p[:, 1:] - p[:, :-1]) ** 2).flatten(1).sum(1)

@@ -50,13 +50,19 @@ def denoise_step(model: TrajectoryUNet, schedule: DDPMSchedule, x: torch.Tensor,
 
 def sample(model: TrajectoryUNet, schedule: DDPMSchedule, image: np.ndarray, ends: torch.Tensor,
            generator: torch.Generator, guidance: Guidance | None = None,
-           project: Callable[[torch.Tensor], torch.Tensor] | None = None, project_below: int = 0) -> torch.Tensor:
-    """Waypoints (B, K, N, 2) for ends (B, N, 4) on one map image (H, W, 3) uint8."""
+           project: Callable[[torch.Tensor], torch.Tensor] | None = None, project_below: int = 0,
+           init: torch.Tensor | None = None, renoise: int = 0) -> torch.Tensor:
+    """Waypoints (B, K, N, 2) for ends (B, N, 4) on one map image (H, W, 3) uint8: from pure noise
+    through all steps, or (init (B, K, N, 2) and renoise r >= 1: MMD's "x" variants) from init noised
+    to step r - 1 through the last r steps."""
     b, n = ends.shape[:2]
     with torch.no_grad():
         context = model.condition(torch.from_numpy(np.ascontiguousarray(image))[None], ends)
+    first = schedule.steps if init is None else min(renoise, schedule.steps)
     x = torch.randn((b, model.cfg.horizon, n, 2), generator=generator)
-    for k in reversed(range(schedule.steps)):
+    if init is not None:
+        x = schedule.add_noise(init, x, torch.full((b,), first - 1, dtype=torch.long))
+    for k in reversed(range(first)):
         x = clamp_ends(x, ends)
         eps, mean = denoise_step(model, schedule, x, k, context)
         if guidance is not None and k < guidance.below:

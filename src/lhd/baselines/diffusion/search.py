@@ -2,10 +2,10 @@
 diffusion planner under soft constraints.
 
 A node holds every robot's path (K, 2) and the constraints that produced them. Its first conflict
-is the earliest densified time at which two robots are closer than d_safe; it branches into two
-children, each constraining one of the two robots away from the other's position at that time
-over +-window waypoints (costs.constraint_cost); only the constrained robot is replanned (both
-children in one batch). CBS expands the node of least total path length; ECBS expands, among the
+is the contact (two robots closer than d_safe on the densified paths) that starts first, taken at
+its closest approach; it branches into two children, each constraining one of the two robots away
+from the other's position there over +-window waypoints (costs.constraint_cost); only the
+constrained robot is replanned (both children in one batch). CBS expands the node of least total path length; ECBS expands, among the
 nodes within focal_weight of the least length, the one with the fewest conflicting pairs.
 """
 from __future__ import annotations
@@ -19,9 +19,9 @@ from typing import Callable
 import numpy as np
 import torch
 
-from lhd.baselines.diffusion.costs import pair_distances
+from lhd.baselines.diffusion.costs import densify, pair_distances
 
-DENSIFY = 4          # costs.densify's points per segment
+DENSIFY = 4          # costs.densify's points per segment (its default)
 
 
 @dataclass(frozen=True)
@@ -41,33 +41,42 @@ class Node:
 
 
 def conflicts(paths: np.ndarray, d_safe: float) -> tuple[int, tuple | None]:
-    """(number of conflicting robot pairs, the earliest conflict (i, j, k) or None) of paths (K, N, 2);
-    k is the waypoint at or before the densified conflict time."""
-    x = torch.from_numpy(paths)[None]
+    """(number of conflicting robot pairs, the earliest conflict or None) of paths (K, N, 2).
+
+    The earliest conflict is (i, j, k, p_i, p_j): the pair whose contact (closer than d_safe on the
+    densified paths) starts first, at the moment of its closest approach within that contact, as the
+    nearest waypoint k and the two robots' densified positions p_i, p_j there."""
     n = paths.shape[1]
     if n < 2:
         return 0, None
-    d = pair_distances(x)[0]                                # (K', P)
+    dense = densify(torch.from_numpy(paths)[None])[0]       # (K', N, 2)
+    d = pair_distances(torch.from_numpy(paths)[None])[0]    # (K', P)
     hit = d < d_safe
     pairs = hit.any(0)
     if not bool(pairs.any()):
         return 0, None
     i, j = torch.triu_indices(n, n, 1)
-    times = torch.where(hit.any(1))[0]
-    t = int(times[0])
-    p = int(torch.where(hit[t])[0][0])
-    return int(pairs.sum()), (int(i[p]), int(j[p]), min(t // DENSIFY, len(paths) - 1))
+    t0 = int(torch.where(hit.any(1))[0][0])
+    p = int(torch.where(hit[t0])[0][0])
+    t1 = t0
+    while t1 + 1 < len(d) and bool(hit[t1 + 1, p]):
+        t1 += 1
+    t = t0 + int(torch.argmin(d[t0:t1 + 1, p]))
+    a, b = int(i[p]), int(j[p])
+    k = min(int(round(t / DENSIFY)), len(paths) - 1)
+    return int(pairs.sum()), (a, b, k, dense[t, a].numpy().copy(), dense[t, b].numpy().copy())
 
 
 def length(paths: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(paths, axis=0), axis=-1).sum())
 
 
-def cbs(root_paths: np.ndarray, replan: Callable[[list[tuple[int, tuple[Constraint, ...]]]], list[np.ndarray]],
+def cbs(root_paths: np.ndarray, replan: Callable[[list, np.ndarray], list[np.ndarray]],
         d_safe: float, window: int, deadline: float, focal_weight: float | None = None) -> tuple[Node | None, int]:
     """(the first conflict-free node or None when the deadline passes, nodes expanded).
 
-    replan([(robot, its constraints), ...]) -> that robot's new path (K, 2) for each request.
+    replan([(robot, its constraints), ...], the parent's paths (K, N, 2)) -> that robot's new path
+    (K, 2) for each request.
     focal_weight None: CBS; else ECBS's focal rule (module docstring)."""
     tie = itertools.count()
 
@@ -84,11 +93,11 @@ def cbs(root_paths: np.ndarray, replan: Callable[[list[tuple[int, tuple[Constrai
         if first is None:
             return node, expanded
         expanded += 1
-        i, j, k = first
+        i, j, k, p_i, p_j = first
         k0, k1 = max(k - window, 1), min(k + window, len(node.paths) - 2)
-        new = [Constraint(a, tuple(map(float, node.paths[k, b])), k0, k1) for a, b in ((i, j), (j, i))]
+        new = [Constraint(a, (float(q[0]), float(q[1])), k0, k1) for a, q in ((i, p_j), (j, p_i))]
         requests = [(c.robot, tuple(x for x in node.constraints if x.robot == c.robot) + (c,)) for c in new]
-        for c, path in zip(new, replan(requests)):
+        for c, path in zip(new, replan(requests, node.paths)):
             paths = node.paths.copy()
             paths[:, c.robot] = path
             child = make(paths, node.constraints + (c,))
