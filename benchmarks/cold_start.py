@@ -78,7 +78,7 @@ def measure(runs: int, tmp: Path, baseline: str | None) -> dict[str, list[tuple[
 def table(rows: dict, runs: int, loads: tuple[float, float]) -> list[str]:
     lines = [f"Cold start, {runs} fresh processes each ({os.cpu_count()} CPU cores, 1-minute load average "
              f"{loads[0]:.1f} at the start, {loads[1]:.1f} at the end; target: <= 3 s for the cached demo). "
-             f"Command: `python benchmarks/cold_start.py{' --baseline SRC' if len(rows) > 3 else ''}`.", "",
+             f"Command: `python benchmarks/cold_start.py{''.join(' ' + a for a in sys.argv[1:])}`.", "",
              "| run | median s to exit (plan.json, .png, .gif written) | min | max | median s to plan.json | "
              "median CPU s | runs to exit (s) |", "|---|---|---|---|---|---|---|"]
     for name, rs in rows.items():

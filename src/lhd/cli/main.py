@@ -581,11 +581,11 @@ def command_settings(command: str) -> None:
     Inference commands: OpenMP threads that sleep instead of spinning while they wait (on a machine
     whose cores are busy, spinning threads made the network's first pass 1-2.4 s instead of
     0.12-0.19 s). One-shot commands (plan, demo, fields) also: one OpenBLAS thread (numpy's and
-    scipy's thread pools cost 0.1-0.3 s of wall time at import on this 2-core machine under load, and
-    made the oracle's dense sweeps of a 256-cell shelf 16.2 s instead of 9.0 s), and no cyclic
-    collection (importing torch, scipy and matplotlib makes some 220,000 long-lived objects, and the
-    collector's passes over them took 0.2-0.3 s of the demo; a process that exits after one plan
-    frees its garbage at exit). docs/benchmarks.md, Cold start."""
+    scipy's thread pools cost 0.2 s of wall time at import on this 2-core machine under load, and
+    made the oracle's fields of a 256-cell shelf 14-15 s instead of 7-8.5 s; the results are the
+    same), and no cyclic collection (importing torch, scipy and matplotlib makes some 220,000
+    long-lived objects, and the collector's passes over them took 0.2-0.3 s; a process that exits
+    after one plan frees its garbage at exit). docs/benchmarks.md, Cold start."""
     import gc
     if command in INFERENCE_COMMANDS:
         os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
@@ -629,8 +629,8 @@ def main(argv: list[str] | None = None) -> int:
 def _exit_without_teardown(code: int) -> None:
     """Exit with `code` as the interpreter does, less its teardown: stdout and stderr flushed, the
     atexit handlers run (logging, weakref finalizers such as temporary directories, torch's), then
-    os._exit. Freeing the modules and objects of torch, scipy and matplotlib one by one took 0.15 s
-    of the demo here (benchmarks/cold_start.py); the operating system frees the memory at once."""
+    os._exit. Freeing the modules and objects of torch, scipy and matplotlib one by one took 0.1 s
+    here (docs/benchmarks.md, Cold start); the operating system frees the memory at once."""
     import atexit
     for stream in (sys.stdout, sys.stderr):
         try:
@@ -644,7 +644,8 @@ def _exit_without_teardown(code: int) -> None:
 def run() -> None:
     """The `lhd` console script: main(), then exit without the collector walking every object torch
     and matplotlib made (gc.freeze: the interpreter's teardown took 0.5-0.7 s of a 4 s plan here)
-    and, when no other thread is left to wait for (lhd app's server threads), without the teardown."""
+    and, when no other thread is left to wait for (lhd app's server threads), without the rest of
+    the teardown."""
     code = main()
     import gc
     import threading
