@@ -9,6 +9,7 @@ failed plans to --figures for inspection.
 
     python benchmarks/diffusion_baselines.py                         # 50 cases per setting
     python benchmarks/diffusion_baselines.py --cases 10 --methods mpd,mmd
+    python benchmarks/diffusion_baselines.py --methods smd --robots 1      # single robots only
 """
 from __future__ import annotations
 
@@ -85,11 +86,12 @@ def main() -> None:
     ap.add_argument("--cases", type=int, default=50)
     ap.add_argument("--cutoff", type=float, default=60.0, help="seconds per case (MMD's protocol: 60)")
     ap.add_argument("--checkpoints", default=None, help="model folder (default: the shipped models)")
+    ap.add_argument("--robots", type=int, nargs="+", default=None, help="only the settings of these team sizes")
     ap.add_argument("--out", default="benchmarks/results/diffusion_baselines.jsonl")
     ap.add_argument("--figures", default="benchmarks/results/diffusion_baselines")
     args = ap.parse_args()
     methods = [f"{m.strip()}-true" for m in args.methods.split(",") if m.strip()]
-    settings = list(SETTINGS)
+    settings = [st for st in SETTINGS if args.robots is None or st[1] in args.robots]
     results = Results(Path(args.out))
     run(methods, settings, args.cases, args.cutoff, results, Path(args.figures) if args.figures else None,
         args.checkpoints)

@@ -180,10 +180,11 @@ class MMDPlanner(DiffusionBaseline):
         ends = self.ends(problem, goals)[robots][:, None].repeat_interleave(b, 0)
         rho = s.rho_factor * self.config.robot.radius
 
+        soft = [[(c.point, c.first, c.last) for c in constraints] for _, constraints in requests]
+
         def cost(x):
             total = single_cost(x, lattice, keep_o, s).sum()
-            for q, (_, constraints) in enumerate(requests):
-                cs = [(c.point, c.first, c.last) for c in constraints]
+            for q, cs in enumerate(soft):
                 total = total + s.constraint_weight * costs.constraint_cost(x[q * b:(q + 1) * b], cs, rho).sum()
             return total
         guidance = Guidance(cost, guide_steps(schedule.steps, s.mmd_guide_fraction), s.guide_steps, s.guide_lr,
@@ -194,9 +195,8 @@ class MMDPlanner(DiffusionBaseline):
         x = sample(model, schedule, self.image(problem, model), ends, self.generator(rng), guidance,
                    init=init, renoise=s.mmd_renoise)
         out = []
-        for q, (_, constraints) in enumerate(requests):
+        for q, cs in enumerate(soft):
             xs = x[q * b:(q + 1) * b]
-            cs = [(c.point, c.first, c.last) for c in constraints]
             hits = (costs.constraint_cost(xs, cs, rho) > 0).double() if cs else 0.0
             score = (costs.violations(xs, lattice, self.config.robot.radius, 1.0).double() + hits) * 1e6 \
                 + costs.path_length(xs).double()
