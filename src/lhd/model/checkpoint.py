@@ -116,18 +116,24 @@ def load_weights_into(model: torch.nn.Module, directory: str | Path) -> None:
     model.load_state_dict(state)
 
 
-def load_checkpoint(directory: str | Path, device: str = "cpu") -> Checkpoint:
-    """Model (eval mode), config and step of a checkpoint; CheckpointError names what is wrong."""
+def load_model(directory: str | Path, fmt: str, config_cls, build, device: str = "cpu"):
+    """(model in eval mode, its validated config, config.json) of a checkpoint of format `fmt`
+    whose config is a `config_cls` and whose model is build(config.model)."""
     d = Path(directory)
-    meta = read_config(d)
+    meta = read_config(d, fmt)
     try:
-        cfg = TrainConfig.from_dict(meta["train"]).validate()
+        cfg = config_cls.from_dict(meta["train"]).validate()
     except (KeyError, ConfigError) as e:
         raise CheckpointError(f"checkpoint config {d / CONFIG} is invalid: {e}") from None
-    model = ScoreNet(cfg.model)
+    model = build(cfg.model)
     load_weights_into(model, d)
-    model.to(device).eval()
-    return Checkpoint(model, cfg, int(meta.get("step", 0)), dict(meta.get("metrics", {})), d)
+    return model.to(device).eval(), cfg, meta
+
+
+def load_checkpoint(directory: str | Path, device: str = "cpu") -> Checkpoint:
+    """Model (eval mode), config and step of a checkpoint; CheckpointError names what is wrong."""
+    model, cfg, meta = load_model(directory, CHECKPOINT_FORMAT, TrainConfig, ScoreNet, device)
+    return Checkpoint(model, cfg, int(meta.get("step", 0)), dict(meta.get("metrics", {})), Path(directory))
 
 
 def load_optimizer_state(directory: str | Path, optimizer: torch.optim.Optimizer) -> None:

@@ -21,8 +21,8 @@ from lhd.baselines.diffusion.data import load
 from lhd.baselines.diffusion.model import TrajectoryUNet
 from lhd.baselines.diffusion.schedule import DDPMSchedule
 from lhd.config import TrajectoryTrainConfig
-from lhd.model.checkpoint import (CheckpointError, load_optimizer_state, load_weights_into, read_config,
-                                  save_checkpoint)
+from lhd.model.checkpoint import (CheckpointError, load_model, load_optimizer_state, load_weights_into,
+                                  read_config, save_checkpoint)
 from lhd.training.loop import learning_rate
 
 CHECKPOINT_FORMAT = "lhd-trajectory-checkpoint/1"
@@ -69,15 +69,7 @@ def loss(model: TrajectoryUNet, schedule: DDPMSchedule, b: dict, gen: torch.Gene
 
 def load_trajectory_model(directory: str | Path, device: str = "cpu") -> tuple[TrajectoryUNet, TrajectoryTrainConfig, dict]:
     """(model in eval mode, its config, its config.json) of a trajectory checkpoint."""
-    from lhd.config import ConfigError
-    meta = read_config(directory, CHECKPOINT_FORMAT)
-    try:
-        cfg = TrajectoryTrainConfig.from_dict(meta["train"]).validate()
-    except (KeyError, ConfigError) as e:
-        raise CheckpointError(f"trajectory checkpoint {directory} has an invalid config: {e}") from None
-    model = TrajectoryUNet(cfg.model)
-    load_weights_into(model, directory)
-    return model.to(device).eval(), cfg, meta
+    return load_model(directory, CHECKPOINT_FORMAT, TrajectoryTrainConfig, TrajectoryUNet, device)
 
 
 def _split(data: dict, cfg: TrajectoryTrainConfig) -> tuple[np.ndarray, np.ndarray]:
