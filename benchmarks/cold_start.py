@@ -12,7 +12,7 @@ table: where the cached demo's time goes, phase by phase (wall and CPU seconds),
 that run the steps of `lhd demo` (lhd.cli.main.cmd_demo) one by one under the settings of `lhd demo`
 (lhd.cli.main.command_settings). Prints markdown tables and writes them to docs/benchmarks/cold_start.md.
 
-    python benchmarks/cold_start.py [--runs 5] [--baseline /tmp/old/src] [--phases]
+    python benchmarks/cold_start.py [--runs 5] [--baseline OLD/src] [--phases]
 """
 from __future__ import annotations
 
