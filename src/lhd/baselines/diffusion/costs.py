@@ -53,9 +53,10 @@ def smoothness_cost(x: torch.Tensor) -> torch.Tensor:
     return ((x[:, 2:] - 2 * x[:, 1:-1] + x[:, :-2]) ** 2).flatten(1).sum(1)
 
 
-def pair_distances(x: torch.Tensor) -> torch.Tensor:
-    """(B, K', P) distances of the P = N(N-1)/2 robot pairs at the densified waypoints."""
-    xd = densify(x)
+def pair_distances(x: torch.Tensor, dense: bool = False) -> torch.Tensor:
+    """(B, K', P) distances of the P = N(N-1)/2 robot pairs at the densified waypoints (x already
+    densified when `dense`)."""
+    xd = x if dense else densify(x)
     i, j = torch.triu_indices(x.shape[2], x.shape[2], 1)
     return (xd[:, :, i] - xd[:, :, j]).norm(dim=-1)
 
@@ -80,9 +81,10 @@ def constraint_cost(x: torch.Tensor, constraints, rho: float) -> torch.Tensor:
 def violations(x: torch.Tensor, lattice, radius: float, d_safe: float) -> torch.Tensor:
     """(B,) the sample's collisions as its planner sees them: densified points closer than `radius`
     to an obstacle plus pair-points closer than d_safe."""
-    bad = (clearance_at(lattice, densify(x)) < radius).flatten(1).sum(1)
+    xd = densify(x)
+    bad = (clearance_at(lattice, xd) < radius).flatten(1).sum(1)
     if x.shape[2] > 1:
-        bad = bad + (pair_distances(x) < d_safe).flatten(1).sum(1)
+        bad = bad + (pair_distances(xd, dense=True) < d_safe).flatten(1).sum(1)
     return bad
 
 

@@ -24,10 +24,11 @@ LR_DECAY = 0.97      # per outer iteration
 def constraint_values(p: torch.Tensor, lattice, keep_obstacle: float, keep_robot: float,
                       speed: float) -> torch.Tensor:
     """(B, M) every constraint g <= 0 of each sample p (B, K, N, 2), flattened."""
-    parts = [(keep_obstacle - clearance_at(lattice, densify(p))).flatten(1),
+    pd = densify(p)
+    parts = [(keep_obstacle - clearance_at(lattice, pd)).flatten(1),
              ((p[:, 1:] - p[:, :-1]).norm(dim=-1) - speed).flatten(1)]
     if p.shape[2] > 1:
-        parts.append((keep_robot - pair_distances(p)).flatten(1))
+        parts.append((keep_robot - pair_distances(pd, dense=True)).flatten(1))
     return torch.cat(parts, dim=1)
 
 

@@ -38,6 +38,7 @@ class Node:
     constraints: tuple[Constraint, ...]
     cost: float                             # summed path length (units)
     conflicts: int                          # robot pairs that conflict somewhere
+    first: tuple | None                     # its earliest conflict (conflicts()), None when conflict-free
 
 
 def conflicts(paths: np.ndarray, d_safe: float) -> tuple[int, tuple | None]:
@@ -49,8 +50,9 @@ def conflicts(paths: np.ndarray, d_safe: float) -> tuple[int, tuple | None]:
     n = paths.shape[1]
     if n < 2:
         return 0, None
-    dense = densify(torch.from_numpy(paths)[None])[0]       # (K', N, 2)
-    d = pair_distances(torch.from_numpy(paths)[None])[0]    # (K', P)
+    dense = densify(torch.from_numpy(paths)[None])          # (1, K', N, 2)
+    d = pair_distances(dense, dense=True)[0]                # (K', P)
+    dense = dense[0]
     hit = d < d_safe
     pairs = hit.any(0)
     if not bool(pairs.any()):
@@ -81,19 +83,17 @@ def cbs(root_paths: np.ndarray, replan: Callable[[list, np.ndarray], list[np.nda
     tie = itertools.count()
 
     def make(paths, constraints):
-        c, _ = conflicts(paths, d_safe)
-        return Node(paths, constraints, length(paths), c)
+        return Node(paths, constraints, length(paths), *conflicts(paths, d_safe))
 
     root = make(root_paths, ())
     open_list = [(root.cost, root.conflicts, next(tie), root)]
     expanded = 0
     while open_list and time.perf_counter() < deadline:
         node = _pop(open_list, focal_weight)
-        _, first = conflicts(node.paths, d_safe)
-        if first is None:
+        if node.first is None:
             return node, expanded
         expanded += 1
-        i, j, k, p_i, p_j = first
+        i, j, k, p_i, p_j = node.first
         k0, k1 = max(k - window, 1), min(k + window, len(node.paths) - 2)
         new = [Constraint(a, (float(q[0]), float(q[1])), k0, k1) for a, q in ((i, p_j), (j, p_i))]
         requests = [(c.robot, tuple(x for x in node.constraints if x.robot == c.robot) + (c,)) for c in new]

@@ -79,7 +79,7 @@ def _split(data: dict, cfg: TrajectoryTrainConfig) -> tuple[np.ndarray, np.ndarr
     return np.flatnonzero(~val), np.flatnonzero(val)
 
 
-def validation_loss(model, schedule, data, index, cfg) -> float:
+def validation_loss(model, schedule, data, index) -> float:
     if not len(index):
         return float("nan")
     gen, rng = torch.Generator().manual_seed(1234), np.random.default_rng(1234)
@@ -136,7 +136,7 @@ def train(cfg: TrajectoryTrainConfig, data_dir: str | Path, out_dir: str | Path,
                 rate = (step - last[1]) / max(now - last[0], 1e-9)
                 last = (now, step)
                 metrics = {"step": step, "loss": value.item(),
-                           "val_loss": validation_loss(model, schedule, data, val_idx, cfg)}
+                           "val_loss": validation_loss(model, schedule, data, val_idx)}
                 log(f"baselines train: step {step}/{cfg.steps} loss {metrics['loss']:.4f} val {metrics['val_loss']:.4f} "
                     f"{rate:.1f} it/s ETA {(cfg.steps - step) / max(rate, 1e-9) / 60:.1f} min", file=sys.stderr)
                 out.mkdir(parents=True, exist_ok=True)
