@@ -177,9 +177,11 @@ class CoordinationConfig:
     restarts: int = 40            # orderings tried (a robot that found no path goes first next time)
     budget_s: float = 5.0         # wall-time budget of the search (s); then the best ordering found is kept
     max_expansions: int = 10000   # space-time A* states expanded per robot before it gives up
+    start_penalty: float = 4.0     # cells of path: a move onto the start of a robot planned later costs this much more
+    final_expansions: int = 100000  # a robot still without a plan after the orderings: one deeper search, last
     horizon: float = 4.0          # a robot's plan may take at most horizon x (its path + N) steps
     slack: float = 1.02           # robots are kept slack * d_safe apart, and slack * r from obstacles
-    slot_depth_weight: float = 1.0  # a shared object's slot d off an instance's centre costs this x d of path
+    slot_depth_weight: float = 20.0  # a shared object's slot d off an instance's centre costs this x d of path
                                     # (10, spreading robots over instances first: Table III at 30, 0.58 vs 0.63)
     wall_band: float = 0.05       # estimated obstacles: moves within this of their edge cost up to 2x (units)
     estimated_margin: float = 0.0156  # obstacles seen in the image (learned) are kept this much further (units:
@@ -193,7 +195,7 @@ class CoordinationConfig:
             raise ConfigError(f"coordination must be one of {', '.join(COORDINATION_METHODS)}, got {self.method!r}")
         _check(self, positive=("cell", "budget_s", "horizon"), non_negative=("field_weight", "wait_cost", "restarts",
                                                                           "estimated_margin", "wall_band",
-                                                                          "slot_depth_weight"),
+                                                                          "slot_depth_weight", "final_expansions", "start_penalty"),
                at_least_one=("max_expansions",))
         if self.ordering not in ("in-the-way", "longest"):
             raise ConfigError(f"ordering must be in-the-way or longest, got {self.ordering!r}")
@@ -361,6 +363,7 @@ class TrajectoryModelConfig:
     embed_dim: int = 64           # sinusoidal step embedding width
     cond_dim: int = 128           # width of the condition (step + map + ends) fed to every block
     resolution: int = 64          # map image side (pixels)
+    local_features: int = 0       # F map features read at each robot's waypoints (0: the global code only)
     steps: int = 25               # diffusion steps K
     beta_start: float = 1e-4      # exponential schedule: beta_k geometric from beta_start to beta_end
     beta_end: float = 1.0         # (clipped at 0.999 so that every step stays invertible)
@@ -375,7 +378,8 @@ class TrajectoryModelConfig:
             raise ConfigError(f"resolution must be a multiple of 16, got {self.resolution}")
         if not 0 < self.beta_start < self.beta_end <= 1:
             raise ConfigError(f"need 0 < beta_start < beta_end <= 1, got {self.beta_start}, {self.beta_end}")
-        return _check(self, at_least_one=("robots", "horizon", "embed_dim", "cond_dim", "steps"))
+        return _check(self, non_negative=("local_features",),
+                      at_least_one=("robots", "horizon", "embed_dim", "cond_dim", "steps"))
 
 
 @dataclass(frozen=True)

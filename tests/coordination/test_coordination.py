@@ -92,6 +92,19 @@ def test_a_robot_waits_or_steps_aside_for_a_planned_one_crossing_its_way():
     assert len(path) > 14                                  # longer than the straight 0.8 / 0.0625 cells: it gave way
 
 
+def test_a_path_goes_round_the_start_of_a_robot_planned_later_when_that_is_cheap():
+    empty = make_scene([], (64, 64), ())
+    grid = coordination_grid((32, 32), empty.exact_clearance, 0.05)
+    res = Reservations(grid, 0.102, float(grid.lengths.max()))
+    start, goal, later = np.array([-0.5, 0.0]), np.array([0.5, 0.0]), np.array([0.0, 0.0])
+    h = navigation_potential(move_prices(grid, np.zeros((len(grid.centres), 2)), 0.0), grid.cell_of(goal[None]))
+    straight, _ = space_time_astar(grid, res, start, goal, h, 0.5 * grid.cell, 200, 20000)
+    assert np.linalg.norm(straight - later, axis=1).min() < 0.05             # without the penalty: straight over it
+    penalty = np.where(np.linalg.norm(grid.centres - later, axis=1) < 0.102, 4 * grid.cell, 0.0)
+    around, _ = space_time_astar(grid, res, start, goal, h, 0.5 * grid.cell, 200, 20000, penalty=penalty)
+    assert np.allclose(around[-1], goal) and np.linalg.norm(around - later, axis=1).min() >= 0.102 - 1e-9
+
+
 def test_slots_are_d_safe_apart_within_the_packing_radius_and_off_obstacles():
     grid = coordination_grid((32, 32), WALL.exact_clearance, 0.051)
     centre = np.array([0.2, 0.0])                          # beside the wall: part of the lattice is blocked

@@ -25,11 +25,12 @@ from scipy.sparse.csgraph import dijkstra
 
 from lhd.coordination.grid import MOVES, WAIT, CoordinationGrid
 from lhd.fields import ScoreFields
-from lhd.geometry.grid import cell_size, grid_to_world
+from lhd.geometry.grid import cell_size, grid_to_world, world_to_grid
 from lhd.geometry.readout import bilinear
 
 SILENT = 1e-9           # |s| below this (units^-1): the field gives no direction there
 NEAR_REGION = 1         # field cells: how near the grounding head's goal map a minimum of the field may lie
+SMALL_REGION = 16       # field cells: a goal region this small may miss its object by NEAR_REGION cells
 
 
 def field_directions(score0: np.ndarray, grid: CoordinationGrid) -> np.ndarray:
@@ -81,9 +82,15 @@ def field_sinks(fields: ScoreFields, k: int, exact: bool, tol: float, descent_st
     goal positions, the oracle): the heat's sources. Learned: the field's sinks. Candidates are the
     cells of least smallest-level |sigma s| on each region of the grounding head's goal map, and the
     field's local minima off the obstacles within NEAR_REGION cells of that map (its region of an
-    instance may be too small or shifted; far from it a minimum is not the instruction's object); each is refined by a noise-free descent (descend) and kept where the field vanishes
-    there (sigma_min^2 |s| < tol units: a robot comes to rest) and flows in from every side (a sink,
-    not a saddle in a door); sinks within a cell of each other are one."""
+    instance may be too small or shifted; far from it a minimum is not the instruction's object);
+    each is refined by a noise-free descent (descend) and kept where the field vanishes there
+    (sigma_min^2 |s| < tol units: a robot comes to rest), flows in from every side (a sink, not a
+    saddle in a door) and lies on the goal map, or within NEAR_REGION cells of one of its regions
+    smaller than SMALL_REGION cells (a region that small may be off its object by a cell). A sink
+    just off a larger region is dropped: next to an object of another instruction the field can run
+    out of the region into that object's well, a mix-up the goal map does not make (Table III's
+    crowded scenes). Sinks within a cell of each other are one. Where no region keeps a sink, the
+    regions' centroids are the goals (region_centres)."""
     if exact:
         return np.asarray(fields.sources[k], dtype=float).reshape(-1, 2)
     s0 = fields.score[0, k]                                              # (H, W, 2)
@@ -91,25 +98,50 @@ def field_sinks(fields: ScoreFields, k: int, exact: bool, tol: float, descent_st
     if fields.obstacles is not None:
         strength = np.where(fields.obstacles, np.inf, strength)
     minima = (strength == ndimage.minimum_filter(strength, size=3)) & np.isfinite(strength)
+    regions, count, allowed = None, 0, None
     if fields.goal_regions is not None:           # a minimum counts near the grounding map only
-        minima &= ndimage.binary_dilation(fields.goal_regions[k], iterations=NEAR_REGION)
+        own = fields.goal_regions[k]
+        minima &= ndimage.binary_dilation(own, iterations=NEAR_REGION)
+        regions, count = ndimage.label(own)
+        sizes = np.bincount(regions.ravel(), minlength=count + 1)
+        small = (sizes < SMALL_REGION)[regions] & own
+        allowed = own | ndimage.binary_dilation(small, iterations=NEAR_REGION)
     cells = [np.argwhere(minima)]
-    if fields.goal_regions is not None:
-        regions, count = ndimage.label(fields.goal_regions[k])
-        for label in range(1, count + 1):
-            inside = np.where(regions == label, strength, np.inf)
-            if np.isfinite(inside).any():
-                cells.append(np.array([np.unravel_index(np.argmin(inside), inside.shape)]))
+    for label in range(1, count + 1):
+        inside = np.where(regions == label, strength, np.inf)
+        if np.isfinite(inside).any():
+            cells.append(np.array([np.unravel_index(np.argmin(inside), inside.shape)]))
     cell = cell_size(fields.shape)[0]
     starts = grid_to_world(np.concatenate(cells).astype(float), strength.shape)
-    if not len(starts):
-        return np.zeros((0, 2))
-    x = descend(fields, k, starts, descent_steps)
     points: list[np.ndarray] = []
-    for p, ok in zip(x, is_sink(fields, k, x, tol, cell)):
-        if ok and all(np.linalg.norm(p - q) > cell for q in points):
-            points.append(p)
+    if len(starts):
+        x = descend(fields, k, starts, descent_steps)
+        keep = is_sink(fields, k, x, tol, cell)
+        if allowed is not None:
+            keep &= allowed[cell_index(x, allowed.shape)]
+        for p in x[keep]:
+            if all(np.linalg.norm(p - q) > cell for q in points):
+                points.append(p)
+    if not points and count:
+        points = region_centres(regions, count, strength)
     return np.array(points).reshape(-1, 2)
+
+
+def cell_index(x: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of the cells holding points x (m, 2), clipped to the grid."""
+    rc = np.rint(world_to_grid(x, shape)).astype(int)
+    return np.clip(rc[:, 0], 0, shape[0] - 1), np.clip(rc[:, 1], 0, shape[1] - 1)
+
+
+def region_centres(regions: np.ndarray, count: int, strength: np.ndarray) -> list[np.ndarray]:
+    """The centroids (2,) of the labelled regions 1..count of `regions` (H, W) whose cell is off the
+    obstacles (finite `strength`)."""
+    out = []
+    for label in range(1, count + 1):
+        centre = grid_to_world(np.array([ndimage.center_of_mass(regions == label)]), regions.shape)
+        if np.isfinite(strength[cell_index(centre, regions.shape)]).all():
+            out.append(centre[0])
+    return out
 
 
 def is_sink(fields: ScoreFields, k: int, x: np.ndarray, tol: float, cell: float) -> np.ndarray:

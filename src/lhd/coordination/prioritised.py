@@ -202,20 +202,47 @@ class TeamSearch:
         for i in standing:
             paths[i] = self.starts[i][None]
             res.add(paths[i])
-        for i in order:
-            length = goals.cost_to_go[i, self.start_cells[i]]
-            steps = (length if np.isfinite(length) else 0.0) / grid.cell + len(self.starts)
-            t_max = int(cfg.horizon * steps) + 20
-            path, used = space_time_astar(grid, res, self.starts[i], goals.points[i], goals.cost_to_go[i],
-                                          cfg.wait_cost * grid.cell, t_max, min(cfg.max_expansions, effort * t_max),
-                                          cfg.heuristic_weight)
-            self.expansions += used
+        for pos, i in enumerate(order):
+            later = np.array([self.starts[j] for j in order[pos + 1:]]).reshape(-1, 2)
+            penalty = None
+            if cfg.start_penalty and len(later):
+                near = np.linalg.norm(grid.centres[:, None] - later[None], axis=-1).min(axis=1) < self.d_hard
+                penalty = np.where(near, cfg.start_penalty * grid.cell, 0.0)
+            path = self.plan_one(res, i, lambda t_max: min(cfg.max_expansions, effort * t_max), penalty)
             if path is None:
                 failed.append(i)
                 path = self.starts[i][None]
             res.add(path)
             paths[i] = path
         return paths, failed
+
+    def plan_one(self, res: Reservations, i: int, budget, penalty=None) -> np.ndarray | None:
+        """Robot i's path among the reservations, or None; budget(t_max) -> the expansions allowed."""
+        cfg, grid, goals = self.cfg, self.grid, self.goals
+        length = goals.cost_to_go[i, self.start_cells[i]]
+        steps = (length if np.isfinite(length) else 0.0) / grid.cell + len(self.starts)
+        t_max = int(cfg.horizon * steps) + 20
+        path, used = space_time_astar(grid, res, self.starts[i], goals.points[i], goals.cost_to_go[i],
+                                      cfg.wait_cost * grid.cell, t_max, budget(t_max), cfg.heuristic_weight, penalty)
+        self.expansions += used
+        return path
+
+    def finish(self, paths: dict, failed: list[int]) -> tuple[dict, list[int]]:
+        """The robots an ordering left without a plan, planned after every other robot's path (as that
+        ordering placed them) with a deeper search (cfg.final_expansions each): (paths, still without)."""
+        res = Reservations(self.grid, self.d_hard, self.delta)
+        for i, path in paths.items():
+            if i not in failed:
+                res.add(path)
+        still = []
+        for i in failed:
+            path = self.plan_one(res, i, lambda t_max: self.cfg.final_expansions)
+            if path is None:
+                still.append(i)
+                continue
+            res.add(path)
+            paths[i] = path
+        return paths, still
 
 
 def search_orderings(search: TeamSearch, orders: list[list[int]],
@@ -255,6 +282,8 @@ def prioritised_plan(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarr
         blocking = in_the_way(grid, goals, starts, search.start_cells, search.d_hard)
         orders = [first_ordering(goals, search.start_cells, groups, blocking), longest]
     order, failed, paths, tried = search_orderings(search, orders, rng)
+    if failed and cfg.final_expansions:
+        paths, failed = search.finish(paths, failed)
     standing: list[int] = []
     while failed:        # robots without a plan stand at their starts, and every other robot must know it (a
                          # quicker search now: the budget is spent, and a robot that needs long gives up)

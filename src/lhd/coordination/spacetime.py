@@ -102,14 +102,16 @@ class Reservations:
 
 def space_time_astar(grid: CoordinationGrid, res: Reservations, start: np.ndarray, goal: np.ndarray,
                      cost_to_go: np.ndarray, wait_cost: float, t_max: int, max_expansions: int,
-                     heuristic_weight: float = 1.0) -> tuple[np.ndarray | None, int]:
+                     heuristic_weight: float = 1.0, penalty: np.ndarray | None = None) -> tuple[np.ndarray | None, int]:
     """(positions (T, 2) from the start point at step 0 to the goal point, or None; states expanded).
 
     Nodes are (cell, step); the start point and the goal point are nodes of their own, joined to their
     nearest free cell and its neighbours (a robot parked beside a goal may cover the goal's cell centre
     and leave the goal itself free). A move costs its length, a wait `wait_cost` units; the heuristic is the
     robot's cost-to-go (n,) (units, inf where the goal cannot be reached), times heuristic_weight (> 1:
-    weighted A*, greedier: a robot held up by another tries fewer waits and detours before it goes on)."""
+    weighted A*, greedier: a robot held up by another tries fewer waits and detours before it goes on).
+    penalty (n,) units, optional: added to every move into a cell (the starts of robots planned later:
+    a path through one may trap that robot where it stands)."""
     start_cell, goal_cell = (int(c) for c in grid.cell_of(np.stack([start, goal])))
     if not np.isfinite(cost_to_go[start_cell]) or not res.stay_ok(goal, res.horizon - 1):
         return None, 0                          # no way to the goal, or a planned robot ends on it
@@ -151,7 +153,7 @@ def space_time_astar(grid: CoordinationGrid, res: Reservations, start: np.ndarra
             free = res.moves_ok(pos(cell), np.array([pos(to) for to, _ in check]), t)
             ok += [m for m, f in zip(check, free) if f and (m[0] != GOAL or res.stay_ok(goal, t + 1))]
         for to, cost in ok:
-            g_new = g + cost
+            g_new = g + cost + (penalty[to] if penalty is not None and to >= 0 and to != cell else 0.0)
             key = (to, t + 1)
             if g_new >= best.get(key, np.inf):
                 continue

@@ -1,0 +1,43 @@
+"""Goals of the learned field: its sinks on the grounding head's regions (field_sinks)."""
+import numpy as np
+
+from lhd.coordination.potential import field_sinks
+from lhd.fields import ScoreFields
+from lhd.geometry.grid import cell_centres, cell_size
+
+SHAPE = (64, 64)                 # the learned field's grid
+SIGMA = np.array([0.05, 0.2])
+
+
+def fields_with_sink_at(sink: np.ndarray, region_centre: np.ndarray, region_radius: float) -> ScoreFields:
+    """One target whose smallest level is the score of a Gaussian well at `sink` (every point flows
+    there), its goal region a disc of cells around region_centre."""
+    p = cell_centres(SHAPE)                                            # (H, W, 2)
+    score = np.stack([-(p - sink) / s ** 2 for s in SIGMA])[:, None]   # (L, 1, H, W, 2)
+    region = (np.linalg.norm(p - region_centre, axis=-1) <= region_radius)[None]
+    return ScoreFields(SIGMA, score, np.zeros(1, int), (np.zeros((0, 2)),), None, None,
+                       obstacles=np.zeros(SHAPE, bool), goal_regions=region)
+
+
+def test_a_sink_on_the_marked_region_is_the_goal():
+    sink = np.array([0.31, -0.22])
+    got = field_sinks(fields_with_sink_at(sink, np.array([0.3, -0.2]), 0.12), 0, False, 0.005)
+    assert got.shape == (1, 2) and np.linalg.norm(got[0] - sink) < 0.01
+
+
+def test_a_field_that_runs_off_its_region_into_another_objects_well_keeps_the_region():
+    """Table III's crowded scenes: the learned field for the apple flows from the apple's region into a
+    neighbouring cherry's well 0.14 away, a cell off the region. The cherry is not a goal; the
+    apple's region is."""
+    apple, cherry = np.array([-0.5, 0.5]), np.array([-0.36, 0.5])
+    got = field_sinks(fields_with_sink_at(cherry, apple, 0.12), 0, False, 0.005)
+    assert got.shape == (1, 2)
+    assert np.linalg.norm(got[0] - apple) < cell_size(SHAPE)[0]
+    assert np.linalg.norm(got[0] - cherry) > 0.12
+
+
+def test_a_small_region_a_cell_off_its_object_keeps_the_sink_beside_it():
+    """A grounding region of a few cells may sit a cell off its object: the sink beside it is the goal."""
+    box, region_centre = np.array([-0.83, 0.2]), np.array([-0.9, 0.2])
+    got = field_sinks(fields_with_sink_at(box, region_centre, 0.05), 0, False, 0.005)
+    assert got.shape == (1, 2) and np.linalg.norm(got[0] - box) < 0.01
