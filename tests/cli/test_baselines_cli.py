@@ -10,12 +10,13 @@ def test_quick_data_and_training_feed_a_bench_run(tmp_path, capsys):
     data, models = tmp_path / "expert", tmp_path / "models"
     assert main(["baselines", "data", "--quick", "--out", str(data)]) == 0
     assert sorted(p.name for p in data.glob("expert-*.npz")) == ["expert-00000.npz", "expert-00001.npz"]
-    assert main(["baselines", "train", "--quick", "--robots", "1", "--data", str(data),
+    assert main(["baselines", "train", "--quick", "--robots", "1", "--local-features", "4", "--data", str(data),
                  "--out", str(models / "single")]) == 0
     meta = json.loads((models / "single" / "config.json").read_text())
     assert meta["step"] == 50 and meta["format"] == "lhd-trajectory-checkpoint/1"
+    assert meta["train"]["model"]["local_features"] == 4
     # resuming a finished run changes nothing and succeeds
-    assert main(["baselines", "train", "--quick", "--robots", "1", "--data", str(data),
+    assert main(["baselines", "train", "--quick", "--robots", "1", "--local-features", "4", "--data", str(data),
                  "--out", str(models / "single"), "--resume"]) == 0
     out = tmp_path / "bench"
     assert main(["bench", "table2", "--methods", "mpd-true,dm-true", "--families", "drop_region", "--robots", "3",

@@ -36,6 +36,8 @@ def _config(args):
         cfg = replace(cfg, model=replace(cfg.model, robots=args.robots))
     if getattr(args, "steps", None):
         cfg = replace(cfg, steps=args.steps)
+    if getattr(args, "local_features", None) is not None:
+        cfg = replace(cfg, model=replace(cfg.model, local_features=args.local_features))
     return cfg.validate()
 
 
@@ -91,6 +93,8 @@ def add_baselines_parser(subparsers) -> None:
     pt.add_argument("--out", required=True, help="checkpoint directory")
     pt.add_argument("--steps", type=int, default=None, help="training steps (default 6000)")
     pt.add_argument("--layouts", type=int, default=None, help="layouts of the data set (default 2000)")
+    pt.add_argument("--local-features", type=int, default=None, metavar="F",
+                    help="map features read at each robot's waypoints (default 0: the map as one global code)")
     pt.add_argument("--config", default=None, help="JSON file of a TrajectoryTrainConfig")
     pt.add_argument("--resume", action="store_true", help="continue the checkpoint in --out")
     pt.add_argument("--quick", action="store_true", help="50 steps on the --quick data (seconds)")

@@ -11,7 +11,7 @@ import torch
 
 from lhd.baselines.diffusion import costs
 from lhd.baselines.diffusion.data import generate, load, resample_by_length, resample_by_time
-from lhd.baselines.diffusion.model import TrajectoryUNet
+from lhd.baselines.diffusion.model import TrajectoryUNet, read_features
 from lhd.baselines.diffusion.planners import DMPlanner, MMDPlanner, MPDPlanner, SMDPlanner
 from lhd.baselines.diffusion.projection import constraint_values, project
 from lhd.baselines.diffusion.schedule import DDPMSchedule, exponential_betas
@@ -137,6 +137,35 @@ def test_the_model_maps_noisy_waypoints_to_epsilon_of_the_same_shape():
     assert out.shape == x.shape
     assert not torch.allclose(out, m(x, torch.arange(5) % 6, torch.zeros(1, 64, 64, 3, dtype=torch.uint8),
                                      torch.randn(5, 3, 4)))       # the ends condition the output
+
+
+def test_local_features_are_read_under_each_robots_waypoints():
+    scene = make_scene([Box(0.3, 0.4, 0.6, 0.3)], (64, 64))
+    features = torch.from_numpy(np.stack([scene.mask, ~scene.mask]).astype(np.float32))[None]     # (1, 2, H, W)
+    inside, outside, off_map = [0.3, 0.4], [-0.5, -0.5], [1.5, 0.0]
+    x = torch.tensor([[[inside, outside], [outside, inside], [off_map, off_map]]], dtype=torch.float32)  # (1, K=3, N=2, 2)
+    f = read_features(features, x)                                     # (1, N * 2, K): robot 0's two, then robot 1's
+    assert f.shape == (1, 4, 3)
+    assert torch.allclose(f[0, :, 0], torch.tensor([1.0, 0.0, 0.0, 1.0]))     # robot 0 in the box, robot 1 out
+    assert torch.allclose(f[0, :, 1], torch.tensor([0.0, 1.0, 1.0, 0.0]))
+    assert torch.all(f[0, :, 2] == 0)                                   # beyond the map: nothing
+
+
+def test_with_local_features_the_map_under_the_waypoints_reaches_epsilon_and_far_pixels_do_not():
+    torch.manual_seed(0)
+    m = TrajectoryUNet(TrajectoryModelConfig(robots=1, local_features=4, **TINY_MODEL)).eval()
+    with torch.no_grad():                                 # silence the global code: only the local read-out is left
+        m.map.out.weight.zero_(), m.map.out.bias.zero_()
+    x = torch.stack([torch.linspace(-0.9, -0.6, 16), torch.linspace(-0.5, 0.5, 16)], -1)[None, :, None]   # left side
+    k, ends = torch.zeros(1, dtype=torch.long), torch.zeros(1, 1, 4)
+    base = torch.zeros(1, 64, 64, 3, dtype=torch.uint8)
+    near, far = base.clone(), base.clone()
+    near[0, 20:40, 2:12] = 255                             # under the waypoints (columns 3-13)
+    far[0, 20:40, 44:60] = 255                             # 30 columns away: beyond the features' reach
+    with torch.no_grad():
+        out = [m(x, k, im, ends) for im in (base, near, far)]
+    assert not torch.allclose(out[0], out[1], atol=1e-4)
+    assert torch.allclose(out[0], out[2], atol=1e-6)
 
 
 # -- costs, guidance, projection ---------------------------------------------------------------------
