@@ -109,9 +109,8 @@ def space_time_astar(grid: CoordinationGrid, res: Reservations, start: np.ndarra
     nearest free cell and its neighbours (a robot parked beside a goal may cover the goal's cell centre
     and leave the goal itself free). A move costs its length, a wait `wait_cost` units; the heuristic is the
     robot's cost-to-go (n,) (units, inf where the goal cannot be reached), times heuristic_weight (> 1:
-    weighted A*, greedier: a robot held up by another tries fewer waits and detours before it goes on).
-    penalty (n,) units, optional: added to every move into a cell (the starts of robots planned later:
-    a path through one may trap that robot where it stands)."""
+    weighted A*, greedier: a robot held up by another tries fewer waits and detours before it goes on);
+    penalty (n,) units is added to every move into a cell (the starts of robots planned later)."""
     start_cell, goal_cell = (int(c) for c in grid.cell_of(np.stack([start, goal])))
     if not np.isfinite(cost_to_go[start_cell]) or not res.stay_ok(goal, res.horizon - 1):
         return None, 0                          # no way to the goal, or a planned robot ends on it
