@@ -48,6 +48,20 @@ def test_segment_box_distance_is_exact():
     assert np.all(exact <= dense + 1e-12)
 
 
+def test_segment_distance_among_many_boxes_is_exact_one_short_segment_at_a_time():
+    """A grid map's cells as boxes (the boxes near the segment alone take the full computation)."""
+    rng = np.random.default_rng(2)
+    cells = np.argwhere(rng.random((32, 32)) < 0.2)
+    bounds = np.concatenate([cells * 0.0625 - 1, cells * 0.0625 - 1 + 0.0625], axis=1)
+    t = np.linspace(0, 1, 2001)[:, None]
+    for _ in range(50):
+        p0 = rng.uniform(-1, 1, 2)
+        p1 = p0 + rng.normal(0, 0.15, 2)
+        exact = segment_distance_to_boxes(p0[None], p1[None], bounds)[0]
+        dense = distance_to_boxes(p0 + t * (p1 - p0), bounds).min()
+        assert dense - 2e-3 <= exact <= dense + 1e-12
+
+
 def test_mask_to_boxes_reproduces_the_mask():
     rng = np.random.default_rng(1)
     m = rng.random((20, 20)) < 0.3

@@ -56,16 +56,35 @@ def distance_to_boxes(p: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     return _pt_box(p, bounds).min(axis=-1)
 
 
+FEW_SEGMENTS = 8        # at most this many segments per call: filter the boxes first
+
+
 def segment_distance_to_boxes(p0: np.ndarray, p1: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     """Exact minimum distance from each segment p0->p1 (..., 2) to the union of boxes (B, 4).
 
     A segment that crosses a box has distance 0 (Liang-Barsky clipping); otherwise the
-    minimum is attained at an endpoint or between a box corner and the segment.
+    minimum is attained at an endpoint or between a box corner and the segment. For a few
+    segments only the boxes that can be nearer than the nearer endpoint's distance U (those within
+    U of the segments' bounding box) take the full computation: on a grid map of many boxes, a few.
     """
     p0 = np.asarray(p0, dtype=float)
     p1 = np.asarray(p1, dtype=float)
     if len(bounds) == 0:
         return np.full(p0.shape[:-1], np.inf)
+    if p0[..., 0].size > FEW_SEGMENTS:            # many segments spread over the map: every box is near some
+        return _segment_distance_all(p0, p1, bounds)
+    ends = np.minimum(_pt_box(p0, bounds), _pt_box(p1, bounds)).min(axis=-1)          # (...,) U
+    lo, hi = np.minimum(p0, p1).reshape(-1, 2).min(0), np.maximum(p0, p1).reshape(-1, 2).max(0)
+    gap = np.hypot(np.maximum(np.maximum(bounds[:, 0] - hi[0], lo[0] - bounds[:, 2]), 0.0),
+                   np.maximum(np.maximum(bounds[:, 1] - hi[1], lo[1] - bounds[:, 3]), 0.0))
+    near = gap < ends.max(initial=0.0)
+    if not near.any():
+        return ends
+    return np.minimum(ends, _segment_distance_all(p0, p1, bounds[near]))
+
+
+def _segment_distance_all(p0: np.ndarray, p1: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """segment_distance_to_boxes over every box of bounds (B >= 1, 4)."""
     a = p0[..., None, :]                       # (..., 1, 2)
     d = (p1 - p0)[..., None, :]                # (..., 1, 2)
     # Liang-Barsky: does the segment intersect the closed box?
