@@ -182,7 +182,7 @@ class CoordinationConfig:
     horizon: float = 4.0          # a robot's plan may take at most horizon x (its path + N) steps
     slack: float = 1.02           # robots are kept slack * d_safe apart, and slack * r from obstacles
     slot_depth_weight: float = 20.0  # a shared object's slot d off an instance's centre costs this x d of path
-                                    # (10, spreading robots over instances first: Table III at 30, 0.58 vs 0.63)
+                                    # (robots take instance centres first: Table III 12 x 1 at 25, 0.958 vs 0.875 with 1)
     wall_band: float = 0.05       # estimated obstacles: moves within this of their edge cost up to 2x (units)
     estimated_margin: float = 0.0156  # obstacles seen in the image (learned) are kept this much further (units:
                                       # half a cell of the network's 64 x 64 grid)

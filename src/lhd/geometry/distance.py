@@ -71,7 +71,7 @@ def segment_distance_to_boxes(p0: np.ndarray, p1: np.ndarray, bounds: np.ndarray
     p1 = np.asarray(p1, dtype=float)
     if len(bounds) == 0:
         return np.full(p0.shape[:-1], np.inf)
-    if p0[..., 0].size > FEW_SEGMENTS:            # many segments spread over the map: every box is near some
+    if not 0 < p0[..., 0].size <= FEW_SEGMENTS:   # many segments spread over the map: every box is near some
         return _segment_distance_all(p0, p1, bounds)
     ends = np.minimum(_pt_box(p0, bounds), _pt_box(p1, bounds)).min(axis=-1)          # (...,) U
     lo, hi = np.minimum(p0, p1).reshape(-1, 2).min(0), np.maximum(p0, p1).reshape(-1, 2).max(0)
