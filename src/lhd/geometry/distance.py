@@ -64,8 +64,9 @@ def segment_distance_to_boxes(p0: np.ndarray, p1: np.ndarray, bounds: np.ndarray
 
     A segment that crosses a box has distance 0 (Liang-Barsky clipping); otherwise the
     minimum is attained at an endpoint or between a box corner and the segment. For a few
-    segments only the boxes that can be nearer than the nearer endpoint's distance U (those within
-    U of the segments' bounding box) take the full computation: on a grid map of many boxes, a few.
+    segments only the boxes that can be nearer than the nearer endpoint's distance U take the full
+    computation (a box is at least its centre's distance to the segment less its half-diagonal
+    away): on a grid map of many boxes, a few.
     """
     p0 = np.asarray(p0, dtype=float)
     p1 = np.asarray(p1, dtype=float)
@@ -74,10 +75,12 @@ def segment_distance_to_boxes(p0: np.ndarray, p1: np.ndarray, bounds: np.ndarray
     if not 0 < p0[..., 0].size <= FEW_SEGMENTS:   # many segments spread over the map: every box is near some
         return _segment_distance_all(p0, p1, bounds)
     ends = np.minimum(_pt_box(p0, bounds), _pt_box(p1, bounds)).min(axis=-1)          # (...,) U
-    lo, hi = np.minimum(p0, p1).reshape(-1, 2).min(0), np.maximum(p0, p1).reshape(-1, 2).max(0)
-    gap = np.hypot(np.maximum(np.maximum(bounds[:, 0] - hi[0], lo[0] - bounds[:, 2]), 0.0),
-                   np.maximum(np.maximum(bounds[:, 1] - hi[1], lo[1] - bounds[:, 3]), 0.0))
-    near = gap < ends.max(initial=0.0)
+    a, v = p0.reshape(-1, 2)[:, None], (p1 - p0).reshape(-1, 2)[:, None]                  # (S, 1, 2)
+    centre = 0.5 * (bounds[:, :2] + bounds[:, 2:])                                       # (B, 2)
+    t = np.clip(((centre - a) * v).sum(-1) / np.maximum((v * v).sum(-1), 1e-30), 0.0, 1.0)
+    lower = np.sqrt(((a + t[..., None] * v - centre) ** 2).sum(-1)) - 0.5 * np.hypot(
+        bounds[:, 2] - bounds[:, 0], bounds[:, 3] - bounds[:, 1])                         # (S, B)
+    near = (lower < ends.reshape(-1, 1)).any(axis=0)
     if not near.any():
         return ends
     return np.minimum(ends, _segment_distance_all(p0, p1, bounds[near]))
