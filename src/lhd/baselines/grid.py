@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lhd.geometry.grid import grid_to_world, nearest_free_cell, world_to_grid
+from lhd.geometry.grid import cell_of_point, grid_to_world, nearest_free_cell
 from lhd.planning.validation import closest_approach
 from lhd.scenes.scene import Scene
 
@@ -43,8 +43,7 @@ class PlanningGrid:
 
     def cell_of(self, point: np.ndarray) -> Cell:
         """The free cell nearest to the point's cell (Euclidean in cells)."""
-        rc = np.clip(np.round(world_to_grid(np.asarray(point, float), self.shape)).astype(int), 0,
-                     np.array(self.shape) - 1)
+        rc = cell_of_point(np.asarray(point, float), self.shape)
         ii, jj = nearest_free_cell(self.blocked)
         return int(ii[rc[0], rc[1]]), int(jj[rc[0], rc[1]])
 

@@ -25,7 +25,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from lhd.coordination.grid import MOVES, WAIT, CoordinationGrid
 from lhd.fields import ScoreFields
-from lhd.geometry.grid import cell_size, grid_to_world, world_to_grid
+from lhd.geometry.grid import cell_of_point, cell_size, grid_to_world
 from lhd.geometry.readout import bilinear
 
 SILENT = 1e-9           # |s| below this (units^-1): the field gives no direction there
@@ -128,9 +128,8 @@ def field_sinks(fields: ScoreFields, k: int, exact: bool, tol: float, descent_st
 
 
 def cell_index(x: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """(rows, cols) of the cells holding points x (m, 2), clipped to the grid."""
-    rc = np.rint(world_to_grid(x, shape)).astype(int)
-    return np.clip(rc[:, 0], 0, shape[0] - 1), np.clip(rc[:, 1], 0, shape[1] - 1)
+    """(rows, cols) of the cells holding points x (m, 2), clipped to the grid: an index into (H, W)."""
+    return tuple(cell_of_point(x, shape).T)
 
 
 def region_centres(regions: np.ndarray, count: int, strength: np.ndarray) -> list[np.ndarray]:

@@ -62,6 +62,12 @@ def world_to_grid(p: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.stack([row, col], axis=-1)
 
 
+def cell_of_point(p: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(..., 2) integer (row, col) of the cell holding each point p (..., 2) (x, y), clipped to the grid."""
+    rc = np.round(world_to_grid(p, shape)).astype(int)
+    return np.clip(rc, 0, np.array(shape) - 1)
+
+
 def grid_to_world(rc: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Positions (..., 2) (x, y) of continuous (row, col) coordinates (..., 2)."""
     dx, dy = cell_size(shape)

@@ -25,7 +25,7 @@ import numpy as np
 from scipy import ndimage
 
 from lhd.config import RobotConfig
-from lhd.geometry.grid import cell_centres, grid_size_error, grid_to_world, nearest_free_cell, world_to_grid
+from lhd.geometry.grid import cell_centres, cell_of_point, grid_size_error, grid_to_world, nearest_free_cell
 from lhd.planning.interface import Problem, ProblemError, RobotResult, RobotStatus
 from lhd.planning.trajectory import Trajectory
 from lhd.scenes.geometry import inflate_mask
@@ -127,7 +127,7 @@ def widest_way(scene: Scene, start: np.ndarray, goals: np.ndarray, robot: RobotC
     (a robot passes where its inflation r + margin < rho*), found by bisection over thresholds."""
     shape = scene.shape
     clr = scene.clearance(cell_centres(shape))
-    cells = np.clip(np.round(world_to_grid(np.vstack([start[None], goals]), shape)).astype(int), 0, np.array(shape) - 1)
+    cells = cell_of_point(np.vstack([start[None], goals]), shape)
     s, g = tuple(cells[0]), [tuple(c) for c in cells[1:]]
 
     def joined(rho: float) -> np.ndarray | None:
@@ -242,7 +242,7 @@ def _free_space(scene: Scene, inflation: float) -> tuple[np.ndarray, tuple[np.nd
 
 def component_at(labels: np.ndarray, nearest: tuple[np.ndarray, np.ndarray], points: np.ndarray) -> np.ndarray:
     """(n,) free-space component of points (n, 2): that of the nearest free cell of the point's cell."""
-    rc = np.clip(np.round(world_to_grid(points, labels.shape)).astype(int), 0, np.array(labels.shape) - 1)
+    rc = cell_of_point(points, labels.shape)
     ii, jj = nearest
     return labels[ii[rc[:, 0], rc[:, 1]], jj[rc[:, 0], rc[:, 1]]]
 
