@@ -193,6 +193,9 @@ class TeamSearch:
                                np.linalg.norm(self.grid.centres[goal_cells] - self.goals.points, axis=1)])
         # half the longest relative step: a move and a leg to a neighbour
         self.delta = float(self.grid.lengths.max()) + 0.5 * float(legs.max())
+        # the cells within d_hard of each robot's start (start_penalty)
+        self.start_discs = [np.flatnonzero(np.linalg.norm(self.grid.centres - s, axis=1) < self.d_hard)
+                            for s in self.starts]
 
     def attempt(self, order: list[int], standing: list[int], effort: int = 30) -> tuple[dict, list[int]]:
         """(paths, robots without a plan) of one ordering: the robots in `standing` reserved at their
@@ -202,12 +205,12 @@ class TeamSearch:
         for i in standing:
             paths[i] = self.starts[i][None]
             res.add(paths[i])
-        for pos, i in enumerate(order):
-            later = np.array([self.starts[j] for j in order[pos + 1:]]).reshape(-1, 2)
-            penalty = None
-            if cfg.start_penalty and len(later):
-                near = np.linalg.norm(grid.centres[:, None] - later[None], axis=-1).min(axis=1) < self.d_hard
-                penalty = np.where(near, cfg.start_penalty * grid.cell, 0.0)
+        waiting = np.zeros(len(grid.centres), int)             # per cell: starts of robots not yet planned
+        for i in order:
+            waiting[self.start_discs[i]] += 1
+        for i in order:
+            waiting[self.start_discs[i]] -= 1
+            penalty = np.where(waiting > 0, cfg.start_penalty * grid.cell, 0.0) if cfg.start_penalty else None
             path = self.plan_one(res, i, lambda t_max: min(cfg.max_expansions, effort * t_max), penalty)
             if path is None:
                 failed.append(i)
