@@ -5,8 +5,9 @@ A node holds every robot's path (K, 2) and the constraints that produced them. I
 is the contact (two robots closer than d_safe on the densified paths) that starts first, taken at
 its closest approach; it branches into two children, each constraining one of the two robots away
 from the other's position there over +-window waypoints (costs.constraint_cost); only the
-constrained robot is replanned (both children in one batch). CBS expands the node of least total path length; ECBS expands, among the
-nodes within focal_weight of the least length, the one with the fewest conflicting pairs.
+constrained robot is replanned (both children in one batch). CBS expands the node of least total
+path length; ECBS expands, among the nodes within focal_weight of the least length, the one with
+the fewest conflicting pairs.
 """
 from __future__ import annotations
 
