@@ -264,7 +264,7 @@ class ModelConfig:
 
 
 INPUT_NORMS = ("none", "image")
-AUGMENTS = ("paper", "robust", "strong")
+AUGMENTS = ("paper", "robust", "strong", "camera")
 
 
 @dataclass(frozen=True)
@@ -323,7 +323,8 @@ class TrainConfig:
     init_from: str | None = None  # start from this checkpoint's weights (fine-tuning; fresh optimizer, step 0)
     augment: str = "paper"        # "paper": brightness, contrast, noise, grayscale, inversion; "robust": also
                                   # floor textures, clutter, icon colours, illumination, blur, JPEG; "strong": the
-                                  # same, more often and stronger (lhd.training.batches.AUGMENT_LEVELS)
+                                  # same, more often and stronger; "camera": "strong" on the data's fine pictures
+                                  # half the time (lhd.training.batches.AUGMENT_LEVELS)
 
     def validate(self) -> "TrainConfig":
         self.model.validate(), self.data.validate(), self.heat.validate(), self.robot.validate()

@@ -179,3 +179,53 @@ def test_robust_augmentation_keeps_shapes_and_range_and_clutter_stays_small():
     for s in range(200):                                                   # a distractor is a few pixels
         m = clutter_shape((64, 64), np.random.default_rng(s))
         assert m.sum() <= 120
+
+
+
+def test_fine_picture_blends_walls_across_cells(tmp_path):
+    """The fine picture: the same scene rendered finer and area-averaged onto its grid. Where the crisp
+    render paints one colour per cell, wall edges come out as blends; the walls stay where they are."""
+    from lhd.training.data import build_shard, fine_picture
+    cfg = tiny_train_config(tmp_path)
+    sc = make_layout(cfg.data, 0, "train", 0).scene
+    fine = fine_picture(sc, np.random.default_rng(0))
+    assert fine.shape == sc.image.shape and fine.dtype == np.uint8
+    from lhd.scenes.render import rasterise_boxes
+    h, w = sc.shape
+    cover = rasterise_boxes(sc.boxes, (8 * h, 8 * w)).reshape(h, 8, w, 8).mean(axis=(1, 3))
+    part = (cover > 0.3) & (cover < 0.7)                                     # cells a wall edge crosses
+    assert part.sum() >= 10
+
+    def blend(image):           # how far a partly covered cell is from both pure colours, 0-0.5
+        lum = image.astype(float).mean(-1)
+        floor, wall = np.median(lum[cover == 0]), np.median(lum[cover == 1])
+        assert wall < floor - 40                                             # walls dark, where they are
+        return (np.minimum(abs(lum - wall), abs(lum - floor)) / (floor - wall))[part].mean()
+    assert blend(fine) > 0.25 and blend(sc.image) < 0.1, (blend(fine), blend(sc.image))   # 0.40 and 0.06
+    shard = build_shard(cfg, "train", 0)
+    assert shard["fine"].shape == shard["image"].shape and (shard["fine"] != shard["image"]).any()
+
+
+def test_camera_augmentation_starts_from_the_fine_picture_half_the_time(tmp_path, monkeypatch):
+    from dataclasses import replace
+    from types import SimpleNamespace
+    import lhd.training.loop as loop
+    from lhd.training.data import build_shard
+    cfg = tiny_train_config(tmp_path)
+    data = build_shard(cfg, "train", 0)
+    data["sibling"] = siblings(data["layout"])
+    data["fine"] = np.zeros_like(data["image"])                              # a black fine picture shows through
+    monkeypatch.setattr(loop, "scene_augment", lambda image, *a: image.astype(np.float32))
+    monkeypatch.setattr(loop, "camera_augment", lambda images, *a: images.astype(np.float32) / 255.0)
+    z = np.zeros((1, 4, 8), np.float32)
+    text = SimpleNamespace(tokens=z, mask=np.ones((1, 4), bool), pooled=z[:, 0])
+    kinds = [np.zeros(1, int)] * 20
+    black = {}
+    for augment in ("camera", "strong"):
+        b = loop.Batcher(replace(cfg, augment=augment), data, text, kinds)
+        imgs = [b(np.random.default_rng(s), np.array([0]))["image"] for s in range(60)]
+        black[augment] = np.mean([float(im.abs().max()) == 0.0 for im in imgs])
+    assert 0.3 <= black["camera"] <= 0.7 and black["strong"] == 0.0, black
+    del data["fine"]
+    with pytest.raises(DataError, match="fine pictures"):
+        loop.Batcher(replace(cfg, augment="camera"), data, text, kinds)

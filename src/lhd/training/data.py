@@ -1,7 +1,10 @@
 """Training examples: random layouts x object kinds with exact heat score targets.
 
 One example = (image, object kind, field targets at every level, heat weights at
-every level, obstacle mask, icon footprints: 1 icon, 2 its halo). Targets are the oracle's exact fields, stored as
+every level, obstacle mask, icon footprints: 1 icon, 2 its halo, and a second
+picture of the same scene, `fine`: rendered at 160-320 pixels a side, another render
+seed, area-averaged onto the same grid, so that wall edges and icons fall across cells
+as in a camera picture read through the working grid). Targets are the oracle's exact fields, stored as
 F = sigma * score (dimensionless, the network's output scale), capped at
 |F| <= field_cap; weights are u_t normalised per level (where the heat is: the
 paper draws training positions from u_t).
@@ -36,12 +39,14 @@ from lhd.scenes.families import NUM_VARIANTS, random_boxes, variant_boxes
 from lhd.scenes.geometry import boxes_array
 from lhd.scenes.objects import CATALOGUE
 from lhd.scenes.pockets import sealed_layout
-from lhd.scenes.render import icon_footprint
+from lhd.scenes.picture import resample_image
+from lhd.scenes.render import icon_footprint, render
 from lhd.scenes.scene import SceneError, make_scene, place_objects
 
 SPLITS = {"train": 0, "val": 1}
 KIND_INDEX = {k.name: i for i, k in enumerate(CATALOGUE)}
-DATA_FORMAT = "lhd-data/2"      # 2: adds "icons" (the objects' icon footprints, for scene augmentation)
+DATA_FORMAT = "lhd-data/3"      # 2: adds "icons" (the objects' icon footprints, for scene augmentation); 3: "fine"
+FINE_SIDES = (160, 320)         # the fine picture's side in pixels (uniform, per layout)
 
 
 class DataError(ValueError):
@@ -110,6 +115,16 @@ def make_layout(cfg: DataConfig, seed: int, split: str, index: int) -> Layout:
     raise SceneError(f"could not generate layout {index} of {split}")
 
 
+def fine_picture(scene, rng: np.random.Generator) -> np.ndarray:
+    """(H, W, 3) uint8: `scene` rendered at a random side in FINE_SIDES pixels (a render seed of its
+    own) and area-averaged onto the scene's grid: partial walls and icons blended into the floor."""
+    h, w = scene.shape
+    side = int(rng.integers(FINE_SIDES[0], FINE_SIDES[1] + 1))
+    fine = render(scene.boxes, scene.objects, (side * h // max(h, w), side * w // max(h, w)),
+                  seed=int(rng.integers(1 << 31)))
+    return resample_image(fine, (h, w))
+
+
 def example_targets(provider: OracleFieldProvider, layout: Layout, field_cap: float) -> dict[str, np.ndarray]:
     """Exact targets of every (layout, kind): F (K, L, H, W, 2) float16, weights (K, L, H, W) float16."""
     scene = layout.scene
@@ -128,13 +143,15 @@ def build_shard(cfg: TrainConfig, split: str, shard: int) -> dict[str, np.ndarra
     dc = cfg.data
     provider = OracleFieldProvider(cfg.heat, cfg.robot, cache_size=1)
     total = dc.layouts if split == "train" else dc.validation_layouts
-    cols: dict[str, list] = {k: [] for k in ("image", "obstacles", "icons", "field", "weights", "kind", "layout",
-                                             "sealed")}
+    cols: dict[str, list] = {k: [] for k in ("image", "fine", "obstacles", "icons", "field", "weights", "kind",
+                                             "layout", "sealed")}
     for i in range(shard * dc.shard_size, min(total, (shard + 1) * dc.shard_size)):
         layout = make_layout(dc, cfg.seed, split, i)
         t = example_targets(provider, layout, cfg.model.field_cap)
+        fine = fine_picture(layout.scene, np.random.default_rng([cfg.seed, SPLITS[split], i, 3]))
         for j, k in enumerate(layout.kinds):
             cols["image"].append(layout.scene.image)
+            cols["fine"].append(fine)
             cols["obstacles"].append(layout.scene.mask)
             cols["icons"].append(icon_footprint(layout.scene.objects, layout.scene.shape))
             cols["field"].append(t["field"][j])

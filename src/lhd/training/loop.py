@@ -42,7 +42,7 @@ from lhd.scenes.geometry import symmetry
 from lhd.text.encoders import load_encoder
 from lhd.training.batches import (AUGMENT_LEVELS, camera_augment, photometric, sample_positions, scene_augment,
                                   training_instructions)
-from lhd.training.data import generate, load_split
+from lhd.training.data import DataError, generate, load_split
 
 
 def learning_rate(cfg: TrainConfig, step: int) -> float:
@@ -66,6 +66,9 @@ class Batcher:
 
     def __init__(self, cfg: TrainConfig, data: dict, text, texts_of_kind: list[np.ndarray]):
         self.cfg, self.data, self.text, self.texts_of_kind = cfg, data, text, texts_of_kind
+        if cfg.augment in AUGMENT_LEVELS and AUGMENT_LEVELS[cfg.augment].fine_p > 0 and "fine" not in data:
+            raise DataError(f"augment {cfg.augment!r} needs the data's fine pictures (lhd-data/3); "
+                            "generate the data again")
 
     def __call__(self, rng: np.random.Generator, index: np.ndarray, augment: bool = True) -> dict[str, torch.Tensor]:
         cfg, d = self.cfg, self.data
@@ -78,7 +81,10 @@ class Batcher:
             w = d["weights"][i] if sib < 0 else np.concatenate([d["weights"][i], d["weights"][sib]])
             image = d["image"][i]
             if augment and cfg.augment in AUGMENT_LEVELS:
-                image = scene_augment(image, d["obstacles"][i], d["icons"][i], rng, AUGMENT_LEVELS[cfg.augment])
+                level = AUGMENT_LEVELS[cfg.augment]
+                if rng.random() < level.fine_p:
+                    image = d["fine"][i]
+                image = scene_augment(image, d["obstacles"][i], d["icons"][i], rng, level)
             im, ob, f, w = symmetry(k, image, d["obstacles"][i], d["field"][i], w)
             imgs.append(im), obst.append(ob), fields.append(f), wts.append(w[:levels])
             if cfg.distractor_share > 0:
