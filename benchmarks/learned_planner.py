@@ -155,11 +155,13 @@ def main() -> None:
                    help="which planners run (the report shows whatever is stored)")
     p.add_argument("--views", type=int, default=None,
                    help="learned field: test-time symmetric views (default: the provider's)")
+    p.add_argument("--region-floor", type=float, default=None,
+                   help="learned field: drop goal regions under this share of the strongest (default: the provider's)")
     p.add_argument("--out", default="benchmarks/results")
     args = p.parse_args()
     out = Path(args.out)
     res = Results(out / "learned.jsonl")
-    kw = {} if args.views is None else {"views": args.views}
+    kw = {k: v for k, v in (("views", args.views), ("region_floor", args.region_floor)) if v is not None}
     learned = HeatDiffusionPlanner(LearnedFieldProvider(args.checkpoint, **kw))
     oracle = HeatDiffusionPlanner(_ORACLE)
     # rows are keyed by what produced them: the learned planner's by checkpoint and views, the
@@ -168,7 +170,8 @@ def main() -> None:
     tags = {learned.name: ltag, oracle.name: otag}
     both = [pl for pl, name in ((learned, "learned"), (oracle, "oracle")) if name in args.planners]
     only_learned = [learned] if "learned" in args.planners else []
-    lines = [f"checkpoint: {shown_path(otag)}, views: {learned.provider.views}", ""]
+    lines = [f"checkpoint: {shown_path(otag)}, views: {learned.provider.views}, "
+             f"region floor: {learned.provider.region_floor:g}", ""]
     try:
         if "heldout" in args.sections:
             for planner in both:

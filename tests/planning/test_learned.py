@@ -121,3 +121,19 @@ def test_views_average_the_field_mapped_back_from_the_turned_image(tiny_run):
     assert not np.allclose(f1, back, atol=1e-3)                 # the tiny model is not symmetric by itself
     with pytest.raises(ProblemError, match="views must be 1, 2, 4 or 8"):
         LearnedFieldProvider(tiny_run[1], views=3)
+
+
+def test_strong_regions_drop_what_the_grounding_head_marks_weakly():
+    """Per instruction, a region whose peak goal logit is under the floor's share of the strongest
+    region's is dropped; equal instances are both kept; floor 0 keeps every region."""
+    from lhd.planning.learned import strong_regions
+    logits = np.full((3, 12, 12), -3.0)
+    logits[0, 1:3, 1:3], logits[0, 8:10, 8:10] = 4.0, 1.0          # an instance and a weak look-alike
+    logits[1, 1:3, 1:3], logits[1, 8:10, 8:10] = 3.0, 2.5          # two instances
+    logits[2, 5:7, 5:7] = 0.2                                      # one weak region: the only one, kept
+    out = strong_regions(logits, 0.5)
+    assert out[0, 1, 1] and not out[0, 8, 8] and out[0].sum() == 4
+    assert out[1].sum() == 8 and out[2].sum() == 4
+    np.testing.assert_array_equal(strong_regions(logits, 0.0), logits > 0)
+    with pytest.raises(ProblemError, match="region_floor"):
+        LearnedFieldProvider(region_floor=1.5)

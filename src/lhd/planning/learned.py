@@ -22,6 +22,7 @@ from typing import Sequence
 import numpy as np
 import torch
 import torch.nn.functional as F_
+from scipy import ndimage
 
 from lhd.config import TrainConfig
 from lhd.model.checkpoint import load_checkpoint
@@ -48,6 +49,24 @@ def resample_grid(values: torch.Tensor, shape: tuple[int, int], mode: str = "bil
 
 
 SHIPPED_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "minilm-64"
+REGION_FLOOR = 0.5           # a goal region whose peak logit is under this share of its instruction's strongest: dropped
+
+
+def strong_regions(logits: np.ndarray, floor: float = REGION_FLOOR) -> np.ndarray:
+    """(K, H, W) goal logits -> (K, H, W) bool: per instruction, the connected regions of logit > 0
+    whose peak logit is at least `floor` times the peak of its strongest region (floor 0: every
+    region). The grounding head marks the instructed object's instances strongly and what merely
+    shares its colour (clutter, texture) weakly: under the harder Clutter, 50 of 55 such regions
+    peak under half their instruction's strongest, and 1 of 107 instance regions does."""
+    out = logits > 0
+    if floor <= 0:
+        return out
+    for k in range(len(logits)):
+        labels, count = ndimage.label(out[k])
+        if count > 1:
+            peaks = ndimage.maximum(logits[k], labels, np.arange(1, count + 1))
+            out[k] &= ~np.isin(labels, np.flatnonzero(peaks < floor * peaks.max()) + 1)
+    return out
 VIEW_SYMMETRIES = (0, 3, 5, 6, 1, 2, 4, 7)   # lhd.scenes.geometry.symmetry codes; the first 2 and 4 are groups
 
 
@@ -63,29 +82,34 @@ class LearnedFieldProvider:
     also runs on the image turned by 180 degrees (views=2) or by every quarter turn
     (views=4, 8 adds the mirror images); fields and goal logits are mapped back and averaged.
     Costs one network pass per view and instruction.
+
+    region_floor: the grounding map keeps, per instruction, only the regions whose peak goal logit
+    is at least this share of the strongest one's (strong_regions; 0 keeps every region).
     """
     name = "learned"
     capabilities = ProviderCapabilities(exact_obstacles=False, estimated_obstacles=True, goal_regions=True,
                                         reachability=False, timings=True, warm_up=False)
 
     def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", cache_size: int = 8,
-                 goal_gate: bool = True, views: int = 1):
+                 goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR):
         ck = load_checkpoint(checkpoint or SHIPPED_CHECKPOINT, device=device)
-        self._setup(ck.model, ck.config, device, cache_size, goal_gate, views)
+        self._setup(ck.model, ck.config, device, cache_size, goal_gate, views, region_floor)
         self.checkpoint = ck.path
 
     @classmethod
     def from_model(cls, model: ScoreNet, config: TrainConfig, device="cpu", cache_size: int = 8,
-                   goal_gate: bool = True, views: int = 1) -> "LearnedFieldProvider":
+                   goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR) -> "LearnedFieldProvider":
         self = cls.__new__(cls)
-        self._setup(model, config, device, cache_size, goal_gate, views)
+        self._setup(model, config, device, cache_size, goal_gate, views, region_floor)
         self.checkpoint = None
         return self
 
-    def _setup(self, model, config: TrainConfig, device, cache_size, goal_gate, views):
+    def _setup(self, model, config: TrainConfig, device, cache_size, goal_gate, views, region_floor):
         if views not in (1, 2, 4, 8):
             raise ProblemError(f"views must be 1, 2, 4 or 8 (symmetries of the square), got {views}")
-        self.goal_gate, self.views = goal_gate, views
+        if not 0.0 <= region_floor < 1.0:
+            raise ProblemError(f"region_floor must lie in [0, 1), got {region_floor}")
+        self.goal_gate, self.views, self.region_floor = goal_gate, views, float(region_floor)
         self.capabilities = replace(type(self).capabilities, goal_regions=goal_gate)
         self.model, self.config = model.eval(), config
         self.device = torch.device(device)
@@ -101,8 +125,10 @@ class LearnedFieldProvider:
 
     @property
     def tag(self) -> str:
-        """What produced a result: the checkpoint, and the views when more than one."""
-        return str(self.checkpoint) + (f" views={self.views}" if self.views > 1 else "")
+        """What produced a result: the checkpoint, the views when more than one, a region floor
+        other than the default."""
+        return (str(self.checkpoint) + (f" views={self.views}" if self.views > 1 else "")
+                + (f" region_floor={self.region_floor:g}" if self.region_floor != REGION_FLOOR else ""))
 
     @property
     def working_side(self) -> int:
@@ -163,7 +189,8 @@ class LearnedFieldProvider:
         """For K instructions, on the grid `shape` (H, W) (default the image's; the image may have any
         size of that aspect): F (L, K, H, W, 2) = sigma * score, the obstacle mask (H, W), and the
         grounding head's goal map (K, H, W) bool (cells the network places an instance of the
-        instructed object on, goal logit > 0, grown by one working-grid cell). The network reads the
+        instructed object on, goal logit > 0, its weak regions dropped (strong_regions), grown by one
+        working-grid cell). The network reads the
         image at its working grid (network_image); F and the goal logits are the mean over the
         provider's views, each mapped back to the image's frame, then resampled to `shape`."""
         shape = tuple(image.shape[:2]) if shape is None else tuple(shape)
@@ -193,7 +220,8 @@ class LearnedFieldProvider:
             f, goal_logits = f[crop], goal_logits[crop]
             _, _, f, logits = symmetry_inverse(k, view, none_h_w, f.cpu().numpy(), goal_logits[:, 0].cpu().numpy())
             f_sum, logit_sum = f_sum + f, logit_sum + logits
-        goals = F_.max_pool2d(torch.from_numpy(logit_sum > 0).float()[:, None], 3, stride=1, padding=1)[:, 0]
+        goals = F_.max_pool2d(torch.from_numpy(strong_regions(logit_sum, self.region_floor)).float()[:, None], 3,
+                              stride=1, padding=1)[:, 0]
         f_mean = torch.from_numpy(np.ascontiguousarray(f_sum / self.views, dtype=np.float32))
         if (h, w) != shape:
             k_, l_ = f_mean.shape[:2]
