@@ -82,7 +82,7 @@ class Batcher:
             image = d["image"][i]
             if augment and cfg.augment in AUGMENT_LEVELS:
                 level = AUGMENT_LEVELS[cfg.augment]
-                if rng.random() < level.fine_p:
+                if level.fine_p > 0 and rng.random() < level.fine_p:     # no draw otherwise: older runs repeat
                     image = d["fine"][i]
                 image = scene_augment(image, d["obstacles"][i], d["icons"][i], rng, level)
             im, ob, f, w = symmetry(k, image, d["obstacles"][i], d["field"][i], w)
