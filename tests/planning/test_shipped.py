@@ -43,3 +43,25 @@ def test_shipped_grounding_map_marks_the_instructed_objects_only():
     assert np.mean(hits) >= 0.95 and np.mean(others) <= 0.05 and np.max(area) < 0.05, \
         (np.mean(hits), np.mean(others), np.max(area))
     assert LearnedFieldProvider(goal_gate=False).fields(problem.scene, problem.tasks).goal_regions is None
+
+
+def test_the_robust_checkpoint_loads_by_name_and_plans_a_dark_room():
+    """minilm-64-robust (camera pictures): on Dark renderings of held-out cases it plans what the
+    default checkpoint cannot (Table IV, Dark, 3 robots: 1.00 against 0.46)."""
+    from dataclasses import replace
+    from lhd.planning.learned import ROBUST_CHECKPOINT
+    from lhd.planning.problems import Problem
+    from lhd.scenes.render import render
+    robust = LearnedFieldProvider("minilm-64-robust")
+    assert robust.checkpoint == ROBUST_CHECKPOINT and load_checkpoint(ROBUST_CHECKPOINT).config.model.input_norm == "image"
+    ok = {}
+    for name, provider in (("robust", robust), ("default", LearnedFieldProvider())):
+        planner = HeatDiffusionPlanner(provider)
+        ok[name] = []
+        for f in ("drop_region", "conveyor", "room", "shelf"):
+            for v in (0, 5):
+                p = sample_case(f, v, 3, 0)
+                dark = Problem(replace(p.scene, image=render(p.scene.boxes, p.scene.objects, p.scene.shape, style="dark")),
+                               p.starts, p.tasks)
+                ok[name].append(planner.plan(dark, seed=0).success)
+    assert np.mean(ok["robust"]) >= 0.75 and np.mean(ok["default"]) <= 0.5, ok     # measured 8/8 and 2/8

@@ -102,12 +102,12 @@ def _settings(args) -> dict:
 
 def _checkpoint_methods(checkpoints: str | None) -> list[str]:
     """table4's rows: lhd-learned@PATH for each of --checkpoint A,B (default: the shipped checkpoint)."""
-    from lhd.planning.learned import SHIPPED_CHECKPOINT
-    paths = [p for p in (checkpoints or str(SHIPPED_CHECKPOINT)).split(",") if p]
-    missing = [p for p in paths if not Path(p).is_dir()]
+    from lhd.planning.learned import SHIPPED_CHECKPOINT, checkpoint_path
+    paths = [checkpoint_path(p) for p in (checkpoints or str(SHIPPED_CHECKPOINT)).split(",") if p]
+    missing = [p for p in paths if not p.is_dir()]
     if missing:
-        raise BenchUsageError(f"checkpoint {missing[0]!r} is not a folder")
-    return [f"lhd-learned@{Path(p).resolve()}" for p in paths]
+        raise BenchUsageError(f"checkpoint {str(missing[0])!r} is not a folder")
+    return [f"lhd-learned@{p.resolve()}" for p in paths]
 
 
 def _shard_and_binary(args) -> tuple[tuple[int, int], str | None]:

@@ -465,7 +465,8 @@ def _add_plan_parser(sub) -> None:
     pp.add_argument("--field", default=None, help=f"score field: learned (the network, from the image and "
                     f"instructions alone) or oracle (exact heat from the mask and goal positions); default "
                     f"{DEFAULT_FIELD}; learned for an image alone or with --checkpoint, oracle for goal coordinates")
-    pp.add_argument("--checkpoint", help="network checkpoint directory for --field learned (default: the shipped one)")
+    pp.add_argument("--checkpoint", help="network checkpoint directory for --field learned, or a packaged one's name: "
+                    "minilm-64 (the default), minilm-64-robust (camera pictures)")
     pp.add_argument("--device", default="auto", help="auto | cpu | cuda (the network's device)")
     pp.add_argument("--views", type=int, default=None, help=VIEWS_HELP)
     pp.add_argument("--seed", type=int, default=0)

@@ -48,7 +48,19 @@ def resample_grid(values: torch.Tensor, shape: tuple[int, int], mode: str = "bil
     return F_.grid_sample(values, grid.to(values.dtype), mode=mode, padding_mode="border", align_corners=False)
 
 
-SHIPPED_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "minilm-64"
+PACKAGED_CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
+SHIPPED_CHECKPOINT = PACKAGED_CHECKPOINTS / "minilm-64"            # the default
+ROBUST_CHECKPOINT = PACKAGED_CHECKPOINTS / "minilm-64-robust"      # camera pictures: light, texture, clutter, size
+
+
+def checkpoint_path(checkpoint: str | Path | None) -> Path:
+    """A checkpoint directory: the shipped default for None; a path as given when it exists; else the
+    name of a checkpoint packaged with lhd ("minilm-64", "minilm-64-robust")."""
+    if checkpoint is None:
+        return SHIPPED_CHECKPOINT
+    path = Path(checkpoint)
+    packaged = PACKAGED_CHECKPOINTS / str(checkpoint)
+    return packaged if not path.exists() and len(path.parts) == 1 and packaged.is_dir() else path
 REGION_FLOOR = 0.5           # a goal region whose peak logit is under this share of its instruction's strongest: dropped
 
 
@@ -92,7 +104,7 @@ class LearnedFieldProvider:
 
     def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", cache_size: int = 8,
                  goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR):
-        ck = load_checkpoint(checkpoint or SHIPPED_CHECKPOINT, device=device)
+        ck = load_checkpoint(checkpoint_path(checkpoint), device=device)
         self._setup(ck.model, ck.config, device, cache_size, goal_gate, views, region_floor)
         self.checkpoint = ck.path
 
