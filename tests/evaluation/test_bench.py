@@ -224,6 +224,9 @@ def test_table4_renders_each_layout_in_every_style(tmp_path, capsys):
     assert "| 3 robots, lhd-oracle | 1.00 | 1.00 | 1.00 | 1.00 | 1.00 |" in (tmp_path / "table4.md").read_text()
     assert main(["bench", "table4", "--checkpoint", str(tmp_path / "nope"), "--out", str(tmp_path)]) == 2
     assert "is not a folder" in capsys.readouterr().err
+    from lhd.cli.bench import _checkpoint_methods            # packaged checkpoints by name, others by path
+    assert _checkpoint_methods("minilm-64,minilm-64-robust") == ["lhd-learned@minilm-64", "lhd-learned@minilm-64-robust"]
+    assert _checkpoint_methods(str(tmp_path)) == [f"lhd-learned@{tmp_path.resolve()}"]
 
 
 def test_reachability_sealed_apple_lhd_reaches_the_open_one_nearest_goal_baseline_does_not(tmp_path):

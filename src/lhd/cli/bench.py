@@ -101,13 +101,15 @@ def _settings(args) -> dict:
 
 
 def _checkpoint_methods(checkpoints: str | None) -> list[str]:
-    """table4's rows: lhd-learned@PATH for each of --checkpoint A,B (default: the shipped checkpoint)."""
-    from lhd.planning.learned import SHIPPED_CHECKPOINT, checkpoint_path
+    """table4's rows: lhd-learned@PATH for each of --checkpoint A,B (default: the shipped checkpoint; a packaged
+    checkpoint by its name)."""
+    from lhd.planning.learned import PACKAGED_CHECKPOINTS, SHIPPED_CHECKPOINT, checkpoint_path
     paths = [checkpoint_path(p) for p in (checkpoints or str(SHIPPED_CHECKPOINT)).split(",") if p]
     missing = [p for p in paths if not p.is_dir()]
     if missing:
         raise BenchUsageError(f"checkpoint {str(missing[0])!r} is not a folder")
-    return [f"lhd-learned@{p.resolve()}" for p in paths]
+    packaged = PACKAGED_CHECKPOINTS.resolve()
+    return [f"lhd-learned@{p.name if p.resolve().parent == packaged else p.resolve()}" for p in paths]
 
 
 def _shard_and_binary(args) -> tuple[tuple[int, int], str | None]:
