@@ -41,3 +41,13 @@ def test_a_small_region_a_cell_off_its_object_keeps_the_sink_beside_it():
     box, region_centre = np.array([-0.83, 0.2]), np.array([-0.9, 0.2])
     got = field_sinks(fields_with_sink_at(box, region_centre, 0.05), 0, False, 0.005)
     assert got.shape == (1, 2) and np.linalg.norm(got[0] - box) < 0.01
+
+
+def test_an_instruction_the_goal_map_has_no_region_for_takes_the_fields_sink():
+    """A held-out wording ("please park next to the grape") the grounding head marks nowhere: the
+    field's own sink is the goal, not none at all (a robot without a goal stands still)."""
+    grape = np.array([0.44, 0.6])
+    fields = fields_with_sink_at(grape, np.array([0.0, 0.0]), -1.0)          # an empty goal map
+    assert not fields.goal_regions.any()
+    got = field_sinks(fields, 0, False, 0.005)
+    assert got.shape == (1, 2) and np.linalg.norm(got[0] - grape) < 0.01

@@ -90,7 +90,8 @@ def field_sinks(fields: ScoreFields, k: int, exact: bool, tol: float, descent_st
     just off a larger region is dropped: next to an object of another instruction the field can run
     out of the region into that object's well, a mix-up the goal map does not make (Table III's
     crowded scenes). Sinks within a cell of each other are one. Where no region keeps a sink, the
-    regions' centroids are the goals (region_centres)."""
+    regions' centroids are the goals (region_centres); where the goal map has no region for the
+    instruction (a wording the grounding head does not know), every sink of the field counts."""
     if exact:
         return np.asarray(fields.sources[k], dtype=float).reshape(-1, 2)
     s0 = fields.score[0, k]                                              # (H, W, 2)
@@ -99,7 +100,7 @@ def field_sinks(fields: ScoreFields, k: int, exact: bool, tol: float, descent_st
         strength = np.where(fields.obstacles, np.inf, strength)
     minima = (strength == ndimage.minimum_filter(strength, size=3)) & np.isfinite(strength)
     regions, count, allowed = None, 0, None
-    if fields.goal_regions is not None:           # a minimum counts near the grounding map only
+    if fields.goal_regions is not None and fields.goal_regions[k].any():   # a minimum counts near the map only
         own = fields.goal_regions[k]
         minima &= ndimage.binary_dilation(own, iterations=NEAR_REGION)
         regions, count = ndimage.label(own)
