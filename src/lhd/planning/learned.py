@@ -51,6 +51,8 @@ def resample_grid(values: torch.Tensor, shape: tuple[int, int], mode: str = "bil
 PACKAGED_CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 SHIPPED_CHECKPOINT = PACKAGED_CHECKPOINTS / "minilm-64"            # the default
 ROBUST_CHECKPOINT = PACKAGED_CHECKPOINTS / "minilm-64-robust"      # camera pictures: light, texture, clutter, size
+VIEW_SYMMETRIES = (0, 3, 5, 6, 1, 2, 4, 7)   # lhd.scenes.geometry.symmetry codes; the first 2 and 4 are groups
+REGION_FLOOR = 0.5           # a goal region whose peak logit is under this share of its instruction's strongest: dropped
 
 
 def checkpoint_path(checkpoint: str | Path | None) -> Path:
@@ -61,7 +63,6 @@ def checkpoint_path(checkpoint: str | Path | None) -> Path:
     path = Path(checkpoint)
     packaged = PACKAGED_CHECKPOINTS / str(checkpoint)
     return packaged if not path.exists() and len(path.parts) == 1 and packaged.is_dir() else path
-REGION_FLOOR = 0.5           # a goal region whose peak logit is under this share of its instruction's strongest: dropped
 
 
 def strong_regions(logits: np.ndarray, floor: float = REGION_FLOOR) -> np.ndarray:
@@ -79,7 +80,6 @@ def strong_regions(logits: np.ndarray, floor: float = REGION_FLOOR) -> np.ndarra
             peaks = ndimage.maximum(logits[k], labels, np.arange(1, count + 1))
             out[k] &= ~np.isin(labels, np.flatnonzero(peaks < floor * peaks.max()) + 1)
     return out
-VIEW_SYMMETRIES = (0, 3, 5, 6, 1, 2, 4, 7)   # lhd.scenes.geometry.symmetry codes; the first 2 and 4 are groups
 
 
 class LearnedFieldProvider:
@@ -110,7 +110,8 @@ class LearnedFieldProvider:
 
     @classmethod
     def from_model(cls, model: ScoreNet, config: TrainConfig, device="cpu", cache_size: int = 8,
-                   goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR) -> "LearnedFieldProvider":
+                   goal_gate: bool = True, views: int = 1,
+                   region_floor: float = REGION_FLOOR) -> "LearnedFieldProvider":
         self = cls.__new__(cls)
         self._setup(model, config, device, cache_size, goal_gate, views, region_floor)
         self.checkpoint = None
