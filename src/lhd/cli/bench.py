@@ -109,7 +109,11 @@ def _checkpoint_methods(checkpoints: str | None) -> list[str]:
     if missing:
         raise BenchUsageError(f"checkpoint {str(missing[0])!r} is not a folder")
     packaged = PACKAGED_CHECKPOINTS.resolve()
-    return [f"lhd-learned@{p.name if p.resolve().parent == packaged else p.resolve()}" for p in paths]
+
+    def shown(p: Path) -> str:      # the name only where it means this directory (a local folder of that name wins)
+        same = p.resolve().parent == packaged and checkpoint_path(p.name).resolve() == p.resolve()
+        return p.name if same else str(p.resolve())
+    return [f"lhd-learned@{shown(p)}" for p in paths]
 
 
 def _shard_and_binary(args) -> tuple[tuple[int, int], str | None]:
