@@ -173,6 +173,7 @@ class CoordinationConfig:
     field_weight: float = 0.5     # a move against the field's direction costs up to 1 + 2 field_weight its length
     wait_cost: float = 0.5        # a wait step costs this many cells of path
     heuristic_weight: float = 2.0  # weighted A*: the cost-to-go counts this many times (1: plain A*)
+    search: str = "sipp"          # one robot's search: "sipp" (safe intervals) or "astar" (every (cell, step))
     ordering: str = "in-the-way"  # first ordering: "in-the-way" (goals on fewer others' paths first) or "longest"
     restarts: int = 40            # orderings tried (a robot that found no path goes first next time)
     budget_s: float = 5.0         # wall-time budget of the search (s); then the best ordering found is kept
@@ -197,6 +198,8 @@ class CoordinationConfig:
                                                                           "estimated_margin", "wall_band",
                                                                           "slot_depth_weight", "final_expansions", "start_penalty"),
                at_least_one=("max_expansions",))
+        if self.search not in ("sipp", "astar"):
+            raise ConfigError(f"search must be sipp or astar, got {self.search!r}")
         if self.ordering not in ("in-the-way", "longest"):
             raise ConfigError(f"ordering must be in-the-way or longest, got {self.ordering!r}")
         if self.slack < 1.0 or self.heuristic_weight < 1.0:

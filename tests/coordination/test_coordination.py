@@ -10,7 +10,7 @@ from lhd.coordination.grid import MOVES, coordination_grid
 from lhd.coordination.potential import move_prices, navigation_potential
 from lhd.coordination.slots import arrival_slots
 from lhd.coordination.smoothing import shortcut
-from lhd.coordination.spacetime import Reservations, space_time_astar
+from lhd.coordination.spacetime import UNBOUNDED, Reservations, safe_interval_astar, safe_intervals, space_time_astar
 from lhd.evaluation.metrics import path_lengths
 from lhd.planning.heat_planner import HeatDiffusionPlanner
 from lhd.planning.interface import Problem
@@ -77,7 +77,40 @@ def test_a_move_outside_every_soft_disc_never_comes_closer_than_d_safe():
     assert checked > 100
 
 
-def test_a_robot_waits_or_steps_aside_for_a_planned_one_crossing_its_way():
+SEARCHES = pytest.mark.parametrize("search", [space_time_astar, safe_interval_astar], ids=["astar", "sipp"])
+
+
+def test_safe_intervals_are_the_runs_a_robot_can_wait_through():
+    hard = np.array([0, 0, 1, 0, 0, 0, 0, 0], bool)
+    still = np.array([0, 0, 0, 0, 1, 0, 0, 0], bool)       # standing over step 4 -> 5 meets a passing robot
+    assert safe_intervals(hard, still) == [(0, 1), (3, 4), (5, UNBOUNDED)]
+    assert safe_intervals(np.array([0, 1], bool), np.zeros(2, bool)) == [(0, 0)]   # taken for good at the end
+
+
+def test_the_plain_python_move_check_is_the_exact_one_among_many_robots():
+    rng = np.random.default_rng(1)
+    empty = make_scene([], (64, 64), ())
+    grid = coordination_grid((32, 32), empty.exact_clearance, 0.05)
+    step = float(grid.lengths.max())
+    res = Reservations(grid, 0.102, step)
+    for _ in range(6):
+        walk = rng.integers(-1, 2, (30, 2)) * grid.cell
+        walk[rng.random(30) < 0.3] = 0.0                    # some waits
+        res.add(grid.centres[grid.cell_of(rng.uniform(-0.5, 0.5, (1, 2)))[0]] + np.cumsum(walk, axis=0))
+    conflicts = 0
+    for _ in range(3000):
+        t = int(rng.integers(0, 35))
+        a_cell = int(grid.cell_of(res.at(t)[rng.integers(6)] + rng.uniform(-0.15, 0.15, 2))[0])
+        b_cell = int(rng.choice([c for c in grid.neighbours[a_cell] if c >= 0]))
+        a, b = grid.centres[a_cell], grid.centres[b_cell]
+        exact = bool(res.moves_ok(a, b[None], t)[0])
+        conflicts += not exact
+        assert res.move_ok(a_cell, b_cell, tuple(a), tuple(b), t) == exact
+    assert conflicts > 300
+
+
+@SEARCHES
+def test_a_robot_waits_or_steps_aside_for_a_planned_one_crossing_its_way(search):
     empty = make_scene([], (64, 64), ())
     grid = coordination_grid((32, 32), empty.exact_clearance, 0.05)
     res = Reservations(grid, 0.102, float(grid.lengths.max()))
@@ -85,24 +118,51 @@ def test_a_robot_waits_or_steps_aside_for_a_planned_one_crossing_its_way():
     res.add(crossing)
     start, goal = np.array([0.0, -0.4]), np.array([0.0, 0.4])
     h = navigation_potential(move_prices(grid, np.zeros((len(grid.centres), 2)), 0.0), grid.cell_of(goal[None]))
-    path, _ = space_time_astar(grid, res, start, goal, h, 0.5 * grid.cell, 200, 20000)
+    path, _ = search(grid, res, start, goal, h, 0.5 * grid.cell, 200, 20000)
     assert path is not None and np.allclose(path[0], start) and np.allclose(path[-1], goal)
     full = np.concatenate([crossing, np.repeat(crossing[-1:], max(0, len(path) - len(crossing)), 0)])[:len(path)]
     assert closest_approach(path[:-1] - full[:-1], path[1:] - full[1:]).min() >= 0.102 - 1e-9
     assert len(path) > 14                                  # longer than the straight 0.8 / 0.0625 cells: it gave way
 
 
-def test_a_path_goes_round_the_start_of_a_robot_planned_later_when_that_is_cheap():
+@SEARCHES
+def test_a_path_goes_round_the_start_of_a_robot_planned_later_when_that_is_cheap(search):
     empty = make_scene([], (64, 64), ())
     grid = coordination_grid((32, 32), empty.exact_clearance, 0.05)
     res = Reservations(grid, 0.102, float(grid.lengths.max()))
     start, goal, later = np.array([-0.5, 0.0]), np.array([0.5, 0.0]), np.array([0.0, 0.0])
     h = navigation_potential(move_prices(grid, np.zeros((len(grid.centres), 2)), 0.0), grid.cell_of(goal[None]))
-    straight, _ = space_time_astar(grid, res, start, goal, h, 0.5 * grid.cell, 200, 20000)
+    straight, _ = search(grid, res, start, goal, h, 0.5 * grid.cell, 200, 20000)
     assert np.linalg.norm(straight - later, axis=1).min() < 0.05             # without the penalty: straight over it
     penalty = np.where(np.linalg.norm(grid.centres - later, axis=1) < 0.102, 4 * grid.cell, 0.0)
-    around, _ = space_time_astar(grid, res, start, goal, h, 0.5 * grid.cell, 200, 20000, penalty=penalty)
+    around, _ = search(grid, res, start, goal, h, 0.5 * grid.cell, 200, 20000, penalty=penalty)
     assert np.allclose(around[-1], goal) and np.linalg.norm(around - later, axis=1).min() >= 0.102 - 1e-9
+
+
+def test_behind_a_robot_parked_in_a_corridor_sipp_waits_as_one_state():
+    """A corridor one robot wide, a planned robot parked in it for 40 steps before it drives out east and
+    up: the robot from the west must wait. Both searches find a conflict-free plan of about the same
+    length; A* expands a state per cell and waited step, SIPP one per safe interval."""
+    walls = [Box(0.0, 0.53, 1.0, 0.94), Box(0.0, -0.53, 1.0, 0.94)]     # the only way west to east: y in (-0.06, 0.06)
+    scene = make_scene(walls, (64, 64), ())
+    grid = coordination_grid((32, 32), scene.exact_clearance, 0.025)
+    c, y = grid.cell, 0.03125
+    east = np.column_stack([np.arange(0.03125, 0.8, c), np.full(13, y)])
+    up = np.column_stack([np.full(9, east[-1, 0]), y + c * np.arange(1, 10)])
+    blocker = np.concatenate([np.repeat(east[:1], 40, 0), east[1:], up])
+    res = Reservations(grid, 0.07, float(grid.lengths.max()))
+    res.add(blocker)
+    start, goal = np.array([-0.78125, y]), np.array([0.78125, -0.53125])
+    h = navigation_potential(move_prices(grid, np.zeros((len(grid.centres), 2)), 0.0), grid.cell_of(goal[None]))
+    (a_path, a_used), (s_path, s_used) = (search(grid, res, start, goal, h, 0.5 * c, 300, 500000)
+                                          for search in (space_time_astar, safe_interval_astar))
+    for path in (a_path, s_path):
+        assert path is not None and np.allclose(path[0], start) and np.allclose(path[-1], goal)
+        other = np.concatenate([blocker, np.repeat(blocker[-1:], max(0, len(path) - len(blocker)), 0)])[:len(path)]
+        assert closest_approach(path[:-1] - other[:-1], path[1:] - other[1:]).min() >= 0.07 - 1e-9
+        assert len(path) > 50                              # it waited for the corridor to clear
+    assert abs(len(s_path) - len(a_path)) <= 2
+    assert s_used * 5 < a_used
 
 
 def test_slots_are_d_safe_apart_within_the_packing_radius_and_off_obstacles():

@@ -246,3 +246,22 @@ def test_the_field_cache_never_drops_a_source_set_the_same_call_still_needs():
     assert fields.score.shape[1] == 2
     fields = provider.fields(scene, goals)                  # 5 source sets through a cache of 3
     assert fields.score.shape[1] == 5 and len(provider._cache) == 3
+
+
+def test_the_smallest_level_alone_is_the_full_solve_at_that_level():
+    from lhd.heat.oracle import OracleFieldProvider
+    from lhd.planning.interface import Task
+    from lhd.scenes.geometry import Box
+    from lhd.scenes.scene import make_scene
+    scene = make_scene([Box(0.0, 0.0, 0.2, 1.2)], (32, 32), ())
+    goals = [Task(goal=(0.5, 0.2)), Task(goal=(-0.5, -0.3))]
+    one = OracleFieldProvider().fields(scene, goals, levels=1)
+    full = OracleFieldProvider().fields(scene, goals)
+    assert one.score.shape[0] == 1 and len(one.sigma) == 1 and full.score.shape[0] > 1
+    np.testing.assert_allclose(one.score[0], full.score[0], rtol=1e-9, atol=1e-9)
+    assert one.sigma[0] == full.sigma[0]
+    provider = OracleFieldProvider()
+    provider.fields(scene, goals)                           # cached with every level: serves fewer
+    again = provider.fields(scene, goals, levels=1)
+    assert again.score.shape[0] == 1 and len(provider._cache) == 2
+    np.testing.assert_array_equal(again.score[0], full.score[0])

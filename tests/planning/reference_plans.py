@@ -12,6 +12,13 @@ sampler. The learned cases were then re-recorded once, when the learned provider
 sigmas from HeatSchedule (exp(linspace(log)) instead of numpy's geomspace: 12 of 20 levels
 differ by 1 ulp); their waypoints moved by at most 6.4e-14 units, success and shield holds
 were unchanged.
+
+The learned cases also record a print of the network's fields (field_print). A CPU whose float
+reductions differ (another vector unit) gives fields a few ulp apart, and the Langevin dynamics carry
+that into waypoints up to 0.07 units apart (seen on an AMD EPYC with AVX-512 against the machine
+that recorded them). Where the print differs, the test asks for the same success, shield holds,
+passes and steps, and waypoints within WAYPOINT_TOL; where it matches, for the same plan to the
+bit. The learned cases were re-recorded on 2026-12-21 on that EPYC with their prints.
 """
 from __future__ import annotations
 
@@ -42,6 +49,19 @@ def plan_case(planners_, case):
     return planners_[field].plan(problem, seed=c)
 
 
+WAYPOINT_TOL = 0.1     # units: where the network's fields differ in the last bits (module docstring)
+
+
+def field_print(planners_, case) -> np.ndarray:
+    """(512,) values of the case's score fields at the smallest and the largest level (the learned
+    provider's output, bit for bit)."""
+    from lhd.planning.problems import sample_case
+    field, family, variant, robots, c = case
+    problem = sample_case(family, variant, robots, c)
+    score = planners_[field].provider.fields(problem.scene, problem.tasks).score
+    return np.concatenate([score[0].ravel()[::97][:256], score[-1].ravel()[::97][:256]])
+
+
 def record(plan) -> dict[str, np.ndarray]:
     return {"waypoints": np.stack([r.waypoints for r in plan.robots]),
             "success": np.array([r.success for r in plan.robots]),
@@ -59,6 +79,8 @@ def main() -> None:
             continue
         for name, value in record(plan_case(ps, case)).items():
             out[f"{k}/{name}"] = value
+        if case[0] == "learned":
+            out[f"{k}/field_print"] = field_print(ps, case)
         print(case, "success", out[f"{k}/success"].mean(), "steps", out[f"{k}/waypoints"].shape[1])
     np.savez_compressed(FIXTURE, **out)
     print("wrote", FIXTURE, FIXTURE.stat().st_size, "bytes")

@@ -46,6 +46,11 @@ class CoordinationGrid:
             out.append([(to, float(self.lengths[m])) for m, to in enumerate(row) if to >= 0])
         return out
 
+    @cached_property
+    def centre_list(self) -> list[list[float]]:
+        """centres as plain Python lists (the search's inner loop)."""
+        return self.centres.tolist()
+
     @property
     def cell(self) -> float:
         return float(cell_size(self.shape)[0])

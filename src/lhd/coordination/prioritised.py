@@ -29,7 +29,7 @@ from lhd.coordination.grid import CoordinationGrid
 from lhd.coordination.potential import field_directions, field_sinks, move_prices, navigation_potential
 from lhd.coordination.slots import arrival_slots
 from lhd.coordination.smoothing import shortcut
-from lhd.coordination.spacetime import Reservations, space_time_astar
+from lhd.coordination.spacetime import Reservations, safe_interval_astar, space_time_astar
 from lhd.fields import ScoreFields
 from lhd.geometry.clearance import Clearance
 from lhd.planning.validation import packing_radius
@@ -225,7 +225,8 @@ class TeamSearch:
         length = goals.cost_to_go[i, self.start_cells[i]]
         steps = (length if np.isfinite(length) else 0.0) / grid.cell + len(self.starts)
         t_max = int(cfg.horizon * steps) + 20
-        path, used = space_time_astar(grid, res, self.starts[i], goals.points[i], goals.cost_to_go[i],
+        search = safe_interval_astar if cfg.search == "sipp" else space_time_astar
+        path, used = search(grid, res, self.starts[i], goals.points[i], goals.cost_to_go[i],
                                       cfg.wait_cost * grid.cell, t_max, budget(t_max), cfg.heuristic_weight, penalty)
         self.expansions += used
         return path

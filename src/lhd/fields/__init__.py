@@ -53,8 +53,9 @@ class FieldProvider(Protocol):
     capabilities: ProviderCapabilities
     last_timings: dict[str, float]
 
-    def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
-        """Score fields of the tasks' distinct targets on the scene."""
+    def fields(self, scene: Scene, tasks: Sequence[Task], levels: int | None = None) -> ScoreFields:
+        """Score fields of the tasks' distinct targets on the scene; levels: the smallest this many
+        noise levels are enough (a provider may give more; None: every level)."""
 
     def warm_up(self, scene: Scene) -> None:
         """Per-map set-up ahead of timing (a no-op where there is none)."""

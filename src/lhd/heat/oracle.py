@@ -94,36 +94,41 @@ class OracleFieldProvider:
                 self._solvers.popitem(last=False)
         return self._solvers[key]
 
-    def solve_heat(self, scene: Scene, source_sets: Sequence[np.ndarray]):
-        """Uncached (u (L, K, H, W), score (L, K, H, W, 2), reachable (K, H, W)) for K source sets."""
+    def solve_heat(self, scene: Scene, source_sets: Sequence[np.ndarray], levels: int | None = None):
+        """Uncached (u (L, K, H, W), score (L, K, H, W, 2), reachable (K, H, W)) for K source sets, at the
+        smallest `levels` levels (None: all L; the heat is solved only up to the last one asked for)."""
         solver = self._solver(scene)
         u0 = np.stack([splat_sources(src, solver.insulated) for src in source_sets])
-        u = solver.solve(u0, self.schedule.times)
+        u = solver.solve(u0, self.schedule.times[:levels])
         reach = reachable_from(u0, solver.insulated)
-        return u, score_field(u, solver.insulated, reach, self.schedule.sigma, solver.dx, solver.dy), reach
+        return u, score_field(u, solver.insulated, reach, self.schedule.sigma[:levels], solver.dx, solver.dy), reach
 
-    def solve_sources(self, scene: Scene, source_sets: Sequence[np.ndarray]):
-        """(score (L, K, H, W, 2), reachable (K, H, W)) for K source sets, using the cache."""
+    def solve_sources(self, scene: Scene, source_sets: Sequence[np.ndarray], levels: int | None = None):
+        """(score (L, K, H, W, 2), reachable (K, H, W)) for K source sets, using the cache (levels as
+        solve_heat; a source set cached with every level serves a request for fewer)."""
         require_geometry(scene)
+        levels = None if levels is None or levels >= len(self.schedule) else int(levels)
         keys = [(scene.fingerprint, self.robot.inflation, source_key(s)) for s in source_sets]
+        if levels is not None:       # the full entry where there is one, else one of these levels
+            keys = [k if k in self._cache else k + (levels,) for k in keys]
         uniq: dict = {}                                   # uncached key -> first source set with it
         for i, k in enumerate(keys):
             if k not in self._cache:
                 uniq.setdefault(k, i)
         if uniq:
             idx = list(uniq.values())
-            _, s, reach = self.solve_heat(scene, [source_sets[i] for i in idx])
+            _, s, reach = self.solve_heat(scene, [source_sets[i] for i in idx], levels)
             for j, i in enumerate(idx):
                 self._cache[keys[i]] = (s[:, j], reach[j])
         for k in keys:
             self._cache.move_to_end(k)
-        score = np.stack([self._cache[k][0] for k in keys], axis=1)
+        score = np.stack([self._cache[k][0][:levels] for k in keys], axis=1)
         reach = np.stack([self._cache[k][1] for k in keys])
         while len(self._cache) > self.cache_size:        # the oldest go, after this call has read its own
             self._cache.popitem(last=False)
         return score, reach
 
-    def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
+    def fields(self, scene: Scene, tasks: Sequence[Task], levels: int | None = None) -> ScoreFields:
         require_geometry(scene)
         labels: dict[tuple, int] = {}
         sources: list[np.ndarray] = []
@@ -135,6 +140,6 @@ class OracleFieldProvider:
                 labels[key] = len(sources)
                 sources.append(src)
             target.append(labels[key])
-        score, reach = self.solve_sources(scene, sources)
-        return ScoreFields(self.schedule.sigma, score, np.array(target), tuple(sources), reach,
+        score, reach = self.solve_sources(scene, sources, levels)
+        return ScoreFields(self.schedule.sigma[:score.shape[0]], score, np.array(target), tuple(sources), reach,
                            self._solver(scene).insulated)

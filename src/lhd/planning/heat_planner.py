@@ -80,7 +80,9 @@ class HeatDiffusionPlanner:
         robot, sampler_cfg = self.config.robot, self.config.sampler
         t0 = time.perf_counter()
         check_problem(problem, robot)
-        fields = self.provider.fields(problem.scene, problem.tasks)
+        # the prioritised coordination reads the smallest level only (Varadhan); the fallback asks for all
+        levels = 1 if self.config.coordination.method == "prioritised" else None
+        fields = self.provider.fields(problem.scene, problem.tasks, levels)
         t1 = time.perf_counter()
         groups = task_groups(problem)
         clearance = self.shield_clearance(problem, fields)
@@ -91,7 +93,8 @@ class HeatDiffusionPlanner:
         trajectory = Trajectory.from_states(states, max_speed_units(sampler_cfg, problem.scene), arrived)
         validation = validate_plan(problem, trajectory, robot, sampler_cfg.goal_eps)
         t3 = time.perf_counter()
-        timings = {"fields": t1 - t0, "sampling": t2 - t1, "validation": t3 - t2, "total": t3 - t0}
+        # total: the planning time, the validator's check apart (as every planner's, lhd.baselines.base)
+        timings = {"fields": t1 - t0, "sampling": t2 - t1, "validation": t3 - t2, "total": t2 - t0}
         if self.provider.capabilities.timings:
             timings.update({f"fields_{k}": v for k, v in self.provider.last_timings.items()})
         info = {**run_info, "seed": seed, "field": self.provider.name, "coordination": self.config.coordination.method,
@@ -130,6 +133,8 @@ class HeatDiffusionPlanner:
         states, arrived, info = self.coordinate(problem, fields, groups, clearance, rng)
         if not self.config.coordination.fallback or arrived.all():
             return states, arrived, info
+        if len(fields.sigma) == 1:          # the sampler anneals through every level
+            fields = self.provider.fields(problem.scene, problem.tasks)
         other = self.langevin(problem, fields, groups, clearance, rng)
         info["fallback"] = {"langevin_arrived": int(other[1].sum()), "prioritised_planned": int(arrived.sum())}
         if other[1].sum() > arrived.sum():

@@ -70,7 +70,8 @@ class RobotResult:
 class Plan:
     planner: str
     robots: tuple[RobotResult, ...]
-    timings: dict[str, float] = field(default_factory=dict)   # seconds: fields, sampling, validation, total
+    timings: dict[str, float] = field(default_factory=dict)   # seconds: fields, sampling, validation; total =
+                                                              # the planning time (the validation apart)
     info: dict = field(default_factory=dict)
     workspace: Workspace = field(default_factory=Workspace)     # the scene's rectangle and its metres
 

@@ -245,7 +245,8 @@ class LearnedFieldProvider:
         self.last_timings = {"image_encoder": t1 - t0, "text": t2 - t1, "network": time.perf_counter() - t2 + t1 - t0}
         return out, obstacles, goals.numpy() > 0
 
-    def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
+    def fields(self, scene: Scene, tasks: Sequence[Task], levels: int | None = None) -> ScoreFields:
+        """(every level: the network predicts them in one pass, whatever `levels` asks)"""
         labels: dict[str, int] = {}
         texts: list[str] = []
         target = []

@@ -42,7 +42,7 @@ class GaussianFieldProvider:
     def __init__(self, heat: HeatConfig | None = None):
         self.sigma = HeatSchedule.from_config(heat or HeatConfig()).sigma
 
-    def fields(self, scene: Scene, tasks: Sequence[Task]) -> ScoreFields:
+    def fields(self, scene: Scene, tasks: Sequence[Task], levels: int | None = None) -> ScoreFields:
         keys: dict[tuple, int] = {}
         sources, target = [], []
         for t in tasks:
@@ -53,5 +53,6 @@ class GaussianFieldProvider:
                 sources.append(src)
             target.append(keys[key])
         pts = cell_centres(scene.shape)
-        score = np.stack([gaussian_score(pts, s, self.sigma) for s in sources], axis=1)   # (L, K, H, W, 2)
-        return ScoreFields(self.sigma, score, np.array(target), tuple(sources), None, None)
+        sigma = self.sigma[:levels]
+        score = np.stack([gaussian_score(pts, s, sigma) for s in sources], axis=1)   # (L, K, H, W, 2)
+        return ScoreFields(sigma, score, np.array(target), tuple(sources), None, None)
