@@ -47,6 +47,7 @@ class Reservations:
         self.positions = np.zeros((1, 0, 2))           # (T, M, 2); the last step holds for every later one
         self.soft_of: list[dict[int, list[int]]] = [{}]   # per step: cell -> the planned robots whose soft disc holds it
         self.rows: list = [[]]                          # positions as plain Python lists, (T, M, 2)
+        self.touched = np.zeros(n, bool)                # cells some hard or still mark falls on, at any step
 
     @property
     def horizon(self) -> int:
@@ -79,6 +80,8 @@ class Reservations:
         for mask, radius in ((self.hard, self.d_hard), (self.soft, self.d_soft)):
             hit = inside & (dist < radius)
             mask[steps[hit], flat[hit]] = True
+            if mask is self.hard:
+                self.touched[flat[hit]] = True
         robot = self.positions.shape[1] - 1
         for t, c in zip(steps[hit].tolist(), flat[hit].tolist()):   # hit: the soft discs
             self.soft_of[t].setdefault(c, []).append(robot)
@@ -90,6 +93,7 @@ class Reservations:
         gap = closest_approach(self.grid.centres[cells] - points[t_idx], self.grid.centres[cells] - nxt[t_idx])
         hit = gap < self.d_hard
         self.still[steps[t_idx[hit], s_idx[hit]], cells[hit]] = True
+        self.touched[cells[hit]] = True
 
     def add(self, path: np.ndarray) -> None:
         """Reserve a robot's positions (T, 2), one per step from step 0; it stays at the last after."""
@@ -101,9 +105,11 @@ class Reservations:
             self.positions = np.concatenate([self.positions, np.repeat(self.positions[-1:], extra, 0)])
             last = self.soft_of[-1]
             self.soft_of += [{c: list(who) for c, who in last.items()} for _ in range(extra)]
+            self.rows += [list(self.rows[-1]) for _ in range(extra)]
         full = np.concatenate([path, np.repeat(path[-1:], len(self.hard) - len(path), 0)])
         self.positions = np.concatenate([self.positions, full[:, None]], axis=1)
-        self.rows = self.positions.tolist()
+        for row, point in zip(self.rows, full.tolist()):
+            row.append(point)
         self._stamp(0, full)
 
     def moves_ok(self, a: np.ndarray, b: np.ndarray, t: int) -> np.ndarray:
@@ -250,10 +256,15 @@ def safe_interval_astar(grid: CoordinationGrid, res: Reservations, start: np.nda
     def pos(c): return start if c == START else goal if c == GOAL else centres[c]   # noqa: E704
     cache: dict[int, list[tuple[int, int]]] = {}
 
+    touched, always = res.touched, [(0, UNBOUNDED)]
+
     def intervals(node: int) -> list[tuple[int, int]]:
         if node not in cache:
-            masks = res.point_steps(pos(node)) if node < 0 else (res.hard[:, node], res.still[:, node])
-            cache[node] = safe_intervals(*masks)
+            if node >= 0 and not touched[node]:
+                cache[node] = always
+            else:
+                masks = res.point_steps(pos(node)) if node < 0 else (res.hard[:, node], res.still[:, node])
+                cache[node] = safe_intervals(*masks)
         return cache[node]
 
     if not intervals(START) or intervals(START)[0][0] != 0:
