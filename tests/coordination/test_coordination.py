@@ -8,7 +8,7 @@ import pytest
 from lhd.config import CoordinationConfig, PlannerConfig, RobotConfig
 from lhd.coordination.grid import MOVES, coordination_grid
 from lhd.coordination.potential import move_prices, navigation_potential
-from lhd.coordination.slots import arrival_slots
+from lhd.coordination.slots import arrival_slots, off_region
 from lhd.coordination.smoothing import shortcut
 from lhd.coordination.spacetime import UNBOUNDED, Reservations, safe_interval_astar, safe_intervals, space_time_astar
 from lhd.evaluation.metrics import path_lengths
@@ -176,6 +176,24 @@ def test_slots_are_d_safe_apart_within_the_packing_radius_and_off_obstacles():
     assert np.linalg.norm(slots - centre, axis=1).max() <= 0.125 + 1e-9
     assert WALL.exact_clearance.point(slots).min() >= 0.051
     assert np.allclose(slots[0], centre)
+
+
+def test_slots_on_the_goal_map_come_before_those_off_it():
+    """Three robots, one object: with a goal map that covers only the side of the object away from the
+    ring slots picked without it, the two ring slots kept are on the map, the centre stays first."""
+    from lhd.geometry.grid import cell_centres
+    empty = make_scene([], (64, 64), ())
+    grid = coordination_grid((32, 32), empty.exact_clearance, 0.051)
+    centre = np.array([0.0, 0.0])
+    h = navigation_potential(move_prices(grid, np.zeros((len(grid.centres), 2)), 0.0), grid.cell_of(centre[None]))
+    plain = arrival_slots(grid, empty.exact_clearance, centre, 3, 0.1022, 0.125, 0.051, h)
+    away = plain[1:].mean(axis=0) - centre
+    region = (cell_centres((64, 64)) - centre) @ away < 0.0              # (64, 64): the far side only
+    kept = arrival_slots(grid, empty.exact_clearance, centre, 3, 0.1022, 0.125, 0.051, h, region)
+    assert len(plain) == len(kept) == 3 and np.allclose(plain[0], centre) and np.allclose(kept[0], centre)
+    assert off_region(plain, centre, region).tolist() == [False, True, True]
+    assert not off_region(kept, centre, region).any()
+    assert (np.linalg.norm(kept[1:] - centre, axis=1) <= 0.125 + 1e-9).all()
 
 
 def test_shortcuts_keep_every_clearance_and_never_lengthen_a_path():

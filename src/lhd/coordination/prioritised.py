@@ -27,7 +27,7 @@ import numpy as np
 from lhd.config import CoordinationConfig, RobotConfig
 from lhd.coordination.grid import CoordinationGrid
 from lhd.coordination.potential import field_directions, field_sinks, move_prices, navigation_potential
-from lhd.coordination.slots import arrival_slots
+from lhd.coordination.slots import arrival_slots, off_region
 from lhd.coordination.smoothing import shortcut
 from lhd.coordination.spacetime import Reservations, safe_interval_astar, space_time_astar
 from lhd.fields import ScoreFields
@@ -81,12 +81,15 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
         radius = packing_radius(len(members), robot.safe_distance, eps) - 0.5 * eps   # half of eps left for
                                                                                          # the goal's own error
         slots, owner, slot_depth = [], [], []
+        region = None if exact or fields.goal_regions is None or not fields.goal_regions[k].any() \
+            else fields.goal_regions[k]
         for m, centre in enumerate(sinks):
             found = arrival_slots(grid, clearance, centre, len(members), d_park, radius, robot.radius * cfg.slack,
-                                  per_sink[m])
+                                  per_sink[m], region)
             slots += list(found)
             owner += [m] * len(found)
-            slot_depth += list(np.linalg.norm(found - centre, axis=1))
+            # a slot off the goal map counts as deep as the packing radius more: taken after those on it
+            slot_depth += list(np.linalg.norm(found - centre, axis=1) + radius * off_region(found, centre, region))
         if not slots:
             continue
         slots, owner, slot_depth = np.array(slots), np.array(owner), np.array(slot_depth)

@@ -13,6 +13,7 @@ import numpy as np
 
 from lhd.coordination.grid import CoordinationGrid
 from lhd.geometry.clearance import Clearance
+from lhd.geometry.grid import cell_of_point
 
 
 def hex_lattice(centre: np.ndarray, spacing: float, radius: float, turn: float) -> np.ndarray:
@@ -28,9 +29,12 @@ def hex_lattice(centre: np.ndarray, spacing: float, radius: float, turn: float) 
 
 
 def arrival_slots(grid: CoordinationGrid, clearance: Clearance, centre: np.ndarray, k: int, spacing: float,
-                  radius: float, clearance_min: float, cost_to_go: np.ndarray) -> np.ndarray:
+                  radius: float, clearance_min: float, cost_to_go: np.ndarray,
+                  region: np.ndarray | None = None) -> np.ndarray:
     """(<= k, 2) slots for k robots around `centre` (module docstring); cost_to_go (n,): the object's
-    potential on the grid (inf where it cannot be reached)."""
+    potential on the grid (inf where it cannot be reached); region (H, W) bool on the field's grid, or
+    None: where the object may be (the grounding head's goal map): slots on it (and the centre) are
+    kept before any off it (off_region)."""
     best = np.zeros((0, 2))
     for turn in np.arange(6) * np.pi / 18:                      # 0-50 degrees: the lattice's 60-degree period
         pts = hex_lattice(centre, spacing, radius, turn)
@@ -39,9 +43,19 @@ def arrival_slots(grid: CoordinationGrid, clearance: Clearance, centre: np.ndarr
             continue
         price = cost_to_go[grid.cell_of(pts)] + np.linalg.norm(grid.centres[grid.cell_of(pts)] - pts, axis=1)
         pts, price = pts[np.isfinite(price)], price[np.isfinite(price)]
-        pick = pts[np.argsort(price, kind="stable")[:k]]
+        off = off_region(pts, centre, region)
+        pick = pts[np.lexsort((price, off))[:k]]
         if len(pick) > len(best):
             best = pick
         if len(best) == k:
             break
     return best
+
+
+def off_region(slots: np.ndarray, centre: np.ndarray, region: np.ndarray | None) -> np.ndarray:
+    """(m,) bool: the slots (m, 2) off the region (H, W) bool where the object may be (None: none is),
+    the centre never."""
+    if region is None:
+        return np.zeros(len(slots), bool)
+    rows, cols = cell_of_point(slots, region.shape).T
+    return ~region[rows, cols] & (np.linalg.norm(slots - centre, axis=1) > 1e-12)
