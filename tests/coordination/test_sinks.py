@@ -1,4 +1,6 @@
 """Goals of the learned field: its sinks on the grounding head's regions (field_sinks)."""
+from dataclasses import replace
+
 import numpy as np
 
 from lhd.coordination.potential import field_sinks
@@ -51,3 +53,22 @@ def test_an_instruction_the_goal_map_has_no_region_for_takes_the_fields_sink():
     assert not fields.goal_regions.any()
     got = field_sinks(fields, 0, False, 0.005)
     assert got.shape == (1, 2) and np.linalg.norm(got[0] - grape) < 0.01
+
+
+def test_a_sink_where_another_kinds_instruction_is_surer_goes_to_that_kind():
+    """Target 0 (the mug) has sinks on two objects; the grounding head says the second is target 1's
+    (the lemon, another kind): that sink is dropped for the mug. Where the rival claims every sink,
+    or is no rival (the same kind), the sinks stay."""
+    from lhd.coordination.prioritised import unclaimed_sinks
+    p = cell_centres(SHAPE)
+    mug, lemon = np.array([-0.4, 0.3]), np.array([0.2, -0.1])
+    bump = lambda c: 6.0 * np.exp(-np.linalg.norm(p - c, axis=-1) ** 2 / 0.01) - 3.0   # noqa: E731
+    logits = np.stack([np.maximum(bump(mug), bump(lemon) - 2.0), bump(lemon)])       # (2, H, W)
+    base = fields_with_sink_at(mug, mug, 0.1)
+    fields = ScoreFields(base.sigma, np.repeat(base.score, 2, axis=1), np.array([0, 1]), base.sources * 2,
+                         None, None, base.obstacles, None, logits)
+    sinks = np.stack([mug, lemon])
+    assert np.allclose(unclaimed_sinks(fields, 0, sinks, [1]), mug[None])
+    assert np.allclose(unclaimed_sinks(fields, 0, sinks[1:], [1]), lemon[None])       # all claimed: kept
+    assert np.allclose(unclaimed_sinks(fields, 0, sinks, []), sinks)                  # no rival kind
+    assert np.allclose(unclaimed_sinks(replace(fields, goal_logits=None), 0, sinks, [1]), sinks)

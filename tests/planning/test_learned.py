@@ -31,6 +31,14 @@ def test_fields_once_per_image_and_distinct_instruction(provider, monkeypatch):
     f = provider.fields(scene, tasks)
     assert f.score.shape == (6, 2, 32, 32, 2) and list(f.target_of_robot) == [0, 1, 0]
     assert f.reachable is None and f.obstacles.shape == (32, 32) and f.obstacles.dtype == bool
+    assert f.goal_logits.shape == (2, 32, 32)                   # the goal map: their strong positive part, grown
+    from scipy import ndimage
+    for k in range(2):
+        positive = f.goal_logits[k] > 0
+        assert f.goal_regions[k].any() == positive.any()
+        assert not (f.goal_regions[k] & ~ndimage.binary_dilation(positive, np.ones((3, 3)))).any()
+        if positive.any():
+            assert f.goal_regions[k].flat[np.argmax(f.goal_logits[k])]
     assert calls == {"encode": 1, "decode": [2]}                # one batch for both instructions
     provider.fields(scene, tasks[:1])
     assert calls["encode"] == 1                                  # image features cached

@@ -32,6 +32,7 @@ from lhd.coordination.smoothing import shortcut
 from lhd.coordination.spacetime import Reservations, safe_interval_astar, space_time_astar
 from lhd.fields import ScoreFields
 from lhd.geometry.clearance import Clearance
+from lhd.geometry.grid import cell_of_point
 from lhd.planning.validation import packing_radius
 
 
@@ -66,10 +67,13 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
     points, cost, depth = np.zeros((n_robots, 2)), np.full((n_robots, n), np.inf), np.zeros(n_robots)
     d_park = robot.safe_distance * cfg.slack * 1.001
     taken = []                                  # goal points chosen so far: a slot keeps d_park from each
+    kinds = {int(t): set(groups[fields.target_of_robot == t].tolist()) for t in np.unique(fields.target_of_robot)}
     for g in sorted(np.unique(groups), key=lambda g: (groups == g).sum()):      # goals of their own first
         members = np.flatnonzero(groups == g)
         k = int(fields.target_of_robot[members[0]])
         sinks = field_sinks(fields, k, exact, 0.1 * eps)
+        if not exact:
+            sinks = unclaimed_sinks(fields, k, sinks, [j for j in kinds if not kinds[j] & kinds[k]])
         if not len(sinks):
             continue
         per_sink = navigation_potential(prices[k], grid.cell_of(sinks), each=True)          # (m, n)
@@ -105,6 +109,21 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
             points[i], cost[i], depth[i] = slots[s_], exact_cost[row], slot_depth[s_]
             taken.append(slots[s_])
     return RobotGoals(points, cost, depth)
+
+
+def unclaimed_sinks(fields: ScoreFields, k: int, sinks: np.ndarray, rivals: list[int]) -> np.ndarray:
+    """The sinks (m, 2) of target k that no rival target (one naming another object kind) claims: where
+    a rival's goal logit is positive and above k's, the object there is the rival's (a place holds one
+    object), and the sink is dropped, unless every sink would be. The grounding head tells a mug from a
+    lemon beside it better than the field's wells do (Table III: a robot sent to the mug ended on the
+    lemon)."""
+    if fields.goal_logits is None or not rivals or not len(sinks):
+        return sinks
+    rows, cols = cell_of_point(sinks, fields.goal_logits.shape[1:]).T
+    own = fields.goal_logits[k][rows, cols]
+    other = fields.goal_logits[rivals][:, rows, cols].max(axis=0)
+    keep = ~((other > 0) & (other > own))
+    return sinks[keep] if keep.any() else sinks
 
 
 def greedy_slots(costs: np.ndarray, slots: np.ndarray, spacing: float, fixed: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ class ScoreFields:
     obstacles: np.ndarray | None = None      # (H, W) predicted obstacle mask (learned); None: the scene's own
     goal_regions: np.ndarray | None = None   # (K, H, W) bool: where target k's robots may count as arrived
                                              # (learned: the grounding head's map); None: anywhere
+    goal_logits: np.ndarray | None = None    # (K, H, W) the grounding head's goal logits (learned); None: none
 
     @property
     def shape(self) -> tuple[int, int]:

@@ -199,13 +199,19 @@ class LearnedFieldProvider:
 
     def predict(self, image: np.ndarray, instructions: Sequence[str],
                 shape: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(F, obstacles, goal map) of predict_with_logits."""
+        return self.predict_with_logits(image, instructions, shape)[:3]
+
+    def predict_with_logits(self, image: np.ndarray, instructions: Sequence[str],
+                shape: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For K instructions, on the grid `shape` (H, W) (default the image's; the image may have any
         size of that aspect): F (L, K, H, W, 2) = sigma * score, the obstacle mask (H, W), and the
         grounding head's goal map (K, H, W) bool (cells the network places an instance of the
         instructed object on, goal logit > 0, its weak regions dropped (strong_regions), grown by one
         working-grid cell). The network reads the
         image at its working grid (network_image); F and the goal logits are the mean over the
-        provider's views, each mapped back to the image's frame, then resampled to `shape`."""
+        provider's views, each mapped back to the image's frame, then resampled to `shape`. Fourth: the
+        mean goal logits (K, H, W) on `shape`."""
         shape = tuple(image.shape[:2]) if shape is None else tuple(shape)
         t0 = time.perf_counter()
         net = self.network_image(image, shape)
@@ -241,9 +247,12 @@ class LearnedFieldProvider:
             f_mean = resample_grid(f_mean.permute(0, 1, 4, 2, 3).reshape(k_, l_ * 2, h, w), shape)
             f_mean = f_mean.reshape(k_, l_, 2, *shape).permute(0, 1, 3, 4, 2)
             goals = resample_grid(goals[:, None], shape, mode="nearest")[:, 0]
+        logits = torch.from_numpy(np.ascontiguousarray(logit_sum / self.views, dtype=np.float32))
+        if (h, w) != shape:
+            logits = resample_grid(logits[:, None], shape)[:, 0]
         out = np.ascontiguousarray(f_mean.numpy().transpose(1, 0, 2, 3, 4))
         self.last_timings = {"image_encoder": t1 - t0, "text": t2 - t1, "network": time.perf_counter() - t2 + t1 - t0}
-        return out, obstacles, goals.numpy() > 0
+        return out, obstacles, goals.numpy() > 0, logits.numpy()
 
     def fields(self, scene: Scene, tasks: Sequence[Task], levels: int | None = None) -> ScoreFields:
         """(every level: the network predicts them in one pass, whatever `levels` asks)"""
@@ -258,11 +267,11 @@ class LearnedFieldProvider:
                 labels[t.instruction] = len(texts)
                 texts.append(t.instruction)
             target.append(labels[t.instruction])
-        f, obstacles, goals = self.predict(scene.image, texts, scene.shape)
+        f, obstacles, goals, logits = self.predict_with_logits(scene.image, texts, scene.shape)
         score = f / self.sigma.astype(np.float32)[:, None, None, None, None]
         sources = tuple(self._goal_candidates(scene, Task(instruction=t)) for t in texts)
         return ScoreFields(self.sigma, score, np.array(target), sources, None, None, obstacles,
-                           goals if self.goal_gate else None)
+                           goals if self.goal_gate else None, logits)
 
     @staticmethod
     def _goal_candidates(scene: Scene, task: Task) -> np.ndarray:
