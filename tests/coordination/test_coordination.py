@@ -251,3 +251,11 @@ def test_the_coordination_setting_is_checked():
     from lhd.config import ConfigError
     with pytest.raises(ConfigError, match="coordination must be one of"):
         CoordinationConfig(method="pibt").validate()
+
+
+def test_a_path_that_drives_over_a_still_robot_is_found_and_one_that_keeps_clear_is_not():
+    from lhd.coordination.prioritised import passes_near
+    path = np.column_stack([np.linspace(-0.5, 0.5, 11), np.zeros(11)])     # steps of 0.1 along y = 0
+    assert passes_near(path, np.array([[0.05, 0.05]]), 0.1)                 # between two steps, 0.05 off
+    assert not passes_near(path, np.array([[0.05, 0.11], [0.7, 0.0]]), 0.1)
+    assert passes_near(path[:1], np.array([[-0.45, 0.0]]), 0.1)             # a robot that never moves

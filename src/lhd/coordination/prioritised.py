@@ -33,7 +33,7 @@ from lhd.coordination.spacetime import Reservations, safe_interval_astar, space_
 from lhd.fields import ScoreFields
 from lhd.geometry.clearance import Clearance
 from lhd.geometry.grid import cell_of_point
-from lhd.planning.validation import packing_radius
+from lhd.planning.validation import closest_approach, packing_radius
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,6 +253,31 @@ class TeamSearch:
         self.expansions += used
         return path
 
+    def repair(self, paths: dict, order: list[int], standing: list[int]) -> tuple[dict, list[int]]:
+        """(paths, robots left without a plan) with the robots in `standing` at their starts for good:
+        the paths of `order` that keep D from every standing start stay, the others are planned again,
+        in order, around them (a robot planned before one that then failed may drive over its start;
+        replanning everyone instead, as before, walled more robots in: at 30 robots on a crowded map,
+        3 standing robots became 21)."""
+        res = Reservations(self.grid, self.d_hard, self.delta)
+        for i in standing:
+            paths[i] = self.starts[i][None]
+            res.add(paths[i])
+        fixed = self.starts[standing]
+        redo = [i for i in order if passes_near(paths[i], fixed, self.d_hard)]
+        for i in order:
+            if i not in redo:
+                res.add(paths[i])
+        failed = []
+        for i in redo:
+            path = self.plan_one(res, i, lambda t_max: min(self.cfg.max_expansions, 30 * t_max))
+            if path is None:
+                failed.append(i)
+                path = self.starts[i][None]
+            res.add(path)
+            paths[i] = path
+        return paths, failed
+
     def finish(self, paths: dict, failed: list[int]) -> tuple[dict, list[int]]:
         """The robots an ordering left without a plan, planned after every other robot's path (as that
         ordering placed them) with a deeper search (cfg.final_expansions each): (paths, still without)."""
@@ -269,6 +294,15 @@ class TeamSearch:
             res.add(path)
             paths[i] = path
         return paths, still
+
+
+def passes_near(path: np.ndarray, points: np.ndarray, distance: float) -> bool:
+    """Whether a path (T, 2), moving linearly between its steps, comes closer than `distance` to any of
+    the still points (m, 2)."""
+    if len(path) < 2:
+        return bool((np.linalg.norm(points - path[0], axis=1) < distance).any())
+    d = path[:, None] - points[None]                                        # (T, m, 2)
+    return bool(closest_approach(d[:-1], d[1:]).min() < distance)
 
 
 def search_orderings(search: TeamSearch, orders: list[list[int]],
@@ -311,10 +345,9 @@ def prioritised_plan(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarr
     if failed and cfg.final_expansions:
         paths, failed = search.finish(paths, failed)
     standing: list[int] = []
-    while failed:        # robots without a plan stand at their starts, and every other robot must know it (a
-                         # quicker search now: the budget is spent, and a robot that needs long gives up)
+    while failed:        # robots without a plan stand at their starts, and every other robot must know it
         standing += failed
-        paths, failed = search.attempt([i for i in order if i not in standing], standing, effort=10)
+        paths, failed = search.repair(paths, [i for i in order if i not in standing], standing)
     horizon = max(len(p) for p in paths.values())
     states = np.stack([np.concatenate([paths[i], np.repeat(paths[i][-1:], horizon - len(paths[i]), 0)])
                        for i in range(n_robots)], axis=1)
