@@ -35,6 +35,8 @@ from lhd.geometry.clearance import Clearance
 from lhd.geometry.grid import cell_of_point
 from lhd.planning.validation import closest_approach, packing_radius
 
+EFFORT = 30     # a robot's search in an ordering or a repair: this x its step limit in expansions
+
 
 @dataclass(frozen=True, eq=False)
 class RobotGoals:
@@ -219,27 +221,43 @@ class TeamSearch:
         self.start_discs = [np.flatnonzero(np.linalg.norm(self.grid.centres - s, axis=1) < self.d_hard)
                             for s in self.starts]
 
-    def attempt(self, order: list[int], standing: list[int], effort: int = 30) -> tuple[dict, list[int]]:
-        """(paths, robots without a plan) of one ordering: the robots in `standing` reserved at their
-        starts first, the rest planned in order, each search given effort x its step limit in expansions."""
-        cfg, grid, goals = self.cfg, self.grid, self.goals
-        res, paths, failed = Reservations(grid, self.d_hard, self.delta), {}, []
-        for i in standing:
-            paths[i] = self.starts[i][None]
-            res.add(paths[i])
+    def attempt(self, order: list[int]) -> tuple[dict, list[int]]:
+        """(paths, robots without a plan) of one ordering: the robots planned in order (plan_each), a move
+        onto the start of a robot still to come costing cfg.start_penalty cells more."""
+        cfg, grid = self.cfg, self.grid
+        paths: dict = {}
+        res = Reservations(grid, self.d_hard, self.delta)
         waiting = np.zeros(len(grid.centres), int)             # per cell: starts of robots not yet planned
         for i in order:
             waiting[self.start_discs[i]] += 1
-        for i in order:
+
+        def penalty(i: int) -> np.ndarray | None:
             waiting[self.start_discs[i]] -= 1
-            penalty = np.where(waiting > 0, cfg.start_penalty * grid.cell, 0.0) if cfg.start_penalty else None
-            path = self.plan_one(res, i, lambda t_max: min(cfg.max_expansions, effort * t_max), penalty)
+            return np.where(waiting > 0, cfg.start_penalty * grid.cell, 0.0) if cfg.start_penalty else None
+        return paths, self.plan_each(res, order, paths, EFFORT, penalty)
+
+    def standing_at_starts(self, paths: dict, standing: list[int]) -> Reservations:
+        """Reservations holding the robots in `standing` at their starts for good (their paths too)."""
+        res = Reservations(self.grid, self.d_hard, self.delta)
+        for i in standing:
+            paths[i] = self.starts[i][None]
+            res.add(paths[i])
+        return res
+
+    def plan_each(self, res: Reservations, order: list[int], paths: dict, effort: int,
+                  penalty=lambda i: None) -> list[int]:
+        """The robots of `order` planned one after another among res, each reserved once planned (at its
+        start where it finds no plan), each search given effort x its step limit in expansions and
+        penalty(i) (n,) or None; paths updated in place. Returns the robots without a plan."""
+        failed = []
+        for i in order:
+            path = self.plan_one(res, i, lambda t_max: min(self.cfg.max_expansions, effort * t_max), penalty(i))
             if path is None:
                 failed.append(i)
                 path = self.starts[i][None]
             res.add(path)
             paths[i] = path
-        return paths, failed
+        return failed
 
     def plan_one(self, res: Reservations, i: int, budget, penalty=None) -> np.ndarray | None:
         """Robot i's path among the reservations, or None; budget(t_max) -> the expansions allowed."""
@@ -259,24 +277,12 @@ class TeamSearch:
         in order, around them (a robot planned before one that then failed may drive over its start;
         replanning everyone instead, as before, walled more robots in: at 30 robots on a crowded map,
         3 standing robots became 21)."""
-        res = Reservations(self.grid, self.d_hard, self.delta)
-        for i in standing:
-            paths[i] = self.starts[i][None]
-            res.add(paths[i])
-        fixed = self.starts[standing]
-        redo = [i for i in order if passes_near(paths[i], fixed, self.d_hard)]
+        res = self.standing_at_starts(paths, standing)
+        redo = [i for i in order if passes_near(paths[i], self.starts[standing], self.d_hard)]
         for i in order:
             if i not in redo:
                 res.add(paths[i])
-        failed = []
-        for i in redo:
-            path = self.plan_one(res, i, lambda t_max: min(self.cfg.max_expansions, 30 * t_max))
-            if path is None:
-                failed.append(i)
-                path = self.starts[i][None]
-            res.add(path)
-            paths[i] = path
-        return paths, failed
+        return paths, self.plan_each(res, redo, paths, EFFORT)
 
     def finish(self, paths: dict, failed: list[int]) -> tuple[dict, list[int]]:
         """The robots an ordering left without a plan, planned after every other robot's path (as that
@@ -314,7 +320,7 @@ def search_orderings(search: TeamSearch, orders: list[list[int]],
     deadline = time.perf_counter() + search.cfg.budget_s
     best, tried, order = None, 0, orders[0]
     while True:
-        paths, failed = search.attempt(order, [])
+        paths, failed = search.attempt(order)
         tried += 1
         if best is None or len(failed) < len(best[1]):
             best = (order, failed, paths)
