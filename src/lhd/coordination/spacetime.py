@@ -126,9 +126,10 @@ class Reservations:
         D from every planned robot (exact): only the robots whose soft discs hold a at t or b at t+1 can
         come closer (module docstring), each checked in plain Python."""
         last = len(self.rows) - 1
-        now, then = self.rows[min(t, last)], self.rows[min(t + 1, last)]
+        t0, t1 = (t, t + 1) if t < last else (last, last)
+        now, then = self.rows[t0], self.rows[t1]
         d2 = self.d_hard * self.d_hard
-        for who in (self.soft_of[min(t, last)].get(a_cell, ()), self.soft_of[min(t + 1, last)].get(b_cell, ())):
+        for who in (self.soft_of[t0].get(a_cell, ()), self.soft_of[t1].get(b_cell, ())):
             for j in who:
                 (px, py), (qx, qy) = now[j], then[j]
                 d0x, d0y = a[0] - px, a[1] - py
@@ -277,7 +278,10 @@ def safe_interval_astar(grid: CoordinationGrid, res: Reservations, start: np.nda
     expanded = 0
 
     def dominated(key, t, g) -> bool:
-        return any(t0 <= t and g0 + wait_cost * (t - t0) <= g + 1e-12 for t0, g0 in done.get(key, ()))
+        for t0, g0 in done.get(key, ()):
+            if t0 <= t and g0 + wait_cost * (t - t0) <= g + 1e-12:
+                return True
+        return False
 
     while open_ and expanded < max_expansions:
         _, _, _, g, sid, node, k, t = heapq.heappop(open_)
