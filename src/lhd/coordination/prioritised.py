@@ -267,7 +267,7 @@ class TeamSearch:
         t_max = int(cfg.horizon * steps) + 20
         search = safe_interval_astar if cfg.search == "sipp" else space_time_astar
         path, used = search(grid, res, self.starts[i], goals.points[i], goals.cost_to_go[i],
-                                      cfg.wait_cost * grid.cell, t_max, budget(t_max), cfg.heuristic_weight, penalty)
+                            cfg.wait_cost * grid.cell, t_max, budget(t_max), cfg.heuristic_weight, penalty)
         self.expansions += used
         return path
 
