@@ -77,13 +77,12 @@ class Reservations:
         flat = np.where(inside, rows.clip(0, h - 1) * w + cols.clip(0, w - 1), 0)
         dist = np.linalg.norm(self.grid.centres[flat] - points[:, None], axis=-1)
         steps = np.broadcast_to(np.arange(t0, t0 + len(points))[:, None], flat.shape)
-        for mask, radius in ((self.hard, self.d_hard), (self.soft, self.d_soft)):
-            hit = inside & (dist < radius)
-            mask[steps[hit], flat[hit]] = True
-            if mask is self.hard:
-                self.touched[flat[hit]] = True
+        hard, soft = inside & (dist < self.d_hard), inside & (dist < self.d_soft)
+        self.hard[steps[hard], flat[hard]] = True
+        self.soft[steps[soft], flat[soft]] = True
+        self.touched[flat[hard]] = True
         robot = self.positions.shape[1] - 1
-        for t, c in zip(steps[hit].tolist(), flat[hit].tolist()):   # hit: the soft discs
+        for t, c in zip(steps[soft].tolist(), flat[soft].tolist()):
             self.soft_of[t].setdefault(c, []).append(robot)
         # still: standing at a centre while the point moves to the next step's (the last one holds)
         nxt = np.concatenate([points[1:], points[-1:]])
@@ -303,12 +302,12 @@ def safe_interval_astar(grid: CoordinationGrid, res: Reservations, start: np.nda
         here = pos(node)
         for to, length in moves:
             cost = length + (pen[to] if pen is not None and to >= 0 else 0.0)
+            there = pos(to)
             for j, (a, b) in enumerate(intervals(to)):
                 if b < t + 1 or (to == GOAL and b != UNBOUNDED):
                     continue
                 if a > last + 1:
                     break
-                there = pos(to)
                 for tau in range(max(t, a - 1), min(last, b - 1) + 1):
                     if node < 0 or to < 0:
                         if not res.moves_ok(here, there[None], tau)[0]:

@@ -202,8 +202,8 @@ class LearnedFieldProvider:
         """(F, obstacles, goal map) of predict_with_logits."""
         return self.predict_with_logits(image, instructions, shape)[:3]
 
-    def predict_with_logits(self, image: np.ndarray, instructions: Sequence[str],
-                shape: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def predict_with_logits(self, image: np.ndarray, instructions: Sequence[str], shape: tuple[int, int] | None = None
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """For K instructions, on the grid `shape` (H, W) (default the image's; the image may have any
         size of that aspect): F (L, K, H, W, 2) = sigma * score, the obstacle mask (H, W), and the
         grounding head's goal map (K, H, W) bool (cells the network places an instance of the
@@ -242,13 +242,12 @@ class LearnedFieldProvider:
         goals = F_.max_pool2d(torch.from_numpy(strong_regions(logit_sum, self.region_floor)).float()[:, None], 3,
                               stride=1, padding=1)[:, 0]
         f_mean = torch.from_numpy(np.ascontiguousarray(f_sum / self.views, dtype=np.float32))
+        logits = torch.from_numpy(np.ascontiguousarray(logit_sum / self.views, dtype=np.float32))
         if (h, w) != shape:
             k_, l_ = f_mean.shape[:2]
             f_mean = resample_grid(f_mean.permute(0, 1, 4, 2, 3).reshape(k_, l_ * 2, h, w), shape)
             f_mean = f_mean.reshape(k_, l_, 2, *shape).permute(0, 1, 3, 4, 2)
             goals = resample_grid(goals[:, None], shape, mode="nearest")[:, 0]
-        logits = torch.from_numpy(np.ascontiguousarray(logit_sum / self.views, dtype=np.float32))
-        if (h, w) != shape:
             logits = resample_grid(logits[:, None], shape)[:, 0]
         out = np.ascontiguousarray(f_mean.numpy().transpose(1, 0, 2, 3, 4))
         self.last_timings = {"image_encoder": t1 - t0, "text": t2 - t1, "network": time.perf_counter() - t2 + t1 - t0}
