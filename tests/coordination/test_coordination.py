@@ -186,10 +186,10 @@ def test_slots_on_the_goal_map_come_before_those_off_it():
     grid = coordination_grid((32, 32), empty.exact_clearance, 0.051)
     centre = np.array([0.0, 0.0])
     h = navigation_potential(move_prices(grid, np.zeros((len(grid.centres), 2)), 0.0), grid.cell_of(centre[None]))
-    plain = arrival_slots(grid, empty.exact_clearance, centre, 3, 0.1022, 0.125, 0.051, h)
+    plain = arrival_slots(grid, empty.exact_clearance, centre, 3, 0.1022, 0.125, 0.051, h)[:3]
     away = plain[1:].mean(axis=0) - centre
     region = (cell_centres((64, 64)) - centre) @ away < 0.0              # (64, 64): the far side only
-    kept = arrival_slots(grid, empty.exact_clearance, centre, 3, 0.1022, 0.125, 0.051, h, region)
+    kept = arrival_slots(grid, empty.exact_clearance, centre, 3, 0.1022, 0.125, 0.051, h, region)[:3]
     assert len(plain) == len(kept) == 3 and np.allclose(plain[0], centre) and np.allclose(kept[0], centre)
     assert off_region(plain, centre, region).tolist() == [False, True, True]
     assert not off_region(kept, centre, region).any()
@@ -259,3 +259,29 @@ def test_a_path_that_drives_over_a_still_robot_is_found_and_one_that_keeps_clear
     assert passes_near(path, np.array([[0.05, 0.05]]), 0.1)                 # between two steps, 0.05 off
     assert not passes_near(path, np.array([[0.05, 0.11], [0.7, 0.0]]), 0.1)
     assert passes_near(path[:1], np.array([[-0.45, 0.0]]), 0.1)             # a robot that never moves
+
+
+def test_a_shared_objects_robots_take_slots_off_the_other_robots_starts():
+    """Three robots to one apple from its east, four robots bound for the mug starting on four of the six
+    ring slots round the apple (the three eastern ones among them): the apple's robots take its centre
+    and the two ring slots left free, not the eastern ones nearest them (each would wall a start in);
+    and more slots than robots are offered, so that one passed over has a next."""
+    from lhd.coordination.prioritised import robot_goals
+    from lhd.planning.validation import task_groups
+    cfg, robot = PRIORITISED.coordination, PRIORITISED.robot
+    spacing = robot.safe_distance * cfg.slack * 1.001                        # the slots' lattice spacing
+    ring = [spacing * 1.02 * np.array([np.cos(a), np.sin(a)]) for a in np.radians([0, 60, 120, 300])]
+    scene = make_scene([], (64, 64), (ObjectInstance("apple", 0.0, 0.0), ObjectInstance("mug", -0.7, 0.7)))
+    starts = [[0.7, -0.3], [0.7, 0.0], [0.7, 0.3]] + [p.tolist() for p in ring]
+    prob = Problem.from_instructions(scene, starts, ["go to the apple"] * 3 + ["go to the mug"] * 4)
+    planner = HeatDiffusionPlanner(config=PRIORITISED)
+    fields = planner.provider.fields(scene, prob.tasks, 1)
+    grid = coordination_grid((32, 32), scene.exact_clearance, planner.keep(0.0))
+    goals = robot_goals(grid, fields, prob.starts, task_groups(prob), scene.exact_clearance, robot, cfg, 0.05, True)
+    apple = goals.points[:3]
+    assert np.allclose(np.sort(np.linalg.norm(apple, axis=1))[0], 0.0, atol=1e-9)       # the centre is taken
+    assert (np.linalg.norm(apple[:, None] - np.array(ring)[None], axis=-1) >= spacing).all()
+    assert (apple[:, 0] < 0.01).all()                                      # the free slots lie west
+    h = navigation_potential(move_prices(grid, np.zeros((len(grid.centres), 2)), 0.0), grid.cell_of(np.zeros((1, 2))))
+    found = arrival_slots(grid, scene.exact_clearance, np.zeros(2), 3, spacing, 0.125, 0.051, h)
+    assert len(found) == 7                                                 # the centre and its whole ring

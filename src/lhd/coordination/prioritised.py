@@ -101,6 +101,11 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
         slots, owner, slot_depth = np.array(slots), np.array(owner), np.array(slot_depth)
         # a slot off an instance's centre costs slot_depth_weight x its depth more
         estimate = per_sink[owner][:, start_cells[members]].T + cfg.slot_depth_weight * slot_depth         # (r, s)
+        # a slot on another robot's start counts as deep as the packing radius more: that robot would have
+        # to leave before this one arrives
+        covers = np.linalg.norm(slots[:, None] - starts[None], axis=-1) < d_park                       # (s, N)
+        others = covers.sum(axis=1)[None] - covers[:, members].T                                        # (r, s)
+        estimate = estimate + cfg.slot_depth_weight * radius * (others > 0)
         pick = greedy_slots(estimate, slots, robot.safe_distance * cfg.slack, np.array(taken).reshape(-1, 2))
         chosen = np.flatnonzero(pick >= 0)
         if not len(chosen):

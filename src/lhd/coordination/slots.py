@@ -3,9 +3,12 @@
 The slots are points of a hexagonal lattice of spacing slack * d_safe centred on the object (the
 densest packing of discs d_safe apart), within the packing radius R(k) = eps + j(k) d_safe of the
 validator (lhd.planning.validation.packing_radius), each with clearance >= slack * r and reachable
-from the object on the grid; the k nearest to the object by its cost-to-go are kept (the object's
-own point first). The lattice is tried at six turns and the turn that fits the most slots wins.
-Robots are then matched to slots, cheapest first (lhd.coordination.prioritised.greedy_slots).
+from the object on the grid, nearest to the object by its cost-to-go first (the object's own point
+first). The lattice is tried at six turns; the first that fits k slots wins (else the one that fits
+most). Every slot of that lattice is returned, not only k: robots are then matched to slots,
+cheapest first (lhd.coordination.prioritised.greedy_slots), and a slot too near another robot's goal
+or start is passed over for the next one (Table III at 30 robots: with only the k nearest, a group
+whose slots lay near other objects' goals was left with robots and no slot).
 """
 from __future__ import annotations
 
@@ -31,7 +34,7 @@ def hex_lattice(centre: np.ndarray, spacing: float, radius: float, turn: float) 
 def arrival_slots(grid: CoordinationGrid, clearance: Clearance, centre: np.ndarray, k: int, spacing: float,
                   radius: float, clearance_min: float, cost_to_go: np.ndarray,
                   region: np.ndarray | None = None) -> np.ndarray:
-    """(<= k, 2) slots for k robots around `centre` (module docstring); cost_to_go (n,): the object's
+    """(m, 2) slots for k robots around `centre`, the best first (module docstring); cost_to_go (n,): the object's
     potential on the grid (inf where it cannot be reached); region (H, W) bool on the field's grid, or
     None: where the object may be (the grounding head's goal map): slots on it (and the centre) are
     kept before any off it (off_region)."""
@@ -44,10 +47,10 @@ def arrival_slots(grid: CoordinationGrid, clearance: Clearance, centre: np.ndarr
         price = cost_to_go[grid.cell_of(pts)] + np.linalg.norm(grid.centres[grid.cell_of(pts)] - pts, axis=1)
         pts, price = pts[np.isfinite(price)], price[np.isfinite(price)]
         off = off_region(pts, centre, region)
-        pick = pts[np.lexsort((price, off))[:k]]
+        pick = pts[np.lexsort((price, off))]
         if len(pick) > len(best):
             best = pick
-        if len(best) == k:
+        if len(best) >= k:
             break
     return best
 
