@@ -72,3 +72,17 @@ def test_a_sink_where_another_kinds_instruction_is_surer_goes_to_that_kind():
     assert np.allclose(unclaimed_sinks(fields, 0, sinks[1:], [1]), lemon[None])       # all claimed: kept
     assert np.allclose(unclaimed_sinks(fields, 0, sinks, []), sinks)                  # no rival kind
     assert np.allclose(unclaimed_sinks(replace(fields, goal_logits=None), 0, sinks, [1]), sinks)
+
+
+def test_the_grounding_head_doubts_a_slot_off_its_object_more_than_one_on_it():
+    """slot_doubt: 1 - sigmoid(own goal logit): near 0 on the object's bump, near 1 a ring slot away on
+    the side where the logit has fallen off, 0 everywhere without logits."""
+    from lhd.coordination.prioritised import slot_doubt
+    p = cell_centres(SHAPE)
+    apple = np.array([0.3, 0.3])
+    logits = (6.0 * np.exp(-np.linalg.norm(p - apple, axis=-1) ** 2 / 0.01) - 3.0)[None]      # (1, H, W)
+    fields = replace(fields_with_sink_at(apple, apple, 0.1), goal_logits=logits)
+    slots = np.array([apple, apple + [0.03, 0.0], apple + [0.2, 0.0]])
+    doubt = slot_doubt(fields, 0, slots)
+    assert doubt[0] < 0.1 and doubt[0] <= doubt[1] < doubt[2] and doubt[2] > 0.9
+    assert (slot_doubt(replace(fields, goal_logits=None), 0, slots) == 0).all()

@@ -106,6 +106,8 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
         covers = np.linalg.norm(slots[:, None] - starts[None], axis=-1) < d_park                       # (s, N)
         others = covers.sum(axis=1)[None] - covers[:, members].T                                        # (r, s)
         estimate = estimate + cfg.slot_depth_weight * radius * (others > 0)
+        if not exact:   # and one the grounding head doubts is on the object, up to as deep as the radius more
+            estimate = estimate + cfg.slot_depth_weight * radius * slot_doubt(fields, k, slots)[None]
         pick = greedy_slots(estimate, slots, robot.safe_distance * cfg.slack, np.array(taken).reshape(-1, 2))
         chosen = np.flatnonzero(pick >= 0)
         if not len(chosen):
@@ -131,6 +133,17 @@ def unclaimed_sinks(fields: ScoreFields, k: int, sinks: np.ndarray, rivals: list
     other = fields.goal_logits[rivals][:, rows, cols].max(axis=0)
     keep = ~((other > 0) & (other > own))
     return sinks[keep] if keep.any() else sinks
+
+
+def slot_doubt(fields: ScoreFields, k: int, slots: np.ndarray) -> np.ndarray:
+    """(m,) in [0, 1]: how much the grounding head doubts each slot (m, 2) lies on target k's object,
+    1 - sigmoid(goal logit) there (0 without logits). Table III at 30 robots: of the robots short of
+    their object on a ring slot, nearly all sat where their own logit was below -1, most of the ring
+    slots that succeeded where it was above."""
+    if fields.goal_logits is None or not len(slots):
+        return np.zeros(len(slots))
+    rows, cols = cell_of_point(slots, fields.goal_logits.shape[1:]).T
+    return 1.0 - 1.0 / (1.0 + np.exp(-fields.goal_logits[k][rows, cols]))
 
 
 def greedy_slots(costs: np.ndarray, slots: np.ndarray, spacing: float, fixed: np.ndarray) -> np.ndarray:
