@@ -177,6 +177,7 @@ class CoordinationConfig:
     ordering: str = "in-the-way"  # first ordering: "in-the-way" (goals on fewer others' paths first) or "longest"
     restarts: int = 40            # orderings tried (a robot that found no path goes first next time)
     budget_s: float = 5.0         # wall-time budget of the search (s); then the best ordering found is kept
+    repair_s: float = 5.0         # then the neighbourhood repair of robots still without a plan (s; 0: none)
     max_expansions: int = 10000   # space-time A* states expanded per robot before it gives up
     start_penalty: float = 4.0     # cells of path: a move onto the start of a robot planned later costs this much more
     final_expansions: int = 100000  # a robot still without a plan after the orderings: one deeper search, last
@@ -195,7 +196,7 @@ class CoordinationConfig:
         if self.method not in COORDINATION_METHODS:
             raise ConfigError(f"coordination must be one of {', '.join(COORDINATION_METHODS)}, got {self.method!r}")
         _check(self, positive=("cell", "budget_s", "horizon"), non_negative=("field_weight", "wait_cost", "restarts",
-                                                                          "estimated_margin", "wall_band",
+                                                                          "repair_s", "estimated_margin", "wall_band",
                                                                           "slot_depth_weight", "final_expansions", "start_penalty"),
                at_least_one=("max_expansions",))
         if self.search not in ("sipp", "astar"):

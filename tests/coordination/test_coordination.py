@@ -285,3 +285,27 @@ def test_a_shared_objects_robots_take_slots_off_the_other_robots_starts():
     h = navigation_potential(move_prices(grid, np.zeros((len(grid.centres), 2)), 0.0), grid.cell_of(np.zeros((1, 2))))
     found = arrival_slots(grid, scene.exact_clearance, np.zeros(2), 3, spacing, 0.125, 0.051, h)
     assert len(found) == 7                                                 # the centre and its whole ring
+
+
+def test_a_robot_left_standing_behind_one_parked_in_a_door_is_repaired_by_its_neighbourhood():
+    """Robot 0, planned first, parks in the only door; robot 1 must pass through it and has no plan
+    around robot 0, so it stands at its start. The neighbourhood repair plans the two again in a random
+    order until robot 1 goes first: both then reach their goals, and the team stays collision-free."""
+    from lhd.coordination.prioritised import RobotGoals, TeamSearch, conflicts
+    scene = make_scene([Box(0.0, 0.55, 0.05, 0.9), Box(0.0, -0.55, 0.05, 0.9)], (64, 64), ())
+    cfg, robot = PRIORITISED.coordination, PRIORITISED.robot
+    grid = coordination_grid((32, 32), scene.exact_clearance, robot.radius * cfg.slack)
+    starts, ends = np.array([[-0.5, 0.5], [-0.5, -0.5]]), np.array([[0.0, 0.0], [0.5, 0.0]])
+    prices = move_prices(grid, np.zeros((len(grid.centres), 2)), 0.0)
+    cost = np.stack([navigation_potential(prices, grid.cell_of(g[None])) for g in ends])
+    search = TeamSearch(grid, RobotGoals(ends, cost, np.zeros(2)), starts, cfg, robot.safe_distance * cfg.slack)
+    paths = {1: starts[1][None]}
+    parked = search.standing_at_starts({}, [1])
+    paths[0] = search.plan_one(parked, 0, lambda t_max: 10 ** 5)
+    assert paths[0] is not None and np.allclose(paths[0][-1], ends[0])
+    parked.add(paths[0])
+    assert search.plan_one(parked, 1, lambda t_max: 10 ** 5) is None      # walled in behind robot 0
+    repaired, standing = search.neighbourhoods(paths, [1], float("inf"), np.random.default_rng(0))
+    assert standing == []
+    assert np.allclose(repaired[0][-1], ends[0]) and np.allclose(repaired[1][-1], ends[1])
+    assert not conflicts(repaired[0], repaired[1][None], search.d_hard).any()

@@ -86,3 +86,16 @@ def test_the_grounding_head_doubts_a_slot_off_its_object_more_than_one_on_it():
     doubt = slot_doubt(fields, 0, slots)
     assert doubt[0] < 0.1 and doubt[0] <= doubt[1] < doubt[2] and doubt[2] > 0.9
     assert (slot_doubt(replace(fields, goal_logits=None), 0, slots) == 0).all()
+
+
+def test_a_goal_region_without_a_sink_gives_its_centroid():
+    """bare_region_centres: of two grounding regions, the one holding the field's sink gives nothing;
+    the other (an instance whose field has no sink) gives its centroid."""
+    from lhd.coordination.potential import bare_region_centres
+    p = cell_centres(SHAPE)
+    held, bare = np.array([-0.5, 0.4]), np.array([0.45, -0.3])
+    fields = fields_with_sink_at(held, held, 0.08)
+    regions = fields.goal_regions | (np.linalg.norm(p - bare, axis=-1) <= 0.08)[None]
+    got = bare_region_centres(replace(fields, goal_regions=regions), 0, held[None])
+    assert got.shape == (1, 2) and np.linalg.norm(got[0] - bare) < cell_size(SHAPE)[0]
+    assert bare_region_centres(replace(fields, goal_regions=regions), 0, np.stack([held, bare])).shape == (0, 2)

@@ -144,6 +144,22 @@ def region_centres(regions: np.ndarray, count: int, strength: np.ndarray) -> lis
     return out
 
 
+def bare_region_centres(fields: ScoreFields, k: int, sinks: np.ndarray) -> np.ndarray:
+    """(m, 2) the centroids of target k's goal-map regions (learned field) that hold none of its sinks
+    (m', 2), within NEAR_REGION cells, off the obstacles: instances the grounding head marks whose field
+    has no sink. Goals only for robots that found no slot otherwise (lhd.coordination.prioritised): as
+    goals for every robot they fixed 16 of 71 failed Table III problems and broke 2 of 41 that succeeded."""
+    if fields.goal_regions is None or not fields.goal_regions[k].any():
+        return np.zeros((0, 2))
+    regions, count = ndimage.label(fields.goal_regions[k])
+    near = ndimage.grey_dilation(regions, size=2 * NEAR_REGION + 1)      # a sink just off its region holds it
+    held = set(near[cell_index(np.asarray(sinks).reshape(-1, 2), regions.shape)].tolist())
+    free = np.zeros(regions.shape) if fields.obstacles is None else np.where(fields.obstacles, np.inf, 0.0)
+    bare = np.where(np.isin(regions, sorted(held)), 0, regions)
+    bare, count = ndimage.label(bare > 0)
+    return np.array(region_centres(bare, count, free)).reshape(-1, 2)
+
+
 def is_sink(fields: ScoreFields, k: int, x: np.ndarray, tol: float, cell: float) -> np.ndarray:
     """(m,) whether target k's smallest-level field vanishes at each point of x (m, 2)
     (sigma_min^2 |s| < tol) and points back toward it from a cell away on all four sides."""

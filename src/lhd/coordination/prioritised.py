@@ -6,12 +6,15 @@ robot that finds no plan goes first in the next ordering (priority promotion; th
 order is shuffled after the second try), until every robot has a plan, `restarts` orderings
 were tried or the time budget is spent; the ordering with the most robots planned is kept, and
 in it a robot without a plan stands at its start (the others avoid it), so the team stays
-collision-free and the validator reports that robot as short of its goal.
+collision-free; a large-neighbourhood repair (TeamSearch.neighbourhoods) then plans each standing robot
+again together with the robots its lone path would meet, and the validator reports the robots still
+standing as short of their goals.
 
 Goals: a robot with an object of its own goes to the nearest instance it can reach (the
 potential's minimum); k robots sharing an object go to k arrival slots packed around the
-instance of least total cost (lhd.coordination.slots), matched by the Hungarian assignment, the
-slots nearest the object planned first (a robot parked on an outer slot then never walls in an
+instance of least total cost (lhd.coordination.slots), matched cheapest first (shared_slots: a slot
+on another robot's start, or one the grounding head doubts, costs more), the slots nearest the object
+planned first (a robot parked on an outer slot then never walls in an
 inner one). The first ordering (cfg.ordering "in-the-way"): robots whose goals lie on fewer of the
 others' paths first (a parked robot walls in those planned after it), then the longest cost-to-go
 first; the second, longest cost-to-go first alone (each wins on some maps: warehouse at 100 agents
@@ -26,7 +29,8 @@ import numpy as np
 
 from lhd.config import CoordinationConfig, RobotConfig
 from lhd.coordination.grid import CoordinationGrid
-from lhd.coordination.potential import field_directions, field_sinks, move_prices, navigation_potential
+from lhd.coordination.potential import (bare_region_centres, field_directions, field_sinks, move_prices,
+                                        navigation_potential)
 from lhd.coordination.slots import arrival_slots, off_region
 from lhd.coordination.smoothing import shortcut
 from lhd.coordination.spacetime import Reservations, safe_interval_astar, space_time_astar
@@ -35,6 +39,7 @@ from lhd.geometry.clearance import Clearance
 from lhd.geometry.grid import cell_of_point
 from lhd.planning.validation import closest_approach, packing_radius
 
+NEIGHBOURHOOD_TRIES = 20   # a standing robot is drawn for the neighbourhood repair at most this often
 EFFORT = 30     # a robot's search in an ordering or a repair: this x its step limit in expansions
 
 
@@ -67,7 +72,6 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
     band = 0.0 if exact else cfg.wall_band
     prices = {int(k): move_prices(grid, directions[k], cfg.field_weight, band) for k in np.unique(fields.target_of_robot)}
     points, cost, depth = np.zeros((n_robots, 2)), np.full((n_robots, n), np.inf), np.zeros(n_robots)
-    d_park = robot.safe_distance * cfg.slack * 1.001
     taken = []                                  # goal points chosen so far: a slot keeps d_park from each
     kinds = {int(t): set(groups[fields.target_of_robot == t].tolist()) for t in np.unique(fields.target_of_robot)}
     for g in sorted(np.unique(groups), key=lambda g: (groups == g).sum()):      # goals of their own first
@@ -86,38 +90,62 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
             continue
         radius = packing_radius(len(members), robot.safe_distance, eps) - 0.5 * eps   # half of eps left for
                                                                                          # the goal's own error
-        slots, owner, slot_depth = [], [], []
-        region = None if exact or fields.goal_regions is None or not fields.goal_regions[k].any() \
-            else fields.goal_regions[k]
-        for m, centre in enumerate(sinks):
-            found = arrival_slots(grid, clearance, centre, len(members), d_park, radius, robot.radius * cfg.slack,
-                                  per_sink[m], region)
-            slots += list(found)
-            owner += [m] * len(found)
-            # a slot off the goal map counts as deep as the packing radius more: taken after those on it
-            slot_depth += list(np.linalg.norm(found - centre, axis=1) + radius * off_region(found, centre, region))
-        if not slots:
-            continue
-        slots, owner, slot_depth = np.array(slots), np.array(owner), np.array(slot_depth)
-        # a slot off an instance's centre costs slot_depth_weight x its depth more
-        estimate = per_sink[owner][:, start_cells[members]].T + cfg.slot_depth_weight * slot_depth         # (r, s)
-        # a slot on another robot's start counts as deep as the packing radius more: that robot would have
-        # to leave before this one arrives
-        covers = np.linalg.norm(slots[:, None] - starts[None], axis=-1) < d_park                       # (s, N)
-        others = covers.sum(axis=1)[None] - covers[:, members].T                                        # (r, s)
-        estimate = estimate + cfg.slot_depth_weight * radius * (others > 0)
-        if not exact:   # and one the grounding head doubts is on the object, up to as deep as the radius more
-            estimate = estimate + cfg.slot_depth_weight * radius * slot_doubt(fields, k, slots)[None]
-        pick = greedy_slots(estimate, slots, robot.safe_distance * cfg.slack, np.array(taken).reshape(-1, 2))
-        chosen = np.flatnonzero(pick >= 0)
+        pick, slot_depth = shared_slots(grid, fields, k, sinks, per_sink, members, starts, np.array(taken),
+                                        clearance, robot, cfg, radius, exact)
+        left = np.isnan(pick[:, 0])
+        if left.any() and not exact:    # robots with no slot: the regions the grounding head marks without a sink
+            bare = bare_region_centres(fields, k, sinks)
+            if len(bare):
+                more = navigation_potential(prices[k], grid.cell_of(bare), each=True)
+                got = shared_slots(grid, fields, k, bare, more, members[left], starts,
+                                   np.concatenate([np.array(taken).reshape(-1, 2), pick[~left]]),
+                                   clearance, robot, cfg, radius, exact)
+                pick[left], slot_depth[left] = got
+        chosen = np.flatnonzero(~np.isnan(pick[:, 0]))
         if not len(chosen):
             continue
-        exact_cost = navigation_potential(prices[k], grid.cell_of(slots[pick[chosen]]), each=True)
+        exact_cost = navigation_potential(prices[k], grid.cell_of(pick[chosen]), each=True)
         for row, i in enumerate(members[chosen]):
-            s_ = pick[chosen[row]]
-            points[i], cost[i], depth[i] = slots[s_], exact_cost[row], slot_depth[s_]
-            taken.append(slots[s_])
+            points[i], cost[i], depth[i] = pick[chosen[row]], exact_cost[row], slot_depth[chosen[row]]
+            taken.append(points[i])
     return RobotGoals(points, cost, depth)
+
+
+def shared_slots(grid: CoordinationGrid, fields: ScoreFields, k: int, sinks: np.ndarray, per_sink: np.ndarray,
+                 members: np.ndarray, starts: np.ndarray, taken: np.ndarray, clearance: Clearance,
+                 robot: RobotConfig, cfg: CoordinationConfig, radius: float,
+                 exact: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(slot (r, 2), NaN where none; depth (r,)) of each of the r robots `members` sharing target k, from
+    the arrival slots within `radius` of its sinks (m, 2) (per_sink (m, n): each sink's potential), kept
+    d_park from the goal points `taken` (t, 2) of other robots, matched cheapest first (module docstring)."""
+    d_park = robot.safe_distance * cfg.slack * 1.001
+    out, out_depth = np.full((len(members), 2), np.nan), np.zeros(len(members))
+    slots, owner, slot_depth = [], [], []
+    region = None if exact or fields.goal_regions is None or not fields.goal_regions[k].any() \
+        else fields.goal_regions[k]
+    for m, centre in enumerate(sinks):
+        found = arrival_slots(grid, clearance, centre, len(members), d_park, radius, robot.radius * cfg.slack,
+                              per_sink[m], region)
+        slots += list(found)
+        owner += [m] * len(found)
+        # a slot off the goal map counts as deep as the packing radius more: taken after those on it
+        slot_depth += list(np.linalg.norm(found - centre, axis=1) + radius * off_region(found, centre, region))
+    if not slots:
+        return out, out_depth
+    slots, owner, slot_depth = np.array(slots), np.array(owner), np.array(slot_depth)
+    # a slot off an instance's centre costs slot_depth_weight x its depth more
+    estimate = per_sink[owner][:, grid.cell_of(starts[members])].T + cfg.slot_depth_weight * slot_depth   # (r, s)
+    # a slot on another robot's start counts as deep as the packing radius more: that robot would have
+    # to leave before this one arrives
+    covers = np.linalg.norm(slots[:, None] - starts[None], axis=-1) < d_park                       # (s, N)
+    others = covers.sum(axis=1)[None] - covers[:, members].T                                        # (r, s)
+    estimate = estimate + cfg.slot_depth_weight * radius * (others > 0)
+    if not exact:   # and one the grounding head doubts is on the object, up to as deep as the radius more
+        estimate = estimate + cfg.slot_depth_weight * radius * slot_doubt(fields, k, slots)[None]
+    pick = greedy_slots(estimate, slots, robot.safe_distance * cfg.slack, taken.reshape(-1, 2))
+    got = pick >= 0
+    out[got], out_depth[got] = slots[pick[got]], slot_depth[pick[got]]
+    return out, out_depth
 
 
 def unclaimed_sinks(fields: ScoreFields, k: int, sinks: np.ndarray, rivals: list[int]) -> np.ndarray:
@@ -302,6 +330,50 @@ class TeamSearch:
                 res.add(paths[i])
         return paths, self.plan_each(res, redo, paths, EFFORT)
 
+    def neighbourhoods(self, paths: dict, standing: list[int], deadline: float,
+                       rng: np.random.Generator) -> tuple[dict, list[int]]:
+        """(paths, robots still standing): large-neighbourhood repair (after MAPF-LNS, Li et al. 2021) of a
+        collision-free team whose robots in `standing` stand at their starts. A standing robot i, drawn at
+        random, is planned alone on the map; every robot whose path (or standing start) that path comes
+        within D of joins its neighbourhood; i and its neighbourhood are planned again in a random order
+        around the others. The result is kept when fewer robots stand, no robot that had a plan lost it
+        and every path keeps clear of the starts of those that stand again, so the team stays
+        collision-free; until none stands, the deadline passes or each standing robot was drawn
+        NEIGHBOURHOOD_TRIES times."""
+        standing = list(standing)
+        tries = dict.fromkeys(standing, 0)
+        n = len(self.starts)
+        while standing and time.perf_counter() < deadline:
+            open_ = [i for i in standing if tries[i] < NEIGHBOURHOOD_TRIES]
+            if not open_:
+                break
+            i = open_[int(rng.integers(len(open_)))]
+            tries[i] += 1
+            alone = self.plan_one(Reservations(self.grid, self.d_hard, self.delta), i,
+                                  lambda t_max: min(self.cfg.max_expansions, EFFORT * t_max))
+            if alone is None:                 # no path even alone: nothing to repair
+                tries[i] = NEIGHBOURHOOD_TRIES
+                continue
+            others = [j for j in range(n) if j != i]
+            horizon = max(len(alone), *(len(paths[j]) for j in others))
+            hood = [j for j, hit in zip(others, conflicts(alone, padded([paths[j] for j in others], horizon),
+                                                          self.d_hard)) if hit]
+            group = [i] + hood
+            rng.shuffle(group)
+            res = self.standing_at_starts({}, [j for j in standing if j not in group])
+            for j in others:
+                if j not in group and j not in standing:
+                    res.add(paths[j])
+            trial = dict(paths)
+            failed = self.plan_each(res, group, trial, EFFORT)
+            # a robot that stands again must be kept clear by those planned before it in the group too
+            clear = not failed or not any(passes_near(trial[j], self.starts[failed], self.d_hard)
+                                          for j in group if j not in failed)
+            if clear and set(failed) <= set(standing) and len(failed) < len([j for j in group if j in standing]):
+                paths = trial
+                standing = [j for j in standing if j not in group or j in failed]
+        return paths, standing
+
     def finish(self, paths: dict, failed: list[int]) -> tuple[dict, list[int]]:
         """The robots an ordering left without a plan, planned after every other robot's path (as that
         ordering placed them) with a deeper search (cfg.final_expansions each): (paths, still without)."""
@@ -320,13 +392,26 @@ class TeamSearch:
         return paths, still
 
 
+def padded(paths: list[np.ndarray], horizon: int) -> np.ndarray:
+    """(M, horizon, 2): each path (T_m, 2) held at its last point up to `horizon` steps (T_m <= horizon)."""
+    return np.stack([np.concatenate([p, np.repeat(p[-1:], horizon - len(p), 0)]) for p in paths]) if paths \
+        else np.zeros((0, horizon, 2))
+
+
+def conflicts(path: np.ndarray, others: np.ndarray, distance: float) -> np.ndarray:
+    """(M,) whether a path (T, 2) comes closer than `distance` to each of M other paths (M, T', 2) at some
+    instant, each robot moving linearly between its steps and staying at its last point after it."""
+    horizon = max(len(path), others.shape[1])
+    d = padded([path], horizon) - padded(list(others), horizon)             # (M, T, 2)
+    if horizon < 2:
+        return np.linalg.norm(d[:, 0], axis=-1) < distance
+    return closest_approach(d[:, :-1], d[:, 1:]).min(axis=1) < distance
+
+
 def passes_near(path: np.ndarray, points: np.ndarray, distance: float) -> bool:
     """Whether a path (T, 2), moving linearly between its steps, comes closer than `distance` to any of
     the still points (m, 2)."""
-    if len(path) < 2:
-        return bool((np.linalg.norm(points - path[0], axis=1) < distance).any())
-    d = path[:, None] - points[None]                                        # (T, m, 2)
-    return bool(closest_approach(d[:-1], d[1:]).min() < distance)
+    return bool(conflicts(path, np.asarray(points, float).reshape(-1, 1, 2), distance).any())
 
 
 def search_orderings(search: TeamSearch, orders: list[list[int]],
@@ -372,9 +457,9 @@ def prioritised_plan(grid: CoordinationGrid, goals: RobotGoals, starts: np.ndarr
     while failed:        # robots without a plan stand at their starts, and every other robot must know it
         standing += failed
         paths, failed = search.repair(paths, [i for i in order if i not in standing], standing)
-    horizon = max(len(p) for p in paths.values())
-    states = np.stack([np.concatenate([paths[i], np.repeat(paths[i][-1:], horizon - len(paths[i]), 0)])
-                       for i in range(n_robots)], axis=1)
+    if standing and cfg.repair_s:
+        paths, standing = search.neighbourhoods(paths, standing, time.perf_counter() + cfg.repair_s, rng)
+    states = padded([paths[i] for i in range(n_robots)], max(len(p) for p in paths.values())).transpose(1, 0, 2)
     if cfg.smooth:
         states = shortcut(states, clearance, keep, search.d_hard)
     planned = np.ones(n_robots, bool)
