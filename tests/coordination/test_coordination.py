@@ -309,3 +309,23 @@ def test_a_robot_left_standing_behind_one_parked_in_a_door_is_repaired_by_its_ne
     assert standing == []
     assert np.allclose(repaired[0][-1], ends[0]) and np.allclose(repaired[1][-1], ends[1])
     assert not conflicts(repaired[0], repaired[1][None], search.d_hard).any()
+
+
+def test_the_one_segment_clearance_check_decides_as_the_full_one_on_a_map_of_many_boxes():
+    """segment_keeps (only the boxes near the segment) against segment >= radius (every box) on 400
+    random segments over a grid map of 150 unit boxes, exact and estimated clearances alike."""
+    from lhd.geometry.clearance import BoxClearance, GridClearance
+    rng = np.random.default_rng(3)
+    cells = rng.choice(32 * 32, 150, replace=False)
+    lo = np.stack([cells % 32, cells // 32], axis=1) / 16.0 - 1.0
+    exact = BoxClearance(np.concatenate([lo, lo + 1 / 16.0], axis=1))
+    grid = GridClearance(rng.random((32, 32)) < 0.15)
+    agree, near = 0, 0
+    for _ in range(400):
+        p, q = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2) * rng.uniform(0.02, 1.0)
+        radius = float(rng.uniform(0.0, 0.1))
+        for clearance in (exact, grid):
+            full = float(clearance.segment(p[None], q[None])[0])
+            agree += clearance.segment_keeps(p, q, radius) == (full >= radius)
+            near += abs(full - radius) < 0.02
+    assert agree == 800 and near > 20                      # many decided within 0.02 of the radius

@@ -334,9 +334,12 @@ class TeamSearch:
                        rng: np.random.Generator) -> tuple[dict, list[int]]:
         """(paths, robots still standing): large-neighbourhood repair (after MAPF-LNS, Li et al. 2021) of a
         collision-free team whose robots in `standing` stand at their starts. A standing robot i, drawn at
-        random, is planned alone on the map; every robot whose path (or standing start) that path comes
-        within D of joins its neighbourhood; i and its neighbourhood are planned again in a random order
-        around the others. The result is kept when fewer robots stand, no robot that had a plan lost it
+        random, is planned alone on the map. Its neighbourhood, on two draws in three: the robots whose end
+        points (a parked robot's goal, a standing one's start) that lone path comes within D of, planned
+        again after i (they wait for it to pass: a robot parked in a maze's corridor walls in the robots
+        planned after it, and moving robots i can wait for), in a random order; on the third, every robot
+        whose path the lone path comes within D of, planned again with i in a random order. Both around the others. The result is
+        kept when fewer robots stand, no robot that had a plan lost it
         and every path keeps clear of the starts of those that stand again, so the team stays
         collision-free; until none stands, the deadline passes or each standing robot was drawn
         NEIGHBOURHOOD_TRIES times."""
@@ -355,11 +358,16 @@ class TeamSearch:
                 tries[i] = NEIGHBOURHOOD_TRIES
                 continue
             others = [j for j in range(n) if j != i]
-            horizon = max(len(alone), *(len(paths[j]) for j in others))
-            hood = [j for j, hit in zip(others, conflicts(alone, padded([paths[j] for j in others], horizon),
-                                                          self.d_hard)) if hit]
-            group = [i] + hood
-            rng.shuffle(group)
+            if tries[i] % 3:                  # the robots parked (or standing) on i's way; i goes first
+                ends = np.array([paths[j][-1] for j in others])
+                hood = [others[m] for m in np.flatnonzero(conflicts(alone, ends[:, None], self.d_hard))]
+                rng.shuffle(hood)
+                group = [i] + hood
+            else:                             # every robot i's way meets; all in a random order
+                horizon = max(len(alone), *(len(paths[j]) for j in others))
+                hits = conflicts(alone, padded([paths[j] for j in others], horizon), self.d_hard)
+                group = [i] + [j for j, hit in zip(others, hits) if hit]
+                rng.shuffle(group)
             res = self.standing_at_starts({}, [j for j in standing if j not in group])
             for j in others:
                 if j not in group and j not in standing:

@@ -17,18 +17,17 @@ from lhd.geometry.clearance import Clearance
 from lhd.planning.validation import closest_approach
 
 
-def line_ok(states: np.ndarray, i: int, a: int, b: int, clearance: Clearance, radius: float,
+def line_ok(path: np.ndarray, others: np.ndarray, a: int, b: int, clearance: Clearance, radius: float,
             d_safe: float) -> bool:
-    """Whether robot i may walk straight from its state at step a to that at step b (states (T, N, 2))."""
-    p, q = states[a, i], states[b, i]
-    if clearance.segment(p[None], q[None])[0] < radius:
+    """Whether a robot on `path` (T, 2) may walk straight from its state at step a to that at step b,
+    among the other robots' states `others` (T, N - 1, 2)."""
+    p, q = path[a], path[b]
+    if not clearance.segment_keeps(p, q, radius):
         return False
-    if states.shape[1] == 1:
+    if others.shape[1] == 0:
         return True
     s = np.linspace(0.0, 1.0, b - a + 1)[:, None]
-    line = p + s * (q - p)                                           # (b - a + 1, 2)
-    others = np.delete(states[a:b + 1], i, axis=1)                   # (b - a + 1, N - 1, 2)
-    rel = line[:, None] - others
+    rel = (p + s * (q - p))[:, None] - others[a:b + 1]               # (b - a + 1, N - 1, 2)
     return bool(closest_approach(rel[:-1], rel[1:]).min() >= d_safe)
 
 
@@ -43,11 +42,12 @@ def shortcut(states: np.ndarray, clearance: Clearance, radius: float, d_safe: fl
     out = np.array(states, dtype=float)
     for i in range(out.shape[1]):
         end, a = arrival_step(out, i), 0
+        others = np.delete(out, i, axis=1)                               # fixed while robot i is shortcut
         while a < end:
             lo, hi = a + 1, end                   # a -> a + 1 is the robot's own step: always allowed
             while lo < hi:                        # the farthest b the line reaches (bisection)
                 mid = (lo + hi + 1) // 2
-                if line_ok(out, i, a, mid, clearance, radius, d_safe):
+                if line_ok(out[:, i], others, a, mid, clearance, radius, d_safe):
                     lo = mid
                 else:
                     hi = mid - 1

@@ -24,6 +24,9 @@ class Clearance(Protocol):
     def segment(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """(...,) minimum of that distance along segments p0 -> p1 (..., 2)."""
 
+    def segment_keeps(self, p0: np.ndarray, p1: np.ndarray, radius: float) -> bool:
+        """Whether the one segment p0 -> p1 (2,) keeps that distance >= radius (segment(p0, p1) >= radius)."""
+
 
 class BoxClearance:
     """Exact clearance from obstacle boxes (B, 4) (xmin, ymin, xmax, ymax) and the border of the
@@ -40,6 +43,14 @@ class BoxClearance:
         obst = segment_distance_to_boxes(p0, p1, self.bounds)
         border = np.minimum(border_distance(p0, self.half), border_distance(p1, self.half))   # a convex workspace
         return np.minimum(obst, border)
+
+    def segment_keeps(self, p0: np.ndarray, p1: np.ndarray, radius: float) -> bool:
+        """segment(p0, p1) >= radius, decided among the boxes that meet the segment's bounding box grown
+        by radius (any other is farther than radius): on a grid map of many boxes, a few."""
+        p0, p1 = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
+        lo, hi, b = np.minimum(p0, p1) - radius, np.maximum(p0, p1) + radius, self.bounds
+        near = b[(b[:, 0] <= hi[0]) & (b[:, 2] >= lo[0]) & (b[:, 1] <= hi[1]) & (b[:, 3] >= lo[1])]
+        return bool(BoxClearance(near, self.half).segment(p0[None], p1[None])[0] >= radius)
 
 
 class GridClearance:
@@ -79,3 +90,6 @@ class GridClearance:
         t = np.linspace(0.0, 1.0, max(self.samples, int(np.ceil(longest / (0.5 * cell))) + 1))
         pts = p0[None] + t[:, None, None] * (p1 - p0)[None]
         return self.point(pts).min(axis=0)
+
+    def segment_keeps(self, p0: np.ndarray, p1: np.ndarray, radius: float) -> bool:
+        return bool(self.segment(np.asarray(p0, float)[None], np.asarray(p1, float)[None])[0] >= radius)
