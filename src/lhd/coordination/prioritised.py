@@ -165,9 +165,9 @@ def unclaimed_sinks(fields: ScoreFields, k: int, sinks: np.ndarray, rivals: list
 
 def slot_doubt(fields: ScoreFields, k: int, slots: np.ndarray) -> np.ndarray:
     """(m,) in [0, 1]: how much the grounding head doubts each slot (m, 2) lies on target k's object,
-    1 - sigmoid(goal logit) there (0 without logits). Table III at 30 robots: of the robots short of
-    their object on a ring slot, nearly all sat where their own logit was below -1, most of the ring
-    slots that succeeded where it was above."""
+    1 - sigmoid(goal logit) there (0 without logits). Table III at 30 robots (17 failed problems): of
+    20 robots short of their object on a ring slot, 16 sat where their own logit was below -1; of 16
+    on ring slots that arrived, 4."""
     if fields.goal_logits is None or not len(slots):
         return np.zeros(len(slots))
     rows, cols = cell_of_point(slots, fields.goal_logits.shape[1:]).T
@@ -338,11 +338,11 @@ class TeamSearch:
         points (a parked robot's goal, a standing one's start) that lone path comes within D of, planned
         again after i (they wait for it to pass: a robot parked in a maze's corridor walls in the robots
         planned after it, and moving robots i can wait for), in a random order; on the third, every robot
-        whose path the lone path comes within D of, planned again with i in a random order. Both around the others. The result is
-        kept when fewer robots stand, no robot that had a plan lost it
-        and every path keeps clear of the starts of those that stand again, so the team stays
-        collision-free; until none stands, the deadline passes or each standing robot was drawn
-        NEIGHBOURHOOD_TRIES times."""
+        whose path the lone path comes within D of, planned again with i in a random order; both around
+        the others. The result is kept when fewer robots stand, no robot that had a plan lost it and
+        every path keeps clear of the starts of those that stand again, so the team stays collision-free;
+        until none stands, the deadline passes or each standing robot was drawn NEIGHBOURHOOD_TRIES
+        times."""
         standing = list(standing)
         tries = dict.fromkeys(standing, 0)
         n = len(self.starts)
