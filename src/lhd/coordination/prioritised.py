@@ -272,7 +272,7 @@ class TeamSearch:
         onto the start of a robot still to come costing cfg.start_penalty cells more."""
         cfg, grid = self.cfg, self.grid
         paths: dict = {}
-        res = Reservations(grid, self.d_hard, self.delta)
+        res = self.reserved([])
         waiting = np.zeros(len(grid.centres), int)             # per cell: starts of robots not yet planned
         for i in order:
             waiting[self.start_discs[i]] += 1
@@ -282,13 +282,22 @@ class TeamSearch:
             return np.where(waiting > 0, cfg.start_penalty * grid.cell, 0.0) if cfg.start_penalty else None
         return paths, self.plan_each(res, order, paths, EFFORT, penalty)
 
+    def reserved(self, paths) -> Reservations:
+        """Reservations holding the given paths (each (T, 2); a robot stays at its last point after)."""
+        res = Reservations(self.grid, self.d_hard, self.delta)
+        for path in paths:
+            res.add(path)
+        return res
+
     def standing_at_starts(self, paths: dict, standing: list[int]) -> Reservations:
         """Reservations holding the robots in `standing` at their starts for good (their paths too)."""
-        res = Reservations(self.grid, self.d_hard, self.delta)
         for i in standing:
             paths[i] = self.starts[i][None]
-            res.add(paths[i])
-        return res
+        return self.reserved(paths[i] for i in standing)
+
+    def budget(self, effort: int):
+        """A search's expansions for its step limit t_max: effort x t_max, at most cfg.max_expansions."""
+        return lambda t_max: min(self.cfg.max_expansions, effort * t_max)
 
     def plan_each(self, res: Reservations, order: list[int], paths: dict, effort: int,
                   penalty=lambda i: None) -> list[int]:
@@ -297,7 +306,7 @@ class TeamSearch:
         penalty(i) (n,) or None; paths updated in place. Returns the robots without a plan."""
         failed = []
         for i in order:
-            path = self.plan_one(res, i, lambda t_max: min(self.cfg.max_expansions, effort * t_max), penalty(i))
+            path = self.plan_one(res, i, self.budget(effort), penalty(i))
             if path is None:
                 failed.append(i)
                 path = self.starts[i][None]
@@ -352,8 +361,7 @@ class TeamSearch:
                 break
             i = open_[int(rng.integers(len(open_)))]
             tries[i] += 1
-            alone = self.plan_one(Reservations(self.grid, self.d_hard, self.delta), i,
-                                  lambda t_max: min(self.cfg.max_expansions, EFFORT * t_max))
+            alone = self.plan_one(self.reserved([]), i, self.budget(EFFORT))
             if alone is None:                 # no path even alone: nothing to repair
                 tries[i] = NEIGHBOURHOOD_TRIES
                 continue
@@ -368,10 +376,8 @@ class TeamSearch:
                 hits = conflicts(alone, padded([paths[j] for j in others], horizon), self.d_hard)
                 group = [i] + [j for j, hit in zip(others, hits) if hit]
                 rng.shuffle(group)
-            res = self.standing_at_starts({}, [j for j in standing if j not in group])
-            for j in others:
-                if j not in group and j not in standing:
-                    res.add(paths[j])
+            # a standing robot's path is its start: the others are reserved as they are
+            res = self.reserved(paths[j] for j in others if j not in group)
             trial = dict(paths)
             failed = self.plan_each(res, group, trial, EFFORT)
             # a robot that stands again must be kept clear by those planned before it in the group too
@@ -385,10 +391,7 @@ class TeamSearch:
     def finish(self, paths: dict, failed: list[int]) -> tuple[dict, list[int]]:
         """The robots an ordering left without a plan, planned after every other robot's path (as that
         ordering placed them) with a deeper search (cfg.final_expansions each): (paths, still without)."""
-        res = Reservations(self.grid, self.d_hard, self.delta)
-        for i, path in paths.items():
-            if i not in failed:
-                res.add(path)
+        res = self.reserved(path for i, path in paths.items() if i not in failed)
         still = []
         for i in failed:
             path = self.plan_one(res, i, lambda t_max: self.cfg.final_expansions)
