@@ -311,12 +311,14 @@ def test_a_robot_left_standing_behind_one_parked_in_a_door_is_repaired_by_its_ne
     assert not conflicts(repaired[0], repaired[1][None], search.d_hard).any()
 
 
-def test_the_one_segment_clearance_check_decides_as_the_full_one_on_a_map_of_many_boxes():
-    """segment_keeps (only the boxes near the segment) against segment >= radius (every box) on 400
-    random segments over a grid map of 150 unit boxes, exact and estimated clearances alike."""
-    from lhd.geometry.clearance import BoxClearance, GridClearance
+@pytest.mark.parametrize("boxes", [150, 40])    # culled by numpy first, and not
+def test_the_one_segment_clearance_check_decides_as_the_full_one_on_a_map_of_many_boxes(boxes):
+    """segment_keeps (only the boxes near the segment, in plain Python) against segment >= radius (every
+    box, numpy) on 400 random segments over a grid map of unit boxes, exact and estimated clearances alike."""
+    from lhd.geometry.clearance import CULL_IN_NUMPY, BoxClearance, GridClearance
+    assert (boxes > CULL_IN_NUMPY) == (boxes == 150)
     rng = np.random.default_rng(3)
-    cells = rng.choice(32 * 32, 150, replace=False)
+    cells = rng.choice(32 * 32, boxes, replace=False)
     lo = np.stack([cells % 32, cells // 32], axis=1) / 16.0 - 1.0
     exact = BoxClearance(np.concatenate([lo, lo + 1 / 16.0], axis=1))
     grid = GridClearance(rng.random((32, 32)) < 0.15)

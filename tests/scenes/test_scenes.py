@@ -6,7 +6,7 @@ import pytest
 from PIL import Image
 
 from lhd.scenes.families import FAMILIES, NUM_VARIANTS, UnknownMapError, random_boxes, variant_boxes
-from lhd.geometry.distance import distance_to_boxes, segment_distance_to_boxes
+from lhd.geometry.distance import distance_to_boxes, segment_box_distance, segment_distance_to_boxes
 from lhd.geometry.grid import cell_centres, grid_to_world, world_to_grid
 from lhd.scenes.geometry import Box, boxes_array, mask_to_boxes, rasterise_boxes
 from lhd.scenes.instructions import HELD_OUT_PARAPHRASES, TEMPLATES, InstructionError, instruction, parse_instruction
@@ -46,6 +46,22 @@ def test_segment_box_distance_is_exact():
     dense = distance_to_boxes(p0[None] + t * (p1 - p0)[None], bounds).min(axis=0)
     np.testing.assert_allclose(exact, dense, atol=2e-3)
     assert np.all(exact <= dense + 1e-12)
+
+
+def test_the_plain_python_segment_box_distance_matches_the_vectorised_one():
+    """segment_box_distance (one segment, one box, floats) against segment_distance_to_boxes on random
+    segments, segments of zero length and segments along a box's edge lines (the parallel cases)."""
+    rng = np.random.default_rng(5)
+    box = (0.1, -0.2, 0.3, 0.4)
+    p0 = rng.uniform(-0.6, 0.8, (300, 2))
+    p1 = p0 + rng.normal(0, 0.3, (300, 2))
+    p1[:20] = p0[:20]                                              # points
+    p1[20:40, 0] = p0[20:40, 0] = rng.choice([0.1, 0.3, 0.35], 20)  # vertical, on or beside the edges
+    p1[40:60, 1] = p0[40:60, 1] = rng.choice([-0.2, 0.4, -0.25], 20)
+    vectorised = segment_distance_to_boxes(p0, p1, np.array([box]))
+    plain = [segment_box_distance(*a, *b, box) for a, b in zip(p0.tolist(), p1.tolist())]
+    np.testing.assert_allclose(plain, vectorised, atol=1e-12)
+    assert (vectorised == 0).sum() > 30 and (vectorised > 0).sum() > 150
 
 
 def test_segment_distance_among_many_boxes_is_exact_one_short_segment_at_a_time():

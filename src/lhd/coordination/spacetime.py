@@ -241,9 +241,10 @@ def safe_interval_astar(grid: CoordinationGrid, res: Reservations, start: np.nda
                         penalty: np.ndarray | None = None) -> tuple[np.ndarray | None, int]:
     """space_time_astar's plan (same arguments, the same moves, costs and conflict rule) by
     safe-interval path planning: a state is a place and one of its safe intervals, reached at its
-    earliest step (or later at a lower cost: an arrival is dropped only when an earlier one, plus the
-    waits between, costs no more). A move from a state leaves at the first step its own interval
-    allows at which the move is conflict-free and lands in a safe interval of the next place; the goal
+    earliest step; an arrival no earlier than one already expanded is dropped (whatever it costs: the
+    robot can wait there from the earlier one, so no plan is lost; keeping the cheaper later arrivals
+    too, as before, expanded each state twice on average for team paths under 1% shorter). A move
+    from a state leaves at the first step its own interval allows at which the move is conflict-free and lands in a safe interval of the next place; the goal
     is reached only in its last, unbounded interval (the robot then stays there for good)."""
     start_cell, goal_cell = (int(c) for c in grid.cell_of(np.stack([start, goal])))
     if not np.isfinite(cost_to_go[start_cell]) or not res.stay_ok(goal, res.horizon - 1):
@@ -273,20 +274,13 @@ def safe_interval_astar(grid: CoordinationGrid, res: Reservations, start: np.nda
     states = [(START, 0, -1)]                     # (place, arrival step, parent state)
     tie = itertools.count()
     open_ = [(h[start_cell], 0.0, next(tie), 0.0, 0, START, 0, 0)]
-    done: dict[tuple[int, int], list[tuple[int, float]]] = {}
+    earliest: dict[tuple[int, int], int] = {}    # state -> its earliest arrival expanded
     expanded = 0
-
-    def dominated(key, t, g) -> bool:
-        for t0, g0 in done.get(key, ()):
-            if t0 <= t and g0 + wait_cost * (t - t0) <= g + 1e-12:
-                return True
-        return False
-
     while open_ and expanded < max_expansions:
         _, _, _, g, sid, node, k, t = heapq.heappop(open_)
-        if dominated((node, k), t, g):
+        if t >= earliest.get((node, k), UNBOUNDED):
             continue
-        done.setdefault((node, k), []).append((t, g))
+        earliest[node, k] = t
         expanded += 1
         if node == GOAL:
             return _unwind_intervals(states, sid, pos), expanded
@@ -315,7 +309,7 @@ def safe_interval_astar(grid: CoordinationGrid, res: Reservations, start: np.nda
                     elif not res.move_ok(node, to, rows[node], rows[to], tau):
                         continue
                     g_new = g + wait_cost * (tau - t) + cost
-                    if not dominated((to, j), tau + 1, g_new):
+                    if tau + 1 < earliest.get((to, j), UNBOUNDED):
                         states.append((to, tau + 1, sid))
                         f = g_new + (0.0 if to == GOAL else h[start_cell if to == START else to])
                         heapq.heappush(open_, (f, -g_new, next(tie), g_new, len(states) - 1, to, j, tau + 1))

@@ -12,7 +12,7 @@ from typing import Protocol
 import numpy as np
 from scipy import ndimage
 
-from lhd.geometry.distance import border_distance, distance_to_boxes, segment_distance_to_boxes
+from lhd.geometry.distance import border_distance, distance_to_boxes, segment_box_distance, segment_distance_to_boxes
 from lhd.geometry.grid import cell_size, half_extent
 from lhd.geometry.readout import bilinear_weights
 
@@ -45,12 +45,25 @@ class BoxClearance:
         return np.minimum(obst, border)
 
     def segment_keeps(self, p0: np.ndarray, p1: np.ndarray, radius: float) -> bool:
-        """segment(p0, p1) >= radius, decided among the boxes that meet the segment's bounding box grown
-        by radius (any other is farther than radius): on a grid map of many boxes, a few."""
-        p0, p1 = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
-        lo, hi, b = np.minimum(p0, p1) - radius, np.maximum(p0, p1) + radius, self.bounds
-        near = b[(b[:, 0] <= hi[0]) & (b[:, 2] >= lo[0]) & (b[:, 1] <= hi[1]) & (b[:, 3] >= lo[1])]
-        return bool(BoxClearance(near, self.half).segment(p0[None], p1[None])[0] >= radius)
+        """segment(p0, p1) >= radius, decided in plain Python among the boxes that meet the segment's bounding
+        box grown by radius (any other is farther than radius): on a grid map of many boxes, a few (picked
+        out by numpy first where there are more than CULL_IN_NUMPY)."""
+        (ax, ay), (bx, by) = (float(v) for v in p0), (float(v) for v in p1)
+        a, b = self.half
+        if min(a - abs(ax), b - abs(ay), a - abs(bx), b - abs(by)) < radius:      # the border (convex)
+            return False
+        lx, ly, ux, uy = min(ax, bx) - radius, min(ay, by) - radius, max(ax, bx) + radius, max(ay, by) + radius
+        boxes = self.bounds
+        if len(boxes) > CULL_IN_NUMPY:
+            boxes = boxes[(boxes[:, 0] <= ux) & (boxes[:, 2] >= lx) & (boxes[:, 1] <= uy) & (boxes[:, 3] >= ly)]
+        for box in boxes.tolist():
+            if box[0] <= ux and box[2] >= lx and box[1] <= uy and box[3] >= ly and \
+                    segment_box_distance(ax, ay, bx, by, box) < radius:
+                return False
+        return True
+
+
+CULL_IN_NUMPY = 64       # BoxClearance.segment_keeps: more boxes than this are culled by numpy first
 
 
 class GridClearance:

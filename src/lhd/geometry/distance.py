@@ -5,6 +5,7 @@ Units are workspace units; positions (..., 2) are (x, y).
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
@@ -84,6 +85,35 @@ def segment_distance_to_boxes(p0: np.ndarray, p1: np.ndarray, bounds: np.ndarray
     if not near.any():
         return ends
     return np.minimum(ends, _segment_distance_all(p0, p1, bounds[near]))
+
+
+def segment_box_distance(ax: float, ay: float, bx: float, by: float, box: tuple) -> float:
+    """The exact distance from the one segment (ax, ay) -> (bx, by) to the one box (xmin, ymin, xmax, ymax), in
+    plain Python floats: segment_distance_to_boxes's rule (0 where the segment meets the box, else the nearest
+    of its ends and of the box's corners to the segment), for a check of one segment against a few boxes,
+    where numpy's per-call cost is most of the time."""
+    x0, y0, x1, y1 = box
+    dx, dy = bx - ax, by - ay
+    t_lo, t_hi, hit = 0.0, 1.0, True
+    for a, d, lo, hi in ((ax, dx, x0, x1), (ay, dy, y0, y1)):      # Liang-Barsky
+        if abs(d) < 1e-15:
+            if a < lo or a > hi:
+                hit = False
+                break
+        else:
+            t1, t2 = (lo - a) / d, (hi - a) / d
+            t_lo, t_hi = max(t_lo, min(t1, t2)), min(t_hi, max(t1, t2))
+            if t_lo > t_hi:
+                hit = False
+                break
+    if hit:
+        return 0.0
+    best = min(math.hypot(max(x0 - px, px - x1, 0.0), max(y0 - py, py - y1, 0.0)) for px, py in ((ax, ay), (bx, by)))
+    length2 = max(dx * dx + dy * dy, 1e-30)
+    for cx, cy in ((x0, y0), (x1, y0), (x0, y1), (x1, y1)):
+        t = min(1.0, max(0.0, ((cx - ax) * dx + (cy - ay) * dy) / length2))
+        best = min(best, math.hypot(ax + t * dx - cx, ay + t * dy - cy))
+    return best
 
 
 def _segment_distance_all(p0: np.ndarray, p1: np.ndarray, bounds: np.ndarray) -> np.ndarray:
