@@ -268,7 +268,7 @@ class ModelConfig:
 
 
 INPUT_NORMS = ("none", "image")
-AUGMENTS = ("paper", "robust", "strong", "camera")
+AUGMENTS = ("paper", "robust", "strong", "camera", "camera-clean")
 
 
 @dataclass(frozen=True)
@@ -328,7 +328,8 @@ class TrainConfig:
     augment: str = "paper"        # "paper": brightness, contrast, noise, grayscale, inversion; "robust": also
                                   # floor textures, clutter, icon colours, illumination, blur, JPEG; "strong": the
                                   # same, more often and stronger; "camera": "strong" on the data's fine pictures
-                                  # half the time (lhd.training.batches.AUGMENT_LEVELS)
+                                  # half the time; "camera-clean": "camera", a quarter of the images left as
+                                  # rendered (lhd.training.batches.AUGMENT_LEVELS)
 
     def validate(self) -> "TrainConfig":
         self.model.validate(), self.data.validate(), self.heat.validate(), self.robot.validate()

@@ -229,3 +229,29 @@ def test_camera_augmentation_starts_from_the_fine_picture_half_the_time(tmp_path
     del data["fine"]
     with pytest.raises(DataError, match="fine pictures"):
         loop.Batcher(replace(cfg, augment="camera"), data, text, kinds)
+
+
+def test_camera_clean_leaves_a_quarter_of_the_images_as_rendered(tmp_path):
+    """augment "camera-clean": about one image in four reaches the model as rendered (the symmetry applied,
+    no scene or camera augmentation); "camera" leaves none so."""
+    import torch
+    from dataclasses import replace
+    from types import SimpleNamespace
+    import lhd.training.loop as loop
+    from lhd.training.data import build_shard
+    cfg = tiny_train_config(tmp_path)
+    data = build_shard(cfg, "train", 0)
+    data["sibling"] = siblings(data["layout"])
+    data["fine"] = data["image"].copy()
+    z = np.zeros((1, 4, 8), np.float32)
+    text = SimpleNamespace(tokens=z, mask=np.ones((1, 4), bool), pooled=z[:, 0])
+    kinds = [np.zeros(1, int)] * 20
+    from lhd.scenes.geometry import symmetry
+    views = [torch.from_numpy(symmetry(k, data["image"][0], data["obstacles"][0], data["field"][0], data["weights"][0])[0]
+                              .astype(np.float32) / 255.0).permute(2, 0, 1) for k in range(8)]
+    as_rendered = {}
+    for augment in ("camera-clean", "camera"):
+        b = loop.Batcher(replace(cfg, augment=augment), data, text, kinds)
+        imgs = [b(np.random.default_rng(s), np.array([0]))["image"][0] for s in range(80)]
+        as_rendered[augment] = np.mean([any(torch.equal(im, v) for v in views) for im in imgs])
+    assert 0.1 <= as_rendered["camera-clean"] <= 0.45 and as_rendered["camera"] == 0.0, as_rendered

@@ -103,13 +103,17 @@ class AugmentLevel:
     blur_p: float = 0.3           # Gaussian blur, sigma 0.3-1.0 px
     noise_max: float = 0.1        # Gaussian noise std (p 0.7), up to this
     fine_p: float = 0.0           # start from the example's `fine` picture (lhd-data/3) instead of its render
+    clean_p: float = 0.0          # leave the image as rendered (no scene or camera augmentation): the clean
+                                  # renders' precision, which a model trained only on augmented ones loses
 
 
 AUGMENT_LEVELS = {"robust": AugmentLevel(),
                   "strong": AugmentLevel(clutter_p=0.7, clutter_max=18, light_p=0.6, ramp=0.5, blot=0.5, blur_p=0.5,
                                          noise_max=0.15),
                   "camera": AugmentLevel(clutter_p=0.7, clutter_max=18, light_p=0.6, ramp=0.5, blot=0.5, blur_p=0.4,
-                                         noise_max=0.15, fine_p=0.5)}
+                                         noise_max=0.15, fine_p=0.5),
+                  "camera-clean": AugmentLevel(clutter_p=0.7, clutter_max=18, light_p=0.6, ramp=0.5, blot=0.5,
+                                               blur_p=0.4, noise_max=0.15, fine_p=0.5, clean_p=0.25)}
 
 
 def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, rng: np.random.Generator,
