@@ -331,3 +331,28 @@ def test_the_one_segment_clearance_check_decides_as_the_full_one_on_a_map_of_man
             agree += clearance.segment_keeps(p, q, radius) == (full >= radius)
             near += abs(full - radius) < 0.02
     assert agree == 800 and near > 20                      # many decided within 0.02 of the radius
+
+
+def test_a_goal_sealed_in_a_pocket_without_free_cells_is_joined_to_no_cell_and_gets_no_plan():
+    """A goal inside a closed ring of walls too small for a free cell: its nearest free cell lies outside,
+    and the straight leg from there would cross the wall. legs() offers no cell, joined() is False, both
+    searches find no plan (before: a plan whose last leg went through the wall); a goal in the open
+    joins its cells and gets a plan."""
+    walls = [Box(0.4, 0.35, 0.12, 0.02), Box(0.4, 0.45, 0.12, 0.02), Box(0.35, 0.4, 0.02, 0.12), Box(0.45, 0.4, 0.02, 0.12)]
+    scene = make_scene(walls, (64, 64), ())
+    grid = coordination_grid((32, 32), scene.exact_clearance, 0.05)
+    sealed, open_ = np.array([0.4, 0.4]), np.array([-0.5, -0.5])
+    inside = (np.abs(grid.centres - sealed) < 0.04).all(axis=1)
+    assert inside.any() and not grid.free[inside].any()         # no free cell in the pocket
+    assert grid.legs(sealed) == [] and list(grid.joined(np.stack([sealed, open_]))) == [False, True]
+    start = np.array([0.0, 0.0])
+    flat = np.zeros((len(grid.centres), 2))
+    for goal, planned in ((sealed, False), (open_, True)):
+        cost = navigation_potential(move_prices(grid, flat, 0.0), grid.cell_of(goal[None]))
+        for search in (safe_interval_astar, space_time_astar):
+            path, _ = search(grid, Reservations(grid, 0.1, float(grid.lengths.max())), start, goal, cost, 0.03,
+                             200, 10 ** 5)
+            assert (path is not None) == planned
+            if planned:
+                assert np.allclose(path[-1], goal)
+                assert scene.exact_clearance.segment(path[:-1], path[1:]).min() >= 0.05 - 1e-9

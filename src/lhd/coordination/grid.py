@@ -8,7 +8,9 @@ MovingAI map. A cell is
 free where a robot's centre there keeps clearance >= r from every obstacle (as the robot's planner
 sees the obstacles: the scene's exact boxes with the oracle field, the network's obstacle map with
 the learned one); a move (one of 8 neighbours, or a wait) is allowed where the straight segment
-between the two centres keeps that clearance too, so that a diagonal never cuts a corner.
+between the two centres keeps that clearance too, so that a diagonal never cuts a corner. A start or a
+goal point joins its nearest free cell and that cell's neighbours by straight legs that pass no
+nearer an obstacle than the point itself lies (CoordinationGrid.legs).
 """
 from __future__ import annotations
 
@@ -36,6 +38,8 @@ class CoordinationGrid:
     neighbours: np.ndarray
     lengths: np.ndarray
     clearance: np.ndarray
+    obstacles: Clearance | None = None    # the obstacles as the planner sees them (legs), with radius
+    radius: float = 0.0
 
     @cached_property
     def moves(self) -> list[list[tuple[int, float]]]:
@@ -54,6 +58,27 @@ class CoordinationGrid:
     @property
     def cell(self) -> float:
         return float(cell_size(self.shape)[0])
+
+    def leg_ok(self, point: np.ndarray, cell: int) -> bool:
+        """Whether the straight leg from an off-grid point (2,) (a start, a goal) to a cell's centre keeps
+        min(radius, the point's own clearance) from the obstacles: it passes no nearer an obstacle than
+        where it ends, so it never crosses a wall (a goal in a pocket the grid has no free cell in is
+        joined to no cell outside it)."""
+        if self.obstacles is None:
+            return True
+        keep = min(self.radius, float(self.obstacles.point(np.asarray(point, float)[None])[0]))
+        return self.obstacles.segment_keeps(point, self.centres[cell], keep - 1e-9)
+
+    def legs(self, point: np.ndarray) -> list[tuple[int, float]]:
+        """(cell, length) of the cells an off-grid point (2,) joins: its nearest free cell and that cell's
+        neighbours, where the leg is clear (leg_ok)."""
+        home = int(self.cell_of(np.asarray(point, float)[None])[0])
+        return [(int(c), float(np.linalg.norm(self.centres[c] - point))) for c in self.neighbours[home]
+                if c >= 0 and self.leg_ok(point, int(c))]
+
+    def joined(self, points: np.ndarray) -> np.ndarray:
+        """(N,) whether each point (N, 2) joins some cell by a clear leg (legs)."""
+        return np.array([bool(self.legs(p)) for p in np.asarray(points, float).reshape(-1, 2)], dtype=bool)
 
     def cell_of(self, points: np.ndarray) -> np.ndarray:
         """(N,) flat index of the free cell whose centre is nearest to each point (N, 2)."""
@@ -90,4 +115,4 @@ def coordination_grid(shape: tuple[int, int], clearance: Clearance, radius: floa
             ok[idx] = clearance.segment(centres[idx], centres[to[idx]]) >= radius
         nb[:, m] = np.where(ok, to, -1)
     lengths = np.linalg.norm(MOVES, axis=1) * cell_size(shape)[0]
-    return CoordinationGrid(tuple(shape), centres, free, nb, lengths, clear)
+    return CoordinationGrid(tuple(shape), centres, free, nb, lengths, clear, clearance, float(radius))

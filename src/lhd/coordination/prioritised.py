@@ -11,7 +11,7 @@ again together with the robots its lone path would meet, and the validator repor
 standing as short of their goals.
 
 Goals: a robot with an object of its own goes to the nearest instance it can reach (the
-potential's minimum); k robots sharing an object go to k arrival slots packed around the
+potential's minimum; a sink joined to the grid by no clear leg, in a pocket with no free cell, is none); k robots sharing an object go to k arrival slots packed around the
 instance of least total cost (lhd.coordination.slots), matched cheapest first (shared_slots: a slot
 on another robot's start, or one the grounding head doubts, costs more), the slots nearest the object
 planned first (a robot parked on an outer slot then never walls in an
@@ -80,6 +80,7 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
         sinks = field_sinks(fields, k, exact, 0.1 * eps)
         if not exact:
             sinks = unclaimed_sinks(fields, k, sinks, [j for j in kinds if not kinds[j] & kinds[k]])
+        sinks = sinks[grid.joined(sinks)]       # a sink in a pocket the grid has no free cell in: unreachable
         if not len(sinks):
             continue
         per_sink = navigation_potential(prices[k], grid.cell_of(sinks), each=True)          # (m, n)
@@ -95,6 +96,7 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
         left = np.isnan(pick[:, 0])
         if left.any() and not exact:    # robots with no slot: the regions the grounding head marks without a sink
             bare = bare_region_centres(fields, k, sinks)
+            bare = bare[grid.joined(bare)] if len(bare) else bare
             if len(bare):
                 more = navigation_potential(prices[k], grid.cell_of(bare), each=True)
                 got = shared_slots(grid, fields, k, bare, more, members[left], starts,

@@ -14,8 +14,9 @@ cells where a robot standing at the centre over step t -> t+1 comes within D of 
 
 `space_time_astar` finds the cheapest conflict-free sequence of grid moves and waits from the
 start point to the goal point under the robot's cost-to-go (lhd.coordination.potential), and
-only ends where it can then stay on its goal without conflict for the rest of the plan.
-`safe_interval_astar` finds the same kind of plan by safe-interval path planning (SIPP, Phillips &
+only ends where it can then stay on its goal without conflict for the rest of the plan; the start
+and goal points join the grid by clear legs only (CoordinationGrid.legs), and without one there is no
+plan. `safe_interval_astar` finds the same kind of plan by safe-interval path planning (SIPP, Phillips &
 Likhachev, ICRA 2011): its states are (cell, safe interval) with the earliest arrival, not
 (cell, step), so a robot that waits for a corridor to clear is one state, not one per step.
 """
@@ -170,13 +171,15 @@ def space_time_astar(grid: CoordinationGrid, res: Reservations, start: np.ndarra
     robot's cost-to-go (n,) (units, inf where the goal cannot be reached), times heuristic_weight (> 1:
     weighted A*, greedier: a robot held up by another tries fewer waits and detours before it goes on);
     penalty (n,) units is added to every move into a cell (the starts of robots planned later)."""
-    start_cell, goal_cell = (int(c) for c in grid.cell_of(np.stack([start, goal])))
+    start_cell = int(grid.cell_of(start[None])[0])
     if not np.isfinite(cost_to_go[start_cell]) or not res.stay_ok(goal, res.horizon - 1):
         return None, 0                          # no way to the goal, or a planned robot ends on it
     centres, moves_of = grid.centres, grid.moves
     h = (heuristic_weight * cost_to_go).tolist()
-    entry = [(int(c), float(np.linalg.norm(centres[c] - start))) for c in grid.neighbours[start_cell] if c >= 0]
-    exits = {int(c) for c in grid.neighbours[goal_cell] if c >= 0}   # a parked neighbour may hold the goal cell
+    entry = grid.legs(start)                                          # clear legs only (CoordinationGrid.legs)
+    exits = {c for c, _ in grid.legs(goal)}                           # a parked neighbour may hold the goal cell
+    if not entry or not exits:
+        return None, 0
     def pos(c): return start if c == START else goal if c == GOAL else centres[c]   # noqa: E704
     tie = itertools.count()
     open_ = [(h[start_cell], 0.0, next(tie), 0.0, START, 0)]
@@ -246,14 +249,15 @@ def safe_interval_astar(grid: CoordinationGrid, res: Reservations, start: np.nda
     too, as before, expanded each state twice on average for team paths under 1% shorter). A move
     from a state leaves at the first step its own interval allows at which the move is conflict-free and lands in a safe interval of the next place; the goal
     is reached only in its last, unbounded interval (the robot then stays there for good)."""
-    start_cell, goal_cell = (int(c) for c in grid.cell_of(np.stack([start, goal])))
+    start_cell = int(grid.cell_of(start[None])[0])
     if not np.isfinite(cost_to_go[start_cell]) or not res.stay_ok(goal, res.horizon - 1):
         return None, 0
     centres, moves_of = grid.centres, grid.moves
     h = (heuristic_weight * cost_to_go).tolist()
     pen = penalty.tolist() if penalty is not None else None
-    entry = [(int(c), float(np.linalg.norm(centres[c] - start))) for c in grid.neighbours[start_cell] if c >= 0]
-    exits = {int(c) for c in grid.neighbours[goal_cell] if c >= 0}
+    entry, exits = grid.legs(start), {c for c, _ in grid.legs(goal)}
+    if not entry or not exits:
+        return None, 0
     def pos(c): return start if c == START else goal if c == GOAL else centres[c]   # noqa: E704
     cache: dict[int, list[tuple[int, int]]] = {}
 
