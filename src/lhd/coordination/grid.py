@@ -25,6 +25,7 @@ from lhd.geometry.grid import cell_centres, cell_size
 # (d_row, d_col) of the moves; index 0 is the wait
 MOVES = np.array([(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)])
 WAIT = 0
+LEGS_KEPT = 4096     # CoordinationGrid.legs: points kept before the store is cleared
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,12 +70,22 @@ class CoordinationGrid:
         keep = min(self.radius, float(self.obstacles.point(np.asarray(point, float)[None])[0]))
         return self.obstacles.segment_keeps(point, self.centres[cell], keep - 1e-9)
 
+    @cached_property
+    def _legs(self) -> dict:
+        return {}
+
     def legs(self, point: np.ndarray) -> list[tuple[int, float]]:
         """(cell, length) of the cells an off-grid point (2,) joins: its nearest free cell and that cell's
-        neighbours, where the leg is clear (leg_ok)."""
-        home = int(self.cell_of(np.asarray(point, float)[None])[0])
-        return [(int(c), float(np.linalg.norm(self.centres[c] - point))) for c in self.neighbours[home]
-                if c >= 0 and self.leg_ok(point, int(c))]
+        neighbours, where the leg is clear (leg_ok); kept per point (a robot's start and goal are asked
+        for by every search of a team)."""
+        key = (float(point[0]), float(point[1]))
+        if key not in self._legs:
+            if len(self._legs) >= LEGS_KEPT:
+                self._legs.clear()
+            home = int(self.cell_of(np.asarray(point, float)[None])[0])
+            self._legs[key] = [(int(c), float(np.linalg.norm(self.centres[c] - point))) for c in self.neighbours[home]
+                               if c >= 0 and self.leg_ok(point, int(c))]
+        return self._legs[key]
 
     def joined(self, points: np.ndarray) -> np.ndarray:
         """(N,) whether each point (N, 2) joins some cell by a clear leg (legs)."""
