@@ -60,31 +60,27 @@ class CoordinationGrid:
     def cell(self) -> float:
         return float(cell_size(self.shape)[0])
 
-    def leg_ok(self, point: np.ndarray, cell: int) -> bool:
-        """Whether the straight leg from an off-grid point (2,) (a start, a goal) to a cell's centre keeps
-        min(radius, the point's own clearance) from the obstacles: it passes no nearer an obstacle than
-        where it ends, so it never crosses a wall (a goal in a pocket the grid has no free cell in is
-        joined to no cell outside it)."""
-        if self.obstacles is None:
-            return True
-        keep = min(self.radius, float(self.obstacles.point(np.asarray(point, float)[None])[0]))
-        return self.obstacles.segment_keeps(point, self.centres[cell], keep - 1e-9)
-
     @cached_property
     def _legs(self) -> dict:
         return {}
 
     def legs(self, point: np.ndarray) -> list[tuple[int, float]]:
-        """(cell, length) of the cells an off-grid point (2,) joins: its nearest free cell and that cell's
-        neighbours, where the leg is clear (leg_ok); kept per point (a robot's start and goal are asked
-        for by every search of a team)."""
+        """(cell, length) of the cells an off-grid point (2,) (a start, a goal) joins: its nearest free cell
+        and that cell's neighbours, where the straight leg to the centre keeps min(radius, the point's own
+        clearance) from the obstacles: it passes no nearer an obstacle than where it ends, so it never
+        crosses a wall (a goal in a pocket the grid has no free cell in joins no cell outside it). Kept
+        per point (a robot's start and goal are asked for by every search of a team)."""
         key = (float(point[0]), float(point[1]))
         if key not in self._legs:
             if len(self._legs) >= LEGS_KEPT:
                 self._legs.clear()
-            home = int(self.cell_of(np.asarray(point, float)[None])[0])
-            self._legs[key] = [(int(c), float(np.linalg.norm(self.centres[c] - point))) for c in self.neighbours[home]
-                               if c >= 0 and self.leg_ok(point, int(c))]
+            point = np.asarray(point, float)
+            home = int(self.cell_of(point[None])[0])
+            cells = [int(c) for c in self.neighbours[home] if c >= 0]
+            if self.obstacles is not None:
+                keep = min(self.radius, float(self.obstacles.point(point[None])[0])) - 1e-9
+                cells = [c for c in cells if self.obstacles.segment_keeps(point, self.centres[c], keep)]
+            self._legs[key] = [(c, float(np.linalg.norm(self.centres[c] - point))) for c in cells]
         return self._legs[key]
 
     def joined(self, points: np.ndarray) -> np.ndarray:

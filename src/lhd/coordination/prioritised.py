@@ -11,8 +11,8 @@ again together with the robots its lone path would meet, and the validator repor
 standing as short of their goals.
 
 Goals: a robot with an object of its own goes to the nearest instance it can reach (the
-potential's minimum; a sink joined to the grid by no clear leg, in a pocket with no free cell, is none); k robots sharing an object go to k arrival slots packed around the
-instance of least total cost (lhd.coordination.slots), matched cheapest first (shared_slots: a slot
+potential's minimum; a sink joined to the grid by no clear leg, in a pocket with no free cell, is
+none); k robots sharing an object go to k arrival slots packed around the instance of least total cost (lhd.coordination.slots), matched cheapest first (shared_slots: a slot
 on another robot's start, or one the grounding head doubts, costs more), the slots nearest the object
 planned first (a robot parked on an outer slot then never walls in an
 inner one). The first ordering (cfg.ordering "in-the-way"): robots whose goals lie on fewer of the
@@ -96,7 +96,7 @@ def robot_goals(grid: CoordinationGrid, fields: ScoreFields, starts: np.ndarray,
         left = np.isnan(pick[:, 0])
         if left.any() and not exact:    # robots with no slot: the regions the grounding head marks without a sink
             bare = bare_region_centres(fields, k, sinks)
-            bare = bare[grid.joined(bare)] if len(bare) else bare
+            bare = bare[grid.joined(bare)]
             if len(bare):
                 more = navigation_potential(prices[k], grid.cell_of(bare), each=True)
                 got = shared_slots(grid, fields, k, bare, more, members[left], starts,

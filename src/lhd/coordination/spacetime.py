@@ -16,8 +16,8 @@ cells where a robot standing at the centre over step t -> t+1 comes within D of 
 start point to the goal point under the robot's cost-to-go (lhd.coordination.potential), and
 only ends where it can then stay on its goal without conflict for the rest of the plan; the start
 and goal points join the grid by clear legs only (CoordinationGrid.legs), and without one there is no
-plan. `safe_interval_astar` finds the same kind of plan by safe-interval path planning (SIPP, Phillips &
-Likhachev, ICRA 2011): its states are (cell, safe interval) with the earliest arrival, not
+plan. `safe_interval_astar` finds the same kind of plan by safe-interval path planning (SIPP,
+Phillips & Likhachev, ICRA 2011): its states are (cell, safe interval) with the earliest arrival, not
 (cell, step), so a robot that waits for a corridor to clear is one state, not one per step.
 """
 from __future__ import annotations
@@ -247,8 +247,9 @@ def safe_interval_astar(grid: CoordinationGrid, res: Reservations, start: np.nda
     earliest step; an arrival no earlier than one already expanded is dropped (whatever it costs: the
     robot can wait there from the earlier one, so no plan is lost; keeping the cheaper later arrivals
     too, as before, expanded each state twice on average for team paths under 1% shorter). A move
-    from a state leaves at the first step its own interval allows at which the move is conflict-free and lands in a safe interval of the next place; the goal
-    is reached only in its last, unbounded interval (the robot then stays there for good)."""
+    from a state leaves at the first step its own interval allows at which the move is conflict-free
+    and lands in a safe interval of the next place; the goal is reached only in its last, unbounded
+    interval (the robot then stays there for good)."""
     start_cell = int(grid.cell_of(start[None])[0])
     if not np.isfinite(cost_to_go[start_cell]) or not res.stay_ok(goal, res.horizon - 1):
         return None, 0

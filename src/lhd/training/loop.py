@@ -73,6 +73,7 @@ class Batcher:
     def __call__(self, rng: np.random.Generator, index: np.ndarray, augment: bool = True) -> dict[str, torch.Tensor]:
         cfg, d = self.cfg, self.data
         imgs, obst, fields, wts, dis, clean = [], [], [], [], [], []
+        level = AUGMENT_LEVELS.get(cfg.augment)           # None: the paper's photometric augmentation
         for i in index:
             k = int(rng.integers(8)) if augment else 0
             levels = len(d["weights"][i])
@@ -80,7 +81,6 @@ class Batcher:
             sib = int(d["sibling"][i]) if cfg.distractor_share > 0 else -1
             w = d["weights"][i] if sib < 0 else np.concatenate([d["weights"][i], d["weights"][sib]])
             image = d["image"][i]
-            level = AUGMENT_LEVELS.get(cfg.augment)
             clean.append(bool(augment and level and level.clean_p > 0 and rng.random() < level.clean_p))
             if augment and level and not clean[-1]:
                 if level.fine_p > 0 and rng.random() < level.fine_p:     # no draw otherwise: older runs repeat
@@ -94,8 +94,7 @@ class Batcher:
         if not augment:
             image = imgs.astype(np.float32) / 255.0
         else:
-            image = (camera_augment(imgs, rng, AUGMENT_LEVELS[cfg.augment]) if cfg.augment in AUGMENT_LEVELS
-                     else photometric(imgs, rng))
+            image = camera_augment(imgs, rng, level) if level else photometric(imgs, rng)
             image[clean] = imgs[clean].astype(np.float32) / 255.0        # clean_p: as rendered
         weights = np.stack(wts).astype(np.float32)
         distractor = np.stack(dis).astype(np.float32) if dis else None
