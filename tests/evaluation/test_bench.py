@@ -229,6 +229,26 @@ def test_table4_renders_each_layout_in_every_style(tmp_path, capsys):
     assert _checkpoint_methods(str(tmp_path)) == [f"lhd-learned@{tmp_path.resolve()}"]
 
 
+def test_views_name_their_own_rows_and_reach_the_learned_field(tmp_path, capsys):
+    from lhd.evaluation.bench.methods import MethodError, MethodOptions, MethodSet, expand_methods, with_views
+    assert main(["bench", "table4", "--checkpoint", "minilm-64", "--views", "2", "--robots", "3", "--variants", "1",
+                 "--out", str(tmp_path)]) == 0
+    rows = rows_of(tmp_path / "table4.jsonl")
+    assert {r["method"] for r in rows} == {"lhd-learned@minilm-64#2"} and len(rows) == 5
+    assert "lhd-learned@minilm-64#2" in (tmp_path / "table4.md").read_text()
+    methods = MethodSet(MethodOptions())
+    assert methods.get("lhd-learned#4").provider.views == 4 and methods.get("lhd-learned").provider.views == 1
+    assert methods.get("lhd-learned@minilm-64-robust#8").provider.views == 8
+    assert methods.get("lhd-learned:langevin#2").provider is methods.get("lhd-learned#2").provider
+    assert [with_views(m, 4) for m in expand_methods(["lhd", "eecbs-true", "lhd-learned#2"])] \
+        == ["lhd-learned#4", "lhd-oracle", "eecbs-true", "lhd-learned#4"]
+    for bad in ("lhd-oracle#4", "eecbs-true#2", "lhd-learned#3"):
+        with pytest.raises(MethodError, match="applies to the lhd-learned methods only"):
+            expand_methods([bad])
+    assert main(["bench", "table4", "--views", "3", "--out", str(tmp_path)]) == 2
+    assert "--views must be 1, 2, 4 or 8" in capsys.readouterr().err
+
+
 def test_reachability_sealed_apple_lhd_reaches_the_open_one_nearest_goal_baseline_does_not(tmp_path):
     from lhd.config import RobotConfig
     from lhd.planning.problems import reachability_case

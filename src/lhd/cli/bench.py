@@ -2,6 +2,7 @@
 
     lhd bench table2 [--methods ...] [--families ...] [--robots ...] [--cases N] [--variants N]
                      [--quick] [--out DIR] [--workers N] [--shard I/N] [--cutoff S] [--eecbs PATH]
+                     [--checkpoint PATH] [--views N]
     lhd bench table3 | table4 | reachability | ablation [the same options; table4: --checkpoint A,B;
                      reachability: --cases N trials per team size]
     lhd bench merge DIR... [--out DIR]
@@ -60,6 +61,9 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="folder of the diffusion baselines' models (single, joint-N; default: the shipped ones)")
     p.add_argument("--checkpoint", default=None,
                    help="learned field checkpoint (default: the shipped one); table4: A,B for one row each")
+    p.add_argument("--views", type=int, default=1,
+                   help="learned field: test-time views of the image (1, 2, 4 or 8, averaged; the rows are "
+                        "named lhd-learned...#N; default 1)")
     p.set_defaults(func=cmd_bench)
 
 
@@ -78,12 +82,14 @@ def add_bench_parser(subparsers) -> argparse.ArgumentParser:
 
 def _settings(args) -> dict:
     from lhd.evaluation.bench.experiments import FAMILIES, QUICK_CUTOFF
-    from lhd.evaluation.bench.methods import expand_methods
+    from lhd.evaluation.bench.methods import expand_methods, with_views
     from lhd.scenes.families import FAMILIES as FAMILY_NAMES, NUM_VARIANTS
     d = DEFAULTS[args.experiment]
     q = d["quick"] if args.quick else {}
+    if args.views not in (1, 2, 4, 8):
+        raise BenchUsageError(f"--views must be 1, 2, 4 or 8 (symmetries of the square), got {args.views}")
     methods = args.methods or q.get("methods", d["methods"]) or _checkpoint_methods(args.checkpoint)
-    s = {"methods": expand_methods(methods),
+    s = {"methods": list(dict.fromkeys(with_views(m, args.views) for m in expand_methods(methods))),
          "families": list(args.families or d["families"] or FAMILIES),
          "robots": list(args.robots or q.get("robots", d["robots"])),
          "variants": args.variants or q.get("variants", d.get("variants", NUM_VARIANTS)),

@@ -34,7 +34,7 @@ from lhd.scenes.tasks import ProblemError, Task, task_sources
 from lhd.scenes.geometry import symmetry, symmetry_inverse
 from lhd.scenes.instructions import InstructionError, parse_instruction
 from lhd.geometry.grid import cell_centres, half_extent
-from lhd.scenes.picture import working_image
+from lhd.scenes.picture import flat_field as flatten_light, working_image
 from lhd.scenes.scene import Scene
 from lhd.text.encoders import load_encoder
 
@@ -97,32 +97,37 @@ class LearnedFieldProvider:
 
     region_floor: the grounding map keeps, per instruction, only the regions whose peak goal logit
     is at least this share of the strongest one's (strong_regions; 0 keeps every region).
+
+    flat_field: divide the picture's uneven light (a lamp spot, a vignette) out of the working-grid
+    image before the network reads it (lhd.scenes.picture.flat_field): training's light augmentation is
+    linear ramps and smooth gain fields, far milder than a lamp's spot. False feeds the image as it is.
     """
     name = "learned"
     capabilities = ProviderCapabilities(exact_obstacles=False, estimated_obstacles=True, goal_regions=True,
                                         reachability=False, timings=True, warm_up=False)
 
     def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", cache_size: int = 8,
-                 goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR):
+                 goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR, flat_field: bool = True):
         ck = load_checkpoint(checkpoint_path(checkpoint), device=device)
-        self._setup(ck.model, ck.config, device, cache_size, goal_gate, views, region_floor)
+        self._setup(ck.model, ck.config, device, cache_size, goal_gate, views, region_floor, flat_field)
         self.checkpoint = ck.path
 
     @classmethod
     def from_model(cls, model: ScoreNet, config: TrainConfig, device="cpu", cache_size: int = 8,
-                   goal_gate: bool = True, views: int = 1,
-                   region_floor: float = REGION_FLOOR) -> "LearnedFieldProvider":
+                   goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR,
+                   flat_field: bool = True) -> "LearnedFieldProvider":
         self = cls.__new__(cls)
-        self._setup(model, config, device, cache_size, goal_gate, views, region_floor)
+        self._setup(model, config, device, cache_size, goal_gate, views, region_floor, flat_field)
         self.checkpoint = None
         return self
 
-    def _setup(self, model, config: TrainConfig, device, cache_size, goal_gate, views, region_floor):
+    def _setup(self, model, config: TrainConfig, device, cache_size, goal_gate, views, region_floor, flat_field):
         if views not in (1, 2, 4, 8):
             raise ProblemError(f"views must be 1, 2, 4 or 8 (symmetries of the square), got {views}")
         if not 0.0 <= region_floor < 1.0:
             raise ProblemError(f"region_floor must lie in [0, 1), got {region_floor}")
         self.goal_gate, self.views, self.region_floor = goal_gate, views, float(region_floor)
+        self.flat_field = bool(flat_field)
         self.capabilities = replace(type(self).capabilities, goal_regions=goal_gate)
         self.model, self.config = model.eval(), config
         self.device = torch.device(device)
@@ -139,9 +144,10 @@ class LearnedFieldProvider:
     @property
     def tag(self) -> str:
         """What produced a result: the checkpoint, the views when more than one, a region floor
-        other than the default."""
+        other than the default, the flat field when off."""
         return (str(self.checkpoint) + (f" views={self.views}" if self.views > 1 else "")
-                + (f" region_floor={self.region_floor:g}" if self.region_floor != REGION_FLOOR else ""))
+                + (f" region_floor={self.region_floor:g}" if self.region_floor != REGION_FLOOR else "")
+                + ("" if self.flat_field else " flat_field=off"))
 
     @property
     def working_side(self) -> int:
@@ -150,8 +156,10 @@ class LearnedFieldProvider:
 
     def network_image(self, image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         """The picture (h, w, 3) uint8 of a scene whose grid is `shape`, on the network's working grid of
-        that workspace (lhd.scenes.picture.working_image; area averaging)."""
-        return working_image(image, shape, self.working_side)
+        that workspace (lhd.scenes.picture.working_image; area averaging), its light flattened when
+        `flat_field` (lhd.scenes.picture.flat_field)."""
+        net = working_image(image, shape, self.working_side)
+        return flatten_light(net) if self.flat_field else net
 
     def _image_features(self, image: np.ndarray):
         """(features, obstacle mask, its clearance) of a working-grid image (h, w, 3) uint8; the encoder

@@ -23,6 +23,10 @@ WORKING_SIDE = 64          # cells on the longer side of the network's working g
 MIN_PICTURE_SIDE = 8       # pixels: a smaller side holds no map
 MIN_WORKING_SIDE = 8       # cells: the shorter side of the working grid (the encoder's coarsest level)
 UNIFORM_STD = 2.0 / 255    # a picture whose luminance varies less than this (std, 0-1) shows nothing
+FLAT_FIELD_SIGMA = 6.0 / 64    # the light field's smoothing (Gaussian std) as a share of the longer side
+FLOOR_CHROMA_TOL = 0.02        # chromaticity (r, g over r + g + b) within which a pixel is of the floor's colour
+FLOOR_MIN_SHARE = 0.2          # fewer floor-coloured pixels than this share: no light field is estimated
+FLOOR_DARKER = np.log(1.6)     # a floor-coloured pixel this much darker (log) than the light there is a wall
 
 
 def read_picture(path: str | Path) -> np.ndarray:
@@ -100,6 +104,51 @@ def working_image(picture: np.ndarray, grid: tuple[int, int], side: int = WORKIN
     h, w = picture.shape[:2]
     sx, sy = w / (2 * a), h / (2 * b)                     # pixels per unit
     return resample_image(picture, net, (w / 2 - an * sx, h / 2 - bn * sy, w / 2 + an * sx, h / 2 + bn * sy))
+
+
+def floor_mask(image: np.ndarray, tol: float = FLOOR_CHROMA_TOL) -> np.ndarray:
+    """(H, W) bool: the pixels of the picture's most common chromaticity (r, g over r + g + b, in bins of
+    `tol`), within `tol` of that bin's mean; a gain of the light leaves a pixel's chromaticity alone."""
+    x = image.astype(np.float64) + 1.0
+    chroma = x[..., :2] / x.sum(-1, keepdims=True)
+    bins = np.floor(chroma / tol).astype(np.int64)
+    codes = bins[..., 0] * 4096 + bins[..., 1]
+    values, counts = np.unique(codes, return_counts=True)
+    centre = chroma[codes == values[np.argmax(counts)]].mean(axis=0)
+    return np.linalg.norm(chroma - centre, axis=-1) <= tol
+
+
+def light_field(image: np.ndarray, floor: np.ndarray, sigma_px: float) -> np.ndarray:
+    """(H, W) log luminance of the light falling on the floor: the floor pixels' log luminance, smoothed
+    by a Gaussian of std `sigma_px` over the floor only (normalised convolution), the floor's mean where
+    no floor is near. One pass drops from the floor the pixels far darker than the light there (walls of
+    the floor's colour), and the field is taken again."""
+    from scipy import ndimage
+    log_l = np.log(image.astype(np.float64).mean(-1) + 1.0)
+    mean = log_l[floor].mean()
+    for _ in range(2):
+        m = floor.astype(np.float64)
+        den = ndimage.gaussian_filter(m, sigma_px, mode="nearest")
+        num = ndimage.gaussian_filter(log_l * m, sigma_px, mode="nearest")
+        field = np.where(den > 1e-3, num / np.maximum(den, 1e-3), mean)
+        floor = floor & (log_l > field - FLOOR_DARKER)
+    return field
+
+
+def flat_field(image: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 picture with its uneven light divided out (a lamp spot, a vignette): the light
+    field (light_field on floor_mask, smoothed over FLAT_FIELD_SIGMA of the longer side), relative to its
+    median on the floor, divides every channel (colours kept). Evenly lit pictures change by the floor's
+    own faint mottle; a gain of the whole picture is left to the network's per-image normalisation. A
+    picture with under FLOOR_MIN_SHARE of one floor colour is returned as it is."""
+    floor = floor_mask(image)
+    if floor.mean() < FLOOR_MIN_SHARE:
+        return image
+    field = light_field(image, floor, FLAT_FIELD_SIGMA * max(image.shape[:2]))
+    log_l = np.log(image.astype(np.float64).mean(-1) + 1.0)
+    gain = np.exp(field - np.median(log_l[floor]))
+    out = (image.astype(np.float64) + 1.0) / gain[..., None] - 1.0
+    return np.clip(np.round(out), 0, 255).astype(np.uint8)
 
 
 def check_picture(picture: np.ndarray) -> None:

@@ -9,7 +9,9 @@ baselines dm-*, mpd-*, mmd-*, smd-* (lhd.baselines.diffusion; group diffusion). 
 lhd-oracle/ROW and lhd-learned/ROW for ROW in ABLATIONS (sampler switches off; no-heat-kernel*: the
 same sampler on an obstacle-free Gaussian kernel, oracle only). Group names expand: lhd, coordination (the four named), eecbs,
 ompl, baselines, ablation, all (lhd and the baselines). lhd-learned@PATH: the learned field of the
-checkpoint at PATH (table4's rows).
+checkpoint at PATH (table4's rows). A learned method's name may end in #N: the learned field on N
+test-time views of the image (lhd-learned#4, lhd-learned@minilm-64-robust#4; `lhd bench --views N`),
+a row of its own.
 
 One `MethodSet` per process builds each method on first use and shares the learned network
 between lhd-learned and the grounding goal extraction.
@@ -56,6 +58,28 @@ class MethodError(ValueError):
     """An unknown method name."""
 
 
+def split_views(name: str) -> tuple[str, int]:
+    """(method name without its #N suffix, N test-time views of the learned field; 1 without one)."""
+    base, sep, tail = name.rpartition("#")
+    if not sep:
+        return name, 1
+    if tail not in ("1", "2", "4", "8") or not is_learned(base):
+        raise MethodError(f"{name!r}: #N (views 1, 2, 4 or 8) applies to the lhd-learned methods only")
+    return base, int(tail)
+
+
+def is_learned(name: str) -> bool:
+    """Whether a method plans on the learned field (lhd-learned, :METHOD, /ROW, @PATH, #N)."""
+    return name.split("#")[0].split("/")[0].split("@")[0].split(":")[0] == "lhd-learned"
+
+
+def with_views(name: str, views: int) -> str:
+    """The name of `name` on `views` test-time views: learned methods get #N (none for 1), others stay."""
+    if not is_learned(name) or views == 1:
+        return name
+    return f"{split_views(name)[0]}#{views}"
+
+
 @dataclass(frozen=True)
 class MethodOptions:
     time_budget: float = 180.0          # seconds a baseline may plan one case (the cutoff)
@@ -72,7 +96,8 @@ def expand_methods(names) -> list[str]:
         for name in filter(None, (s.strip() for s in str(raw).split(","))):
             group = GROUPS.get(name, (name,))
             for m in group:
-                if m not in METHODS and m not in EXTRA and not m.startswith("lhd-learned@"):
+                bare = split_views(m)[0]
+                if bare not in METHODS and bare not in EXTRA and not bare.startswith("lhd-learned@"):
                     known = ", ".join(list(METHODS) + list(EXTRA) + list(GROUPS))
                     raise MethodError(f"unknown method {m!r} (known: {known})")
                 if m not in out:
@@ -86,14 +111,14 @@ class MethodSet:
     def __init__(self, options: MethodOptions):
         self.options = options
         self._planners: dict = {}
-        self._learned = None
+        self._learned: dict = {}        # views -> the learned field of options.checkpoint
         self.warmed: set = set()
 
-    def learned_provider(self):
-        if self._learned is None:
+    def learned_provider(self, views: int = 1):
+        if views not in self._learned:
             from lhd.planning.learned import LearnedFieldProvider
-            self._learned = LearnedFieldProvider(self.options.checkpoint)
-        return self._learned
+            self._learned[views] = LearnedFieldProvider(self.options.checkpoint, views=views)
+        return self._learned[views]
 
     def get(self, name: str):
         if name not in self._planners:
@@ -105,20 +130,21 @@ class MethodSet:
         opt = self.options
         if name in EXTRA:
             return EXTRA[name](opt)
+        name, views = split_views(name)
         if name == "lhd-learned":
-            return HeatDiffusionPlanner(self.learned_provider())
+            return HeatDiffusionPlanner(self.learned_provider(views))
         if name == "lhd-oracle":
             return HeatDiffusionPlanner()
         if name in COORDINATED:
             from lhd.config import PlannerConfig
             base, _, method = name.partition(":")
-            provider = self.learned_provider() if base == "lhd-learned" else None
+            provider = self.learned_provider(views) if base == "lhd-learned" else None
             return HeatDiffusionPlanner(provider, PlannerConfig().with_coordination(method))
         if name in ABLATION_METHODS:
-            return self._ablation(name)
+            return self._ablation(name, views)
         if name.startswith("lhd-learned@"):
             from lhd.planning.learned import LearnedFieldProvider
-            return HeatDiffusionPlanner(LearnedFieldProvider(name.partition("@")[2]))
+            return HeatDiffusionPlanner(LearnedFieldProvider(name.partition("@")[2], views=views))
         kind, _, source = name.rpartition("-")
         if name not in BASELINES:
             raise MethodError(f"unknown method {name!r}")
@@ -139,7 +165,7 @@ class MethodSet:
         from lhd.baselines.ompl_prioritised import PrioritisedRRTStarPlanner
         return PrioritisedRRTStarPlanner(chunk=opt.prrt_chunk, **kw)
 
-    def _ablation(self, name: str):
+    def _ablation(self, name: str, views: int = 1):
         """lhd with one heuristic of the sampler switched off, or on the Gaussian kernel.
 
         Always the Langevin coordination (the paper's sampler, lhd.planning.sampler): the switches are
@@ -154,7 +180,7 @@ class MethodSet:
         if kernel == "gaussian":
             from lhd.evaluation.bench.gaussian import GaussianFieldProvider
             return HeatDiffusionPlanner(GaussianFieldProvider(), config)
-        provider = self.learned_provider() if base == "lhd-learned" else None
+        provider = self.learned_provider(views) if base == "lhd-learned" else None
         return HeatDiffusionPlanner(provider, config)
 
     def warm(self, name: str, problem) -> None:
@@ -173,7 +199,7 @@ class MethodSet:
         if name in self.warmed:
             return
         self.warmed.add(name)
-        if name.split("/")[0].split("@")[0].split(":")[0] == "lhd-learned":
+        if is_learned(name):
             planner.plan(problem, seed=0)
         elif getattr(planner, "grounding", None) is not None:
             planner.grounding(problem)

@@ -1,0 +1,51 @@
+"""lhd.scenes.picture.flat_field: uneven light divided out, even light left alone, no floor no change."""
+import numpy as np
+
+from lhd.geometry.grid import cell_centres
+from lhd.scenes.families import variant_boxes
+from lhd.scenes.geometry import rasterise_boxes
+from lhd.scenes.objects import ObjectInstance
+from lhd.scenes.picture import flat_field, floor_mask
+from lhd.scenes.render import render
+
+OBJECTS = (ObjectInstance("apple", 0.5, 0.5), ObjectInstance("mug", -0.5, -0.4))
+
+
+def picture(family="room", seed=3):
+    return render(variant_boxes(family, 2), OBJECTS, (64, 64), seed=seed)
+
+
+def lit(image, spot=(0.3, -0.2)):
+    """The picture under a lamp: 0.45 at the corners of the room to 1.35 under the spot."""
+    c = cell_centres(image.shape[:2])
+    d2 = (c[..., 0] - spot[0]) ** 2 + (c[..., 1] - spot[1]) ** 2
+    return np.clip(image * (0.45 + 0.9 * np.exp(-d2 / (2 * 0.35 ** 2)))[..., None], 0, 255).astype(np.uint8)
+
+
+def error_after_best_gain(image, clean):
+    x, y = image.astype(float), clean.astype(float)
+    return np.abs((x * y).sum() / (x * x).sum() * x - y).mean()
+
+
+def test_a_lamp_spot_is_divided_out():
+    for family in ("room", "shelf", "conveyor", "drop_region"):
+        clean = picture(family)
+        spotted = lit(clean)
+        assert error_after_best_gain(flat_field(spotted), clean) < 0.3 * error_after_best_gain(spotted, clean)
+
+
+def test_an_evenly_lit_picture_keeps_its_walls_and_colours():
+    clean = picture()
+    out = flat_field(clean)
+    assert np.abs(out.astype(float) - clean).mean() < 4.0           # the floor's faint mottle only
+    walls = clean.mean(-1) < 110
+    assert np.abs(out[walls].astype(float) - clean[walls]).mean() < 6.0
+
+
+def test_the_floor_is_the_common_colour_and_a_picture_without_one_is_left_alone():
+    walls = rasterise_boxes(variant_boxes("room", 2), (64, 64))
+    for seed in range(5):                       # other floor and wall colours
+        mask = floor_mask(picture(seed=seed))
+        assert mask[~walls].mean() > 0.98 and mask[walls].mean() < 0.05
+    noise = np.random.default_rng(0).integers(0, 256, size=(48, 64, 3), dtype=np.uint8)
+    assert np.array_equal(flat_field(noise), noise)
