@@ -18,8 +18,7 @@ reductions differ (another vector unit) gives fields a few ulp apart, and the La
 that into waypoints up to 0.07 units apart (seen on an AMD EPYC with AVX-512 against the machine
 that recorded them). Where the print differs, the test asks for the same success, shield holds,
 passes and steps, and waypoints within WAYPOINT_TOL; where it matches, for the same plan to the
-bit. The learned cases were re-recorded on 2026-12-21 on that EPYC with their prints, and again that
-evening when the learned provider began to flatten the picture's light (LearnedFieldProvider.flat_field).
+bit. The learned cases were re-recorded on 2026-12-21 on that EPYC with their prints.
 """
 from __future__ import annotations
 

@@ -131,6 +131,25 @@ def test_views_average_the_field_mapped_back_from_the_turned_image(tiny_run):
         LearnedFieldProvider(tiny_run[1], views=3)
 
 
+def test_the_network_reads_the_picture_with_its_light_flattened_unless_told_not_to(tiny_run):
+    """flat_field (the default): the working-grid image has a lamp spot divided out before the encoder;
+    flat_field=False reads it as it is. A tiny model's fields follow what it was given."""
+    from lhd.geometry.grid import cell_centres
+    from lhd.scenes.picture import flat_field, working_image
+    sc = _scene()
+    c = cell_centres(sc.shape)
+    lamp = 0.45 + 0.9 * np.exp(-((c[..., 0] - 0.3) ** 2 + (c[..., 1] + 0.2) ** 2) / (2 * 0.35 ** 2))
+    spotted = np.clip(sc.image * lamp[..., None], 0, 255).astype(np.uint8)
+    flat, raw = LearnedFieldProvider(tiny_run[1]), LearnedFieldProvider(tiny_run[1], flat_field=False)
+    net = working_image(spotted, sc.shape, flat.working_side)
+    assert np.array_equal(flat.network_image(spotted, sc.shape), flat_field(net))
+    assert np.array_equal(raw.network_image(spotted, sc.shape), net)
+    assert not np.array_equal(flat_field(net), net)
+    texts = ["go to the apple"]
+    assert not np.allclose(flat.predict(spotted, texts)[0], raw.predict(spotted, texts)[0])
+    assert "flat_field=off" in raw.tag and "flat_field" not in flat.tag
+
+
 def test_strong_regions_drop_what_the_grounding_head_marks_weakly():
     """Per instruction, a region whose peak goal logit is under the floor's share of the strongest
     region's is dropped; equal instances are both kept; floor 0 keeps every region."""

@@ -27,6 +27,7 @@ FLAT_FIELD_SIGMA = 6.0 / 64    # the light field's smoothing (Gaussian std) as a
 FLOOR_CHROMA_TOL = 0.02        # chromaticity (r, g over r + g + b) within which a pixel is of the floor's colour
 FLOOR_MIN_SHARE = 0.2          # fewer floor-coloured pixels than this share: no light field is estimated
 FLOOR_DARKER = np.log(1.6)     # a floor-coloured pixel this much darker (log) than the light there is a wall
+FLAT_FIELD_MIN_SPREAD = 1.35   # a light field brighter by less than this (98th over 2nd percentile) is even
 
 
 def read_picture(path: str | Path) -> np.ndarray:
@@ -108,8 +109,11 @@ def working_image(picture: np.ndarray, grid: tuple[int, int], side: int = WORKIN
 
 def floor_mask(image: np.ndarray, tol: float = FLOOR_CHROMA_TOL) -> np.ndarray:
     """(H, W) bool: the pixels of the picture's most common chromaticity (r, g over r + g + b, in bins of
-    `tol`), within `tol` of that bin's mean; a gain of the light leaves a pixel's chromaticity alone."""
-    x = image.astype(np.float64) + 1.0
+    `tol`; of the picture smoothed over 1/64 of its longer side, against sensor noise), within `tol` of
+    that bin's mean; a gain of the light leaves a pixel's chromaticity alone."""
+    from scipy import ndimage
+    s = max(image.shape[:2]) / 64
+    x = ndimage.gaussian_filter(image.astype(np.float64), (s, s, 0), mode="nearest") + 1.0
     chroma = x[..., :2] / x.sum(-1, keepdims=True)
     bins = np.floor(chroma / tol).astype(np.int64)
     codes = bins[..., 0] * 4096 + bins[..., 1]
@@ -138,13 +142,16 @@ def light_field(image: np.ndarray, floor: np.ndarray, sigma_px: float) -> np.nda
 def flat_field(image: np.ndarray) -> np.ndarray:
     """(H, W, 3) uint8 picture with its uneven light divided out (a lamp spot, a vignette): the light
     field (light_field on floor_mask, smoothed over FLAT_FIELD_SIGMA of the longer side), relative to its
-    median on the floor, divides every channel (colours kept). Evenly lit pictures change by the floor's
-    own faint mottle; a gain of the whole picture is left to the network's per-image normalisation. A
-    picture with under FLOOR_MIN_SHARE of one floor colour is returned as it is."""
+    median on the floor, divides every channel (colours kept). Returned as it is: an evenly lit picture
+    (the field's 98th percentile under FLAT_FIELD_MIN_SPREAD times its 2nd; renders 1.02-1.19, a vignette
+    to 40% at the corners 1.7-1.9), and one with under FLOOR_MIN_SHARE of one floor colour. A gain of
+    the whole picture is left to the network's per-image normalisation."""
     floor = floor_mask(image)
     if floor.mean() < FLOOR_MIN_SHARE:
         return image
     field = light_field(image, floor, FLAT_FIELD_SIGMA * max(image.shape[:2]))
+    if np.exp(np.percentile(field, 98) - np.percentile(field, 2)) < FLAT_FIELD_MIN_SPREAD:
+        return image
     log_l = np.log(image.astype(np.float64).mean(-1) + 1.0)
     gain = np.exp(field - np.median(log_l[floor]))
     out = (image.astype(np.float64) + 1.0) / gain[..., None] - 1.0
