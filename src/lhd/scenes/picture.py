@@ -122,13 +122,18 @@ def floor_mask(image: np.ndarray, tol: float = FLOOR_CHROMA_TOL) -> np.ndarray:
     return np.linalg.norm(chroma - centre, axis=-1) <= tol
 
 
+def log_luminance(image: np.ndarray) -> np.ndarray:
+    """(H, W) log(1 + mean of the channels) of an (H, W, 3) uint8 picture."""
+    return np.log(image.astype(np.float64).mean(-1) + 1.0)
+
+
 def light_field(image: np.ndarray, floor: np.ndarray, sigma_px: float) -> np.ndarray:
     """(H, W) log luminance of the light falling on the floor: the floor pixels' log luminance, smoothed
     by a Gaussian of std `sigma_px` over the floor only (normalised convolution), the floor's mean where
     no floor is near. One pass drops from the floor the pixels far darker than the light there (walls of
     the floor's colour), and the field is taken again."""
     from scipy import ndimage
-    log_l = np.log(image.astype(np.float64).mean(-1) + 1.0)
+    log_l = log_luminance(image)
     mean = log_l[floor].mean()
     for _ in range(2):
         m = floor.astype(np.float64)
@@ -152,8 +157,7 @@ def flat_field(image: np.ndarray) -> np.ndarray:
     field = light_field(image, floor, FLAT_FIELD_SIGMA * max(image.shape[:2]))
     if np.exp(np.percentile(field, 98) - np.percentile(field, 2)) < FLAT_FIELD_MIN_SPREAD:
         return image
-    log_l = np.log(image.astype(np.float64).mean(-1) + 1.0)
-    gain = np.exp(field - np.median(log_l[floor]))
+    gain = np.exp(field - np.median(log_luminance(image)[floor]))
     out = (image.astype(np.float64) + 1.0) / gain[..., None] - 1.0
     return np.clip(np.round(out), 0, 255).astype(np.uint8)
 
