@@ -209,6 +209,7 @@ class CoordinationConfig:
 
 
 COORDINATION_METHODS = ("langevin", "prioritised")
+VIEWS = (1, 2, 4, 8)         # the learned field's test-time views: subgroups of the square's 8 symmetries
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ UPLOAD_FORMATS = ("PNG", "JPEG")
 DISPLAY_SIDE = 512                      # pixels of the clickable picture's longer side
 KEPT_RESULTS = 100                      # plan directories kept on disk (the oldest removed first)
 FIELDS = ("learned", "oracle")
-VIEWS = (1, 2, 4, 8)
+VIEWS = lhd_config.VIEWS
 # the planner's coordination methods, when it has them (lhd.config.COORDINATION_METHODS)
 COORDINATIONS: tuple[str, ...] = tuple(getattr(lhd_config, "COORDINATION_METHODS", ()))
 

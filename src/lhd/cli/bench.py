@@ -86,7 +86,8 @@ def _settings(args) -> dict:
     from lhd.scenes.families import FAMILIES as FAMILY_NAMES, NUM_VARIANTS
     d = DEFAULTS[args.experiment]
     q = d["quick"] if args.quick else {}
-    if args.views not in (1, 2, 4, 8):
+    from lhd.config import VIEWS
+    if args.views not in VIEWS:
         raise BenchUsageError(f"--views must be 1, 2, 4 or 8 (symmetries of the square), got {args.views}")
     methods = args.methods or q.get("methods", d["methods"]) or _checkpoint_methods(args.checkpoint)
     s = {"methods": list(dict.fromkeys(with_views(m, args.views) for m in expand_methods(methods))),

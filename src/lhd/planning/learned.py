@@ -24,7 +24,7 @@ import torch
 import torch.nn.functional as F_
 from scipy import ndimage
 
-from lhd.config import TrainConfig
+from lhd.config import VIEWS, TrainConfig
 from lhd.model.checkpoint import load_checkpoint
 from lhd.model.unet import ScoreNet
 from lhd.geometry.clearance import GridClearance
@@ -122,7 +122,7 @@ class LearnedFieldProvider:
         return self
 
     def _setup(self, model, config: TrainConfig, device, cache_size, goal_gate, views, region_floor, flat_field):
-        if views not in (1, 2, 4, 8):
+        if views not in VIEWS:
             raise ProblemError(f"views must be 1, 2, 4 or 8 (symmetries of the square), got {views}")
         if not 0.0 <= region_floor < 1.0:
             raise ProblemError(f"region_floor must lie in [0, 1), got {region_floor}")

@@ -127,21 +127,19 @@ def log_luminance(image: np.ndarray) -> np.ndarray:
     return np.log(image.astype(np.float64).mean(-1) + 1.0)
 
 
-def light_field(image: np.ndarray, floor: np.ndarray, sigma_px: float) -> np.ndarray:
-    """(H, W) log luminance of the light falling on the floor: the floor pixels' log luminance, smoothed
-    by a Gaussian of std `sigma_px` over the floor only (normalised convolution), the floor's mean where
-    no floor is near. One pass drops from the floor the pixels far darker than the light there (walls of
-    the floor's colour), and the field is taken again."""
+def light_field(log_l: np.ndarray, floor: np.ndarray, sigma_px: float) -> np.ndarray:
+    """(H, W) log luminance of the light falling on the floor, from a picture's log luminance (H, W)
+    (log_luminance): the floor pixels' values smoothed by a Gaussian of std `sigma_px` over the floor only
+    (normalised convolution), the floor's mean where no floor is near; taken once more without the floor
+    pixels far darker than the first field (walls of the floor's colour)."""
     from scipy import ndimage
-    log_l = log_luminance(image)
-    mean = log_l[floor].mean()
-    for _ in range(2):
-        m = floor.astype(np.float64)
-        den = ndimage.gaussian_filter(m, sigma_px, mode="nearest")
-        num = ndimage.gaussian_filter(log_l * m, sigma_px, mode="nearest")
-        field = np.where(den > 1e-3, num / np.maximum(den, 1e-3), mean)
-        floor = floor & (log_l > field - FLOOR_DARKER)
-    return field
+
+    def smoothed(m: np.ndarray) -> np.ndarray:
+        w = m.astype(np.float64)
+        den = ndimage.gaussian_filter(w, sigma_px, mode="nearest")
+        num = ndimage.gaussian_filter(log_l * w, sigma_px, mode="nearest")
+        return np.where(den > 1e-3, num / np.maximum(den, 1e-3), log_l[floor].mean())
+    return smoothed(floor & (log_l > smoothed(floor) - FLOOR_DARKER))
 
 
 def flat_field(image: np.ndarray) -> np.ndarray:
@@ -154,10 +152,11 @@ def flat_field(image: np.ndarray) -> np.ndarray:
     floor = floor_mask(image)
     if floor.mean() < FLOOR_MIN_SHARE:
         return image
-    field = light_field(image, floor, FLAT_FIELD_SIGMA * max(image.shape[:2]))
+    log_l = log_luminance(image)
+    field = light_field(log_l, floor, FLAT_FIELD_SIGMA * max(image.shape[:2]))
     if np.exp(np.percentile(field, 98) - np.percentile(field, 2)) < FLAT_FIELD_MIN_SPREAD:
         return image
-    gain = np.exp(field - np.median(log_luminance(image)[floor]))
+    gain = np.exp(field - np.median(log_l[floor]))
     out = (image.astype(np.float64) + 1.0) / gain[..., None] - 1.0
     return np.clip(np.round(out), 0, 255).astype(np.uint8)
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from lhd.baselines.goals import GOAL_SOURCES
-from lhd.config import COORDINATION_METHODS
+from lhd.config import COORDINATION_METHODS, VIEWS
 
 LHD = ("lhd-learned", "lhd-oracle")
 # lhd with its coordination named: lhd-learned:prioritised, lhd-oracle:langevin, ... (the plain names take the default)
@@ -63,7 +63,7 @@ def split_views(name: str) -> tuple[str, int]:
     base, sep, tail = name.rpartition("#")
     if not sep:
         return name, 1
-    if tail not in ("1", "2", "4", "8") or not is_learned(base):
+    if tail not in {str(v) for v in VIEWS} or not is_learned(base):
         raise MethodError(f"{name!r}: #N (views 1, 2, 4 or 8) applies to the lhd-learned methods only")
     return base, int(tail)
 
