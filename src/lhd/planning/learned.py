@@ -186,10 +186,9 @@ class LearnedFieldProvider:
         ph, pw = -shape[0] % f, -shape[1] % f
         return ph // 2, ph - ph // 2, pw // 2, pw - pw // 2
 
-    def _grid_obstacles(self, image: np.ndarray, shape: tuple[int, int]):
-        """(obstacle mask, clearance) on the scene's grid `shape`: the obstacle head's logits resampled
-        (bilinear) from the working grid, > 0."""
-        net = self.network_image(image, shape)
+    def _grid_obstacles(self, net: np.ndarray, shape: tuple[int, int]):
+        """(obstacle mask, clearance) on the scene's grid `shape` from the working-grid image `net`
+        (network_image): the obstacle head's logits resampled (bilinear) from the working grid, > 0."""
         feats, obstacles, clearance = self._image_features(net)
         if obstacles.shape == tuple(shape):
             return obstacles, clearance
@@ -200,10 +199,10 @@ class LearnedFieldProvider:
 
     def obstacles(self, scene: Scene) -> np.ndarray:
         """(H, W) bool obstacle mask predicted from the scene's image, on the scene's grid."""
-        return self._grid_obstacles(scene.image, scene.shape)[0]
+        return self._grid_obstacles(self.network_image(scene.image, scene.shape), scene.shape)[0]
 
     def clearance(self, scene: Scene) -> GridClearance:
-        return self._grid_obstacles(scene.image, scene.shape)[1]
+        return self._grid_obstacles(self.network_image(scene.image, scene.shape), scene.shape)[1]
 
     def predict(self, image: np.ndarray, instructions: Sequence[str],
                 shape: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -224,7 +223,7 @@ class LearnedFieldProvider:
         t0 = time.perf_counter()
         net = self.network_image(image, shape)
         feats_image, _, _ = self._image_features(net)
-        obstacles = self._grid_obstacles(image, shape)[0]
+        obstacles = self._grid_obstacles(net, shape)[0]
         t1 = time.perf_counter()
         text = self.encoder.encode(list(instructions))
         t2 = time.perf_counter()
