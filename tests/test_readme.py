@@ -132,7 +132,7 @@ def _tracked_text_files() -> list[Path]:
     if shutil.which("git") is None or not (ROOT / ".git").exists():
         pytest.skip("not a git checkout")
     out = subprocess.run(["git", "ls-files", "-z", "--", "*.md", "*.py", "*.json", "*.toml"],
-                         cwd=ROOT, capture_output=True, check=True).stdout.decode()
+                         cwd=ROOT, capture_output=True, check=True, timeout=60).stdout.decode()
     me = Path(__file__).resolve()
     return [ROOT / p for p in out.split("\0") if p and (ROOT / p).resolve() != me and (ROOT / p).is_file()]
 

@@ -203,7 +203,7 @@ def test_image_and_mask_of_different_sizes(tmp_path, capsys):
 
 def test_console_script_runs_without_traceback(tmp_path):
     p = subprocess.run([sys.executable, "-m", "lhd.cli.main", "plan", "--family", "nowhere"],
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, timeout=300)
     assert p.returncode == 2 and "Traceback" not in p.stderr
 
 

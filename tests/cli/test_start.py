@@ -12,7 +12,8 @@ def test_importing_the_command_line_loads_no_numerical_library():
     """numpy loads after main() has chosen the BLAS threads (OPENBLAS_NUM_THREADS is read at load)."""
     code = ("import sys, lhd.cli.main; "
             "print([m for m in ('numpy', 'scipy', 'torch', 'PIL', 'matplotlib') if m in sys.modules])")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         timeout=300).stdout
     assert out.strip() == "[]"
 
 
@@ -45,7 +46,8 @@ def test_the_console_script_writes_everything_before_it_exits(tmp_path):
     """The console script ends with os._exit after flushing: the summary, the files and the exit status
     are all there (stdout a pipe, so it is block-buffered)."""
     p = subprocess.run([sys.executable, "-m", "lhd.cli.main", "plan", "--family", "room", "--robots", "3",
-                        "--field", "oracle", "--no-gif", "--out", str(tmp_path)], capture_output=True, text=True)
+                        "--field", "oracle", "--no-gif", "--out", str(tmp_path)], capture_output=True, text=True,
+                       timeout=300)
     assert p.returncode == 0, p.stderr
     assert "team success" in p.stdout and p.stdout.rstrip().endswith("plan.png")
     assert json.loads((tmp_path / "plan.json").read_text())["robots"] and (tmp_path / "plan.png").stat().st_size

@@ -3,6 +3,8 @@ the table's marks, bad input."""
 from __future__ import annotations
 
 import json
+import os
+import signal
 import time
 
 import numpy as np
@@ -53,12 +55,31 @@ class Sleepy:
         time.sleep(30)
 
 
+class Stuck:
+    """Hangs where SIGALRM cannot reach it (as native code holding the interpreter would)."""
+    name = "stuck"
+
+    def plan(self, problem, seed=0):
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
+        time.sleep(600)
+
+
+class Dies:
+    """Takes its process down with it (as a segfault in a native planner would)."""
+    name = "dies"
+
+    def plan(self, problem, seed=0):
+        os._exit(3)
+
+
 @pytest.fixture(autouse=True)
 def extra_methods(monkeypatch):
     monkeypatch.setitem(bench_methods.EXTRA, "straight", lambda opt: Straight())
     monkeypatch.setitem(bench_methods.EXTRA, "cheat", lambda opt: Cheat())
     monkeypatch.setitem(bench_methods.EXTRA, "crash", lambda opt: Crash())
     monkeypatch.setitem(bench_methods.EXTRA, "sleepy", lambda opt: Sleepy())
+    monkeypatch.setitem(bench_methods.EXTRA, "stuck", lambda opt: Stuck())
+    monkeypatch.setitem(bench_methods.EXTRA, "dies", lambda opt: Dies())
 
 
 def bench(out, *extra, methods="lhd-oracle,eecbs-true,straight"):
@@ -141,6 +162,25 @@ def test_workers_plan_the_same_rows(tmp_path):
     a = {r["key"]: (r["outcome"], r.get("robot_status")) for r in rows_of(tmp_path / "w2" / "table2.jsonl")}
     b = {r["key"]: (r["outcome"], r.get("robot_status")) for r in rows_of(tmp_path / "w1" / "table2.jsonl")}
     assert a == b and len(a) == 4
+
+
+def test_a_worker_that_hangs_or_dies_is_a_row_and_the_run_goes_on(tmp_path, monkeypatch):
+    """--workers: the parent kills a worker past its deadline (SIGALRM blocked) and replaces one that died."""
+    monkeypatch.setattr(runner, "GRACE_S", 0.5)
+    monkeypatch.setattr(runner, "KILL_AFTER_S", 2.0)
+    t0 = time.perf_counter()
+    assert main(["bench", "table2", "--methods", "stuck,dies,straight", "--families", "room", "--robots", "3",
+                 "--variants", "1", "--cases", "2", "--cutoff", "0.5", "--workers", "2", "--out", str(tmp_path)]) == 0
+    assert time.perf_counter() - t0 < 60
+    rows = rows_of(tmp_path / "table2.jsonl")
+    by = {}
+    for r in rows:
+        by.setdefault(r["method"], []).append(r)
+    assert len(rows) == 6 and {len(v) for v in by.values()} == {2}
+    assert all(r["outcome"] == "timeout" and "was killed" in r["error"] for r in by["stuck"])
+    assert all(r["outcome"] == "crash" and "exit code 3" in r["error"] for r in by["dies"])
+    assert all(r["outcome"] == "ok" for r in by["straight"])
+    assert all(r["family"] == "room" and r["robots"] == 3 and r["success"] == 0 for r in by["stuck"] + by["dies"])
 
 
 def _row(method, success, t, n=3):

@@ -183,7 +183,7 @@ def test_benchmark_cases_are_the_same_in_every_process():
     import sys
     code = ("from lhd.planning.problems import sample_case; "
             "p = sample_case('room', 4, 3, 2); print(p.starts.round(6).tolist(), [t.label for t in p.tasks])")
-    outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+    outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300,
                            env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("1", "2")}
     assert len(outs) == 1
 

@@ -83,6 +83,6 @@ def test_a_cached_instruction_needs_no_sentence_transformers(tmp_path):
             "np.save(sys.argv[1], e)\n"
             "print('sentence_transformers' in sys.modules)\n")
     runs = [subprocess.run([sys.executable, "-c", code, str(tmp_path / f"{k}.npy")], capture_output=True, text=True,
-                           check=True).stdout.split()[-1] for k in range(2)]
+                           check=True, timeout=300).stdout.split()[-1] for k in range(2)]
     assert runs == ["True", "False"]                     # computed once, then read from the cache
     np.testing.assert_array_equal(np.load(tmp_path / "0.npy"), np.load(tmp_path / "1.npy"))

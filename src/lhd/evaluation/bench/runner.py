@@ -4,12 +4,16 @@ Every case is planned by its method and judged by validate_plan (inside every Pl
 its row holds what the paper's tables need and the machine it ran on. A case that raises is
 stored with outcome "crash" and its error; one that runs past the cutoff is stopped (SIGALRM)
 or, if it returns late, kept as outcome "timeout"; both count as failures and the run goes on.
-Rows are appended as they finish, so an interrupted run resumes where it stopped.
+With --workers N the parent watches its N processes: a case still unanswered KILL_AFTER_S past the
+cutoff and grace (a hang in native code that SIGALRM cannot stop) has its process killed, is kept as a
+timeout and a fresh process takes the next case; a process that dies is a crash row. No case can hold
+the run for ever. Rows are appended as they finish, so an interrupted run resumes where it stopped.
 """
 from __future__ import annotations
 
 import json
 import multiprocessing
+import multiprocessing.connection
 import os
 import platform
 import signal
@@ -22,6 +26,8 @@ from lhd.evaluation.bench.experiments import Case
 from lhd.evaluation.bench.methods import MethodOptions, MethodSet
 
 GRACE_S = 10.0          # past the cutoff, a method still running is stopped
+KILL_AFTER_S = 30.0     # past cutoff + grace, the parent kills a worker that has not answered
+STARTED = "started"     # a worker's word that it has begun a case (its start-up does not count against the case)
 
 
 class Store:
@@ -108,9 +114,14 @@ def plan_row(plan, problem, seconds: float) -> dict:
     return row
 
 
+def case_base(case: Case, cutoff: float) -> dict:
+    """The part of a row every outcome has: the key, what the case is, the cutoff and the machine."""
+    return {"key": case.key, **case.meta(), "cutoff_s": cutoff, "machine": machine()}
+
+
 def run_case(case: Case, methods: MethodSet, cutoff: float) -> dict:
     """Plan one case; never raises (a crash or a timeout is a row)."""
-    base = {"key": case.key, **case.meta(), "cutoff_s": cutoff, "machine": machine()}
+    base = case_base(case, cutoff)
     t0 = time.perf_counter()
     old = signal.signal(signal.SIGALRM, _alarm)
     try:
@@ -137,17 +148,85 @@ def run_case(case: Case, methods: MethodSet, cutoff: float) -> dict:
     return {**base, **row}
 
 
-_WORKER: dict = {}
-
-
-def _worker_init(options: MethodOptions, cutoff: float, threads: int) -> None:
+def _worker_loop(conn, options: MethodOptions, cutoff: float, threads: int) -> None:
+    """A worker process: plan each case the parent sends, "start" when it begins, then its row; None ends it."""
     import torch
     torch.set_num_threads(threads)
-    _WORKER.update(methods=MethodSet(options), cutoff=cutoff)
+    methods = MethodSet(options)
+    while (case := conn.recv()) is not None:
+        conn.send(STARTED)
+        conn.send(run_case(case, methods, cutoff))
 
 
-def _worker_run(case: Case) -> dict:
-    return run_case(case, _WORKER["methods"], _WORKER["cutoff"])
+class _Workers:
+    """`n` forked worker processes, one case each at a time, watched by the parent (a deadline per case)."""
+
+    def __init__(self, n: int, options: MethodOptions, cutoff: float, threads: int):
+        self.ctx = multiprocessing.get_context("fork")      # the methods registered in this process go along
+        self.args, self.deadline = (options, cutoff, threads), cutoff + GRACE_S + KILL_AFTER_S
+        self.free = [self._start() for _ in range(n)]
+        self.busy: dict = {}                                # conn -> (process, case, time sent)
+
+    def _start(self):
+        conn, child = self.ctx.Pipe()
+        proc = self.ctx.Process(target=_worker_loop, args=(child, *self.args), daemon=True)
+        proc.start()
+        child.close()
+        return conn, proc
+
+    def send(self, case: Case) -> None:
+        conn, proc = self.free.pop()
+        conn.send(case)
+        self.busy[conn] = (proc, case, time.monotonic())
+
+    def _replace(self, conn, proc) -> None:
+        proc.kill()
+        proc.join()
+        conn.close()
+        self.free.append(self._start())
+
+    def rows(self, poll_s: float = 1.0):
+        """Wait up to poll_s; yield the rows that came back, and a row for each case past its deadline
+        (from its start, or from when it was sent for a worker that never began it; its process killed) or
+        whose process died."""
+        for conn in multiprocessing.connection.wait(list(self.busy), timeout=poll_s):
+            proc, case, t0 = self.busy.pop(conn)
+            try:
+                row = conn.recv()
+                if row == STARTED:                          # the clock starts now; the row comes later
+                    self.busy[conn] = (proc, case, time.monotonic())
+                    continue
+                self.free.append((conn, proc))
+            except (EOFError, OSError):
+                proc.join(5)
+                row = {**case_base(case, self.args[1]), "outcome": "crash", "success": 0.0,
+                       "error": f"the worker process died (exit code {proc.exitcode})",
+                       "wall_s": time.monotonic() - t0}
+                self._replace(conn, proc)
+            yield row
+        now = time.monotonic()
+        for conn, (proc, case, t0) in list(self.busy.items()):
+            if now - t0 > self.deadline:
+                del self.busy[conn]
+                self._replace(conn, proc)
+                yield {**case_base(case, self.args[1]), "outcome": "timeout", "success": 0.0, "wall_s": now - t0,
+                       "error": f"no answer {self.deadline:.0f} s after it began: the worker process was killed"}
+
+    def close(self) -> None:
+        for conn, proc in self.free + [(c, p) for c, (p, _, _) in self.busy.items()]:
+            if conn in self.busy:
+                proc.kill()
+            else:
+                try:
+                    conn.send(None)
+                except OSError:
+                    proc.kill()
+        for conn, proc in self.free + [(c, p) for c, (p, _, _) in self.busy.items()]:
+            proc.join(5)
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
+            conn.close()
 
 
 def run(cases: list[Case], store: Store, options: MethodOptions, cutoff: float = 180.0, workers: int = 1,
@@ -164,9 +243,14 @@ def run(cases: list[Case], store: Store, options: MethodOptions, cutoff: float =
             prog.step(f"{c.method} {c.family} n={c.robots} v={c.variant} c={c.case}")
         return len(todo)
     threads = max(1, (os.cpu_count() or 1) // workers)
-    ctx = multiprocessing.get_context("fork")
-    with ctx.Pool(workers, initializer=_worker_init, initargs=(options, cutoff, threads)) as pool:
-        for row in pool.imap_unordered(_worker_run, todo):
-            store.add(row)
-            prog.step(f"{row['method']} {row['family']} n={row['robots']} v={row['variant']} c={row['case']}")
+    pool, queue = _Workers(min(workers, len(todo)), options, cutoff, threads), list(reversed(todo))
+    try:
+        while queue or pool.busy:
+            while queue and pool.free:
+                pool.send(queue.pop())
+            for row in pool.rows():
+                store.add(row)
+                prog.step(f"{row['method']} {row['family']} n={row['robots']} v={row['variant']} c={row['case']}")
+    finally:
+        pool.close()
     return len(todo)
