@@ -1,6 +1,17 @@
 import functools
+import os
+import shutil
+import tempfile
 
 import pytest
+
+# The tests never read or write the user's embedding cache (~/.cache/lhd): every run starts with an
+# empty one, as a fresh machine (CI) does, so no result depends on what this machine encoded before.
+os.environ["LHD_CACHE_DIR"] = _CACHE = tempfile.mkdtemp(prefix="lhd-test-cache-")
+
+
+def pytest_sessionfinish(session, exitstatus):
+    shutil.rmtree(_CACHE, ignore_errors=True)
 
 from lhd.heat.oracle import OracleFieldProvider
 from lhd.planning.interface import Task

@@ -18,7 +18,10 @@ reductions differ (another vector unit) gives fields a few ulp apart, and the La
 that into waypoints up to 0.07 units apart (seen on an AMD EPYC with AVX-512 against the machine
 that recorded them). Where the print differs, the test asks for the same success, shield holds,
 passes and steps, and waypoints within WAYPOINT_TOL; where it matches, for the same plan to the
-bit. The learned cases were re-recorded on 2026-12-21 on that EPYC with their prints.
+bit. The learned cases were re-recorded on 2026-12-21 on that EPYC with their prints, and again
+on 2026-12-22 when the print became a digest of all the fields (a sample of 512 values had missed
+a difference of 4e-7 in the waypoints) and each instruction came to be encoded alone (text
+encoder CACHE_VERSION 2), from an empty embedding cache as every test run has.
 """
 from __future__ import annotations
 
@@ -53,13 +56,14 @@ WAYPOINT_TOL = 0.1     # units: where the network's fields differ in the last bi
 
 
 def field_print(planners_, case) -> np.ndarray:
-    """(512,) values of the case's score fields at the smallest and the largest level (the learned
-    provider's output, bit for bit)."""
+    """(32,) uint8: the SHA-256 of every score field of the case, every instruction at every level (the
+    learned provider's output: equal prints, the same fields to the bit)."""
+    import hashlib
     from lhd.planning.problems import sample_case
     field, family, variant, robots, c = case
     problem = sample_case(family, variant, robots, c)
-    score = planners_[field].provider.fields(problem.scene, problem.tasks).score
-    return np.concatenate([score[0].ravel()[::97][:256], score[-1].ravel()[::97][:256]])
+    score = np.ascontiguousarray(planners_[field].provider.fields(problem.scene, problem.tasks).score)
+    return np.frombuffer(hashlib.sha256(score.tobytes()).digest(), dtype=np.uint8).copy()
 
 
 def record(plan) -> dict[str, np.ndarray]:

@@ -31,6 +31,18 @@ def test_minilm_tokens_mask_pooled_and_cache(tmp_path):
     np.testing.assert_array_equal(disk.encode(["reach the pear"]).pooled, first)
 
 
+def test_an_instruction_encodes_to_the_same_bits_whatever_it_is_encoded_beside():
+    """Each text alone: a cache (and so a plan) does not depend on the batch an instruction first came in."""
+    from lhd.text.encoders import MiniLMEncoder
+    alone, beside = MiniLMEncoder(cache_dir=None), MiniLMEncoder(cache_dir=None)
+    beside._model = alone.model
+    beside._torch = alone._torch
+    a = alone.encode(["go to the apple"])
+    b = beside.encode(["please head over to the big red apple on the left", "go to the apple"])
+    np.testing.assert_array_equal(b.pooled[1], a.pooled[0])
+    np.testing.assert_array_equal(b.tokens[1], a.tokens[0])
+
+
 def _tiny_clip(d):
     from transformers import CLIPTextConfig, CLIPTextModel, CLIPTokenizer
     d.mkdir()

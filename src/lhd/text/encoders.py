@@ -28,6 +28,8 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 os.environ.setdefault("HF_HUB_DISABLE_PROGRESS_BARS", "1")   # no "Loading weights" bar before a one-line error
 
+CACHE_VERSION = 2      # part of every cache key; 2: each text encoded alone (1: in batches, history-dependent bits)
+
 
 class EncoderError(ValueError):
     """An unknown encoder, or one whose weights are not on this machine."""
@@ -74,7 +76,7 @@ class TextEncoder:
         return self.name
 
     def _key(self, text: str) -> str:
-        return hashlib.sha1(f"{self.identity}\0{text}".encode()).hexdigest()
+        return hashlib.sha1(f"{self.identity}\0{CACHE_VERSION}\0{text}".encode()).hexdigest()
 
     def _disk_get(self, key: str):
         if self.cache_dir is None:
@@ -114,8 +116,10 @@ class TextEncoder:
                 else:
                     self._memory[k] = hit
         if missing:
+            # One text at a time: in a padded batch the attention's sums run over other lengths, so an
+            # instruction's bits would depend on what it was first encoded beside (and a cache on its history).
             uniq = dict((k, t) for t, k in missing)
-            out = self._encode(list(uniq.values()))
+            out = [self._encode([t])[0] for t in uniq.values()]
             for k, v in zip(uniq, out):
                 v = (np.asarray(v[0], dtype=np.float32), np.asarray(v[1], dtype=np.float32))
                 self._memory[k] = v
