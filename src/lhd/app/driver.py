@@ -56,6 +56,12 @@ def running_app(port: int | None = None, timeout: float = 180.0, log: str | Path
             out.close()
 
 
+# Offline and quiet: no background connections (on a closed network they are refused or hang), no GPU,
+# no first-run or sync work; the flags this machine's own browser check starts chromium with.
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync"]
+
+
 @contextmanager
 def browser():
     """A headless chromium (Debian's) driven by Playwright."""
@@ -64,7 +70,7 @@ def browser():
     if exe is None:
         raise RuntimeError("no chromium on PATH: apt-get install -y chromium")
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=exe, args=["--no-sandbox"])
+        b = p.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
         try:
             yield b
         finally:
