@@ -53,7 +53,7 @@ def test_official_binary_paths_become_validated_trajectories(tmp_path):
     scene = make_scene((), (64, 64), (), "empty")
     problem = Problem.from_goals(scene, [[-0.5, 0.5], [0.5, -0.5]], [[0.5, 0.5], [-0.5, -0.5]])
     planner = EECBSPlanner("true", time_budget=20, binary=fake_binary(tmp_path))
-    assert planner.solver == "eecbs-binary"
+    assert planner.solver == "eecbs-binary 32x32"
     plan = planner.plan(problem, seed=0)
     assert plan.success and all(r.status == RobotStatus.REACHED for r in plan.robots)
     assert np.allclose(plan.robots[1].waypoints[-1, 1:], [-0.5, -0.5])
@@ -75,4 +75,24 @@ def test_a_failing_binary_is_a_failed_plan_and_a_missing_one_an_error(tmp_path, 
     with pytest.raises(ValueError, match="not an executable"):
         EECBSPlanner(binary=str(tmp_path / "missing"))
     monkeypatch.setenv("LHD_EECBS", fake_binary(tmp_path))
-    assert EECBSPlanner().solver == "eecbs-binary"
+    assert EECBSPlanner().solver == "eecbs-binary 32x32"
+
+
+def test_the_safe_grid_keeps_point_agent_plans_d_safe_apart(tmp_path):
+    """eecbs-safe: cells of at least sqrt(2) d_safe (14 x 14 for d_safe 0.1). Two robots 0.115 apart,
+    side by side: on 32 x 32 their cells are neighbours (0.0625 apart, a collision), on 14 x 14 a
+    cell (0.143) apart, and the same point-agent paths pass the validator."""
+    from lhd.baselines.eecbs import safe_grid_size
+    from lhd.config import PlannerConfig, RobotConfig
+    assert safe_grid_size(0.1) == 14 and safe_grid_size(0.2) == 7 and safe_grid_size(0.1, extent=4.0) == 28
+    assert 2.0 / 14 / np.sqrt(2) >= 0.1 > 2.0 / 15 / np.sqrt(2)          # the finest such grid
+    scene = make_scene((), (64, 64), (), "empty")
+    problem = Problem.from_goals(scene, [[-0.5, 0.06], [-0.5, -0.055]], [[0.5, 0.06], [0.5, -0.055]])
+    paper = EECBSPlanner("true", time_budget=20, binary=fake_binary(tmp_path)).plan(problem, seed=0)
+    assert {r.status for r in paper.robots} == {RobotStatus.ROBOT_COLLISION}
+    safe = EECBSPlanner("true", time_budget=20, binary=fake_binary(tmp_path), safe_grid=True)
+    assert safe.name == "eecbs-safe-true" and safe.solver == "eecbs-binary 14x14"
+    plan = safe.plan(problem, seed=0)
+    assert plan.success and all(r.status == RobotStatus.REACHED for r in plan.robots)
+    big = PlannerConfig(robot=RobotConfig(radius=0.1))
+    assert EECBSPlanner(binary=fake_binary(tmp_path), safe_grid=True, config=big).grid_size == 7

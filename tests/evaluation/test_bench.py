@@ -102,7 +102,7 @@ def test_table2_writes_rows_table_and_plot_and_resumes(tmp_path, capsys):
         assert len(r["robot_status"]) == 3 and r["outcome"] == "ok"
     oracle = [r for r in rows if r["method"] == "lhd-oracle"]
     assert all(r["success"] == 1.0 for r in oracle)
-    assert {r["solver"] for r in rows if r["method"] == "eecbs-true"} == {"focal-cbs(pymapf)"}
+    assert {r["solver"] for r in rows if r["method"] == "eecbs-true"} == {"focal-cbs(pymapf) 32x32"}
     md = (tmp_path / "table2.md").read_text()
     assert "## drop_region" in md and "| lhd-oracle | eecbs-true | straight |" in md and "`~x~`" in md
     assert (tmp_path / "table2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -11,6 +11,10 @@ Two solvers behind one planner:
 * otherwise the stand-in, lhd.baselines.mapf.FocalCBS (ECBS-style focal search over disc
   conflicts, with PyPI pymapf's space-time A* as its low level).
 
+`eecbs-safe` is the same planner on the finest grid whose cell is at least sqrt(2) d_safe
+(safe_grid_size: 14 x 14 for the default robots): there, plans made for point agents keep every
+pair of robots d_safe apart, so the official binary's paths pass the continuous validator too.
+
 Either way the grid is lhd.baselines.grid.planning_grid (cells whose centre the inflated
 obstacles cover are blocked), the starts and goals are snapped to their nearest free cells, and
 the trajectory runs start -> start cell, one cell a step, goal cell -> goal point, time-stamped at
@@ -32,8 +36,17 @@ from lhd.baselines.grid import Cell, PlanningGrid, paths_to_states, planning_gri
 from lhd.baselines.mapf import FocalCBS, MAPFFailure
 from lhd.planning.interface import Problem
 
-GRID_SIZE = 32
+GRID_SIZE = 32          # the paper's grid for EECBS
 _CELL = re.compile(r"\((\d+),(\d+)\)")
+
+
+def safe_grid_size(d_safe: float, extent: float = 2.0) -> int:
+    """Cells along a side of `extent` (units) for the finest grid with cells of at least sqrt(2) d_safe.
+
+    Moves free of vertex and swap conflicts bring two robots no closer than cell / sqrt(2): side by side
+    they are a cell apart; one entering the cell another leaves at a right angle is cell / sqrt(2) from
+    it halfway. So on this grid a point-agent plan keeps every pair d_safe apart."""
+    return max(1, int(np.floor(extent / (np.sqrt(2.0) * d_safe) + 1e-9)))
 
 
 def movingai_map(blocked: np.ndarray) -> str:
@@ -87,17 +100,20 @@ def run_eecbs(binary: str, grid: PlanningGrid, starts: list[Cell], goals: list[C
 
 
 class EECBSPlanner(BaselinePlanner):
-    """Grid MAPF on a 32 x 32 grid (module docstring); binary None: LHD_EECBS, else the stand-in."""
+    """Grid MAPF on a 32 x 32 grid, or with safe_grid on safe_grid_size's (module docstring); binary None:
+    LHD_EECBS, else the stand-in."""
     method = "eecbs"
 
     def __init__(self, goal_source: str = "true", time_budget: float = 180.0, binary: str | None = None,
-                 grid_size: int = GRID_SIZE, **kw):
+                 grid_size: int = GRID_SIZE, safe_grid: bool = False, **kw):
+        if safe_grid:
+            self.method = "eecbs-safe"
         super().__init__(goal_source, time_budget, **kw)
         self.binary = binary or os.environ.get("LHD_EECBS") or None
         if self.binary and not os.access(self.binary, os.X_OK):
             raise ValueError(f"EECBS binary {self.binary!r} is not an executable file")
-        self.grid_size = grid_size
-        self.solver = "eecbs-binary" if self.binary else "focal-cbs(pymapf)"
+        self.grid_size = safe_grid_size(self.config.robot.safe_distance) if safe_grid else grid_size
+        self.solver = ("eecbs-binary" if self.binary else "focal-cbs(pymapf)") + f" {self.grid_size}x{self.grid_size}"
 
     def solve(self, problem: Problem, goals: np.ndarray, deadline: float, rng: np.random.Generator) -> np.ndarray:
         robot = self.config.robot

@@ -4,7 +4,8 @@ lhd-learned, lhd-oracle: HeatDiffusionPlanner on the learned field (the shipped 
 --checkpoint) and on the exact heat field, with the default coordination; lhd-learned:METHOD and
 lhd-oracle:METHOD name it (METHOD langevin or prioritised, lhd.config.CoordinationConfig). Baselines, each with its goal source as a suffix
 (-true: the object's true position; -grounding: lhd's grounding head, lhd.baselines.goals):
-eecbs-*, ompl-rrtc-* (joint RRT-Connect), ompl-prrt-* (prioritised RRT*), and the trajectory-diffusion
+eecbs-* (the paper's 32 x 32 grid), eecbs-safe-* (a grid whose cells keep point-agent plans
+d_safe apart, lhd.baselines.eecbs.safe_grid_size), ompl-rrtc-* (joint RRT-Connect), ompl-prrt-* (prioritised RRT*), and the trajectory-diffusion
 baselines dm-*, mpd-*, mmd-*, smd-* (lhd.baselines.diffusion; group diffusion). Ablation rows:
 lhd-oracle/ROW and lhd-learned/ROW for ROW in ABLATIONS (sampler switches off; no-heat-kernel*: the
 same sampler on an obstacle-free Gaussian kernel, oracle only). Group names expand: lhd, coordination (the four named), eecbs,
@@ -27,7 +28,7 @@ LHD = ("lhd-learned", "lhd-oracle")
 # lhd with its coordination named: lhd-learned:prioritised, lhd-oracle:langevin, ... (the plain names take the default)
 COORDINATED = tuple(f"{base}:{c}" for base in LHD for c in COORDINATION_METHODS)
 DIFFUSION_KINDS = ("dm", "mpd", "mmd", "smd")      # lhd.baselines.diffusion
-BASELINE_KINDS = ("eecbs", "ompl-rrtc", "ompl-prrt") + DIFFUSION_KINDS
+BASELINE_KINDS = ("eecbs", "eecbs-safe", "ompl-rrtc", "ompl-prrt") + DIFFUSION_KINDS
 BASELINES = tuple(f"{k}-{g}" for k in BASELINE_KINDS for g in GOAL_SOURCES)
 # ablation rows: (kernel, SamplerConfig switches); "gaussian": the obstacle-free kernel (lhd.evaluation.bench.gaussian).
 # The paper's two rows, as lhd without its safety layers would be: no heat kernel (and no obstacle shield),
@@ -154,6 +155,9 @@ class MethodSet:
         if kind == "eecbs":
             from lhd.baselines.eecbs import EECBSPlanner
             return EECBSPlanner(binary=opt.eecbs, **kw)
+        if kind == "eecbs-safe":
+            from lhd.baselines.eecbs import EECBSPlanner
+            return EECBSPlanner(binary=opt.eecbs, safe_grid=True, **kw)
         if kind in DIFFUSION_KINDS:
             from lhd.baselines.diffusion import planners
             cls = {"dm": planners.DMPlanner, "mpd": planners.MPDPlanner, "mmd": planners.MMDPlanner,
