@@ -78,3 +78,19 @@ def test_eecbs_stand_in_plan_is_judged_by_the_validator():
     speed = np.linalg.norm(np.diff(wp[:, 1:], axis=0), axis=1) / np.diff(wp[:, 0])
     assert speed.max() <= 0.5 + 1e-9 and np.allclose(wp[-1, 1:], goals[0])
     assert plan.info["solved"] and plan.timings["goal_extraction"] >= 0
+
+
+def test_robots_sharing_a_coarse_cell_get_distinct_cells_the_nearest_keeping_it():
+    grid = planning_grid(make_scene((), (64, 64), (), "empty"), 0.05, 14)
+    a, b, c = np.array([0.02, 0.02]), np.array([0.12, 0.11]), np.array([0.6, 0.6])   # a, b: 0.13 apart, one cell
+    assert grid.cell_of(a) == grid.cell_of(b)
+    cells = grid.distinct_cells(np.stack([b, a, c]))
+    assert len(set(cells)) == 3 and cells[2] == grid.cell_of(c)
+    near = min((a, b), key=lambda p: np.linalg.norm(grid.centre(grid.cell_of(p)) - p))
+    keeper = 0 if near is b else 1
+    assert cells[keeper] == grid.cell_of(a)                                        # the nearer keeps the cell
+    moved = cells[1 - keeper]
+    assert abs(moved[0] - grid.cell_of(a)[0]) + abs(moved[1] - grid.cell_of(a)[1]) == 1   # the other: a neighbour
+    fine = planning_grid(make_scene((), (64, 64), (), "empty"), 0.05, 32)
+    pts = np.stack([a, b, c])
+    assert fine.distinct_cells(pts) == [fine.cell_of(p) for p in pts]              # distinct already: unchanged

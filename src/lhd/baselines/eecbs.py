@@ -121,8 +121,10 @@ class EECBSPlanner(BaselinePlanner):
             grid = planning_grid(problem.scene, robot.radius, self.grid_size)
         except ValueError as e:
             raise BaselineFailure(str(e)) from None
-        starts = [grid.cell_of(p) for p in problem.starts]
-        goal_cells = [grid.cell_of(g) for g in goals]
+        try:
+            starts, goal_cells = grid.distinct_cells(problem.starts), grid.distinct_cells(goals)
+        except ValueError as e:
+            raise BaselineFailure(str(e)) from None
         if self.binary:
             paths = run_eecbs(self.binary, grid, starts, goal_cells, deadline - time.perf_counter())
         else:

@@ -47,6 +47,27 @@ class PlanningGrid:
         ii, jj = nearest_free_cell(self.blocked)
         return int(ii[rc[0], rc[1]]), int(jj[rc[0], rc[1]])
 
+    def distinct_cells(self, points: np.ndarray) -> list[Cell]:
+        """cell_of for each point (N, 2), but no two points in one cell: where several share one, the
+        point nearest its centre keeps it and each other takes the free, untaken cell nearest to it (on
+        a coarse grid two robots d_safe apart can share a cell; a grid solver cannot start or end them
+        both there)."""
+        points = np.asarray(points, float)
+        cells = [self.cell_of(p) for p in points]
+        taken: dict[Cell, int] = {}
+        free = np.argwhere(~self.blocked)
+        centres = self.centre(free)
+        order = np.argsort([float(np.linalg.norm(self.centre(c) - p)) for c, p in zip(cells, points)])
+        for i in order:
+            if cells[i] in taken:
+                d = np.linalg.norm(centres - points[i], axis=1)
+                d[[taken.get((int(r), int(c))) is not None for r, c in free]] = np.inf
+                if np.isinf(d).all():
+                    raise ValueError("more robots than free cells on the grid")
+                cells[i] = tuple(int(v) for v in free[int(np.argmin(d))])
+            taken[cells[i]] = int(i)
+        return cells
+
     def neighbours(self, cell: Cell) -> list[Cell]:
         h, w = self.shape
         out = []
