@@ -28,6 +28,7 @@ from lhd.evaluation.bench.methods import MethodOptions, MethodSet
 GRACE_S = 10.0          # past the cutoff, a method still running is stopped
 KILL_AFTER_S = 30.0     # past cutoff + grace, the parent kills a worker that has not answered
 STARTED = "started"     # a worker's word that it has begun a case (its start-up does not count against the case)
+STARTUP_S = 120.0       # a worker that has not begun the case it was sent (importing torch, ...) gets this much more
 
 
 class Store:
@@ -165,7 +166,7 @@ class _Workers:
         self.ctx = multiprocessing.get_context("fork")      # the methods registered in this process go along
         self.args, self.deadline = (options, cutoff, threads), cutoff + GRACE_S + KILL_AFTER_S
         self.free = [self._start() for _ in range(n)]
-        self.busy: dict = {}                                # conn -> (process, case, time sent)
+        self.busy: dict = {}                                # conn -> (process, case, time sent or begun, begun)
 
     def _start(self):
         conn, child = self.ctx.Pipe()
@@ -176,8 +177,13 @@ class _Workers:
 
     def send(self, case: Case) -> None:
         conn, proc = self.free.pop()
-        conn.send(case)
-        self.busy[conn] = (proc, case, time.monotonic())
+        try:
+            conn.send(case)
+        except OSError:                                     # it died between cases: a fresh one takes it
+            self._replace(conn, proc)
+            conn, proc = self.free.pop()
+            conn.send(case)
+        self.busy[conn] = (proc, case, time.monotonic(), False)
 
     def _replace(self, conn, proc) -> None:
         proc.kill()
@@ -187,14 +193,14 @@ class _Workers:
 
     def rows(self, poll_s: float = 1.0):
         """Wait up to poll_s; yield the rows that came back, and a row for each case past its deadline
-        (from its start, or from when it was sent for a worker that never began it; its process killed) or
-        whose process died."""
+        (from when it began; STARTUP_S more from when it was sent, for a worker that never began it; its
+        process killed) or whose process died."""
         for conn in multiprocessing.connection.wait(list(self.busy), timeout=poll_s):
-            proc, case, t0 = self.busy.pop(conn)
+            proc, case, t0, _ = self.busy.pop(conn)
             try:
                 row = conn.recv()
                 if row == STARTED:                          # the clock starts now; the row comes later
-                    self.busy[conn] = (proc, case, time.monotonic())
+                    self.busy[conn] = (proc, case, time.monotonic(), True)
                     continue
                 self.free.append((conn, proc))
             except (EOFError, OSError):
@@ -205,23 +211,23 @@ class _Workers:
                 self._replace(conn, proc)
             yield row
         now = time.monotonic()
-        for conn, (proc, case, t0) in list(self.busy.items()):
-            if now - t0 > self.deadline:
+        for conn, (proc, case, t0, begun) in list(self.busy.items()):
+            if now - t0 > self.deadline + (0.0 if begun else STARTUP_S):
                 del self.busy[conn]
                 self._replace(conn, proc)
                 yield {**case_base(case, self.args[1]), "outcome": "timeout", "success": 0.0, "wall_s": now - t0,
                        "error": f"no answer {self.deadline:.0f} s after it began: the worker process was killed"}
 
     def close(self) -> None:
-        for conn, proc in self.free + [(c, p) for c, (p, _, _) in self.busy.items()]:
-            if conn in self.busy:
+        """Idle workers are told to end, busy ones (an interrupted run) killed; every one is joined."""
+        for conn, proc in self.free:
+            try:
+                conn.send(None)
+            except OSError:
                 proc.kill()
-            else:
-                try:
-                    conn.send(None)
-                except OSError:
-                    proc.kill()
-        for conn, proc in self.free + [(c, p) for c, (p, _, _) in self.busy.items()]:
+        for proc, *_ in self.busy.values():
+            proc.kill()
+        for conn, proc in self.free + [(c, b[0]) for c, b in self.busy.items()]:
             proc.join(5)
             if proc.is_alive():
                 proc.kill()
