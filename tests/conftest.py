@@ -3,20 +3,30 @@ import os
 import shutil
 import tempfile
 
-import pytest
+# One thread for torch and BLAS, here and in every subprocess a test starts (set before they load):
+# with two threads on two cores, a second busy process makes every parallel region wait for a
+# descheduled thread, and a 4 s test took over 2 minutes. One thread also fixes the float order of
+# the network's reductions, so the reference plans replay to the bit on any core count.
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ[_var] = "1"
 
 # The tests never read or write the user's embedding cache (~/.cache/lhd): every run starts with an
 # empty one, as a fresh machine (CI) does, so no result depends on what this machine encoded before.
 os.environ["LHD_CACHE_DIR"] = _CACHE = tempfile.mkdtemp(prefix="lhd-test-cache-")
 
+import pytest  # noqa: E402
+import torch  # noqa: E402
+
+from lhd.heat.oracle import OracleFieldProvider  # noqa: E402
+from lhd.planning.interface import Task  # noqa: E402
+from lhd.scenes.families import NUM_VARIANTS  # noqa: E402
+from lhd.scenes.scene import benchmark_scene  # noqa: E402
+
+torch.set_num_threads(1)
+
 
 def pytest_sessionfinish(session, exitstatus):
     shutil.rmtree(_CACHE, ignore_errors=True)
-
-from lhd.heat.oracle import OracleFieldProvider
-from lhd.planning.interface import Task
-from lhd.scenes.families import NUM_VARIANTS
-from lhd.scenes.scene import benchmark_scene
 
 BENCHMARK_FAMILIES = ("drop_region", "conveyor", "room", "shelf")
 

@@ -21,7 +21,8 @@ passes and steps, and waypoints within WAYPOINT_TOL; where it matches, for the s
 bit. The learned cases were re-recorded on 2026-12-21 on that EPYC with their prints, and again
 on 2026-12-22 when the print became a digest of all the fields (a sample of 512 values had missed
 a difference of 4e-7 in the waypoints) and each instruction came to be encoded alone (text
-encoder CACHE_VERSION 2), from an empty embedding cache as every test run has.
+encoder CACHE_VERSION 2), from an empty embedding cache and with torch on one thread, as every test
+run has (tests/conftest.py): the thread count changes the network's float order too.
 """
 from __future__ import annotations
 
@@ -74,7 +75,11 @@ def record(plan) -> dict[str, np.ndarray]:
 
 
 def main() -> None:
+    import os
     import sys
+    os.environ.setdefault("LHD_CACHE_DIR", __import__("tempfile").mkdtemp())    # an empty cache, as the tests have
+    import torch
+    torch.set_num_threads(1)                                                      # the tests' one thread (conftest)
     only = sys.argv[1] if len(sys.argv) > 1 else None          # a field: re-record its cases, keep the others
     ps = planners()
     out = dict(np.load(FIXTURE)) if only else {}
