@@ -54,18 +54,18 @@ class PlanningGrid:
         both there)."""
         points = np.asarray(points, float)
         cells = [self.cell_of(p) for p in points]
-        taken: dict[Cell, int] = {}
+        taken: set[Cell] = set()
         free = np.argwhere(~self.blocked)
         centres = self.centre(free)
         order = np.argsort([float(np.linalg.norm(self.centre(c) - p)) for c, p in zip(cells, points)])
         for i in order:
             if cells[i] in taken:
                 d = np.linalg.norm(centres - points[i], axis=1)
-                d[[taken.get((int(r), int(c))) is not None for r, c in free]] = np.inf
+                d[[(int(r), int(c)) in taken for r, c in free]] = np.inf
                 if np.isinf(d).all():
                     raise ValueError("more robots than free cells on the grid")
                 cells[i] = tuple(int(v) for v in free[int(np.argmin(d))])
-            taken[cells[i]] = int(i)
+            taken.add(cells[i])
         return cells
 
     def neighbours(self, cell: Cell) -> list[Cell]:

@@ -150,7 +150,7 @@ def run_case(case: Case, methods: MethodSet, cutoff: float) -> dict:
 
 
 def _worker_loop(conn, options: MethodOptions, cutoff: float, threads: int) -> None:
-    """A worker process: plan each case the parent sends, "start" when it begins, then its row; None ends it."""
+    """A worker process: for each case the parent sends, STARTED as it begins, then its row; None ends it."""
     import torch
     torch.set_num_threads(threads)
     methods = MethodSet(options)
@@ -215,8 +215,10 @@ class _Workers:
             if now - t0 > self.deadline + (0.0 if begun else STARTUP_S):
                 del self.busy[conn]
                 self._replace(conn, proc)
+                what = (f"no answer {self.deadline:.0f} s after it began" if begun
+                        else f"not begun {self.deadline + STARTUP_S:.0f} s after it was sent")
                 yield {**case_base(case, self.args[1]), "outcome": "timeout", "success": 0.0, "wall_s": now - t0,
-                       "error": f"no answer {self.deadline:.0f} s after it began: the worker process was killed"}
+                       "error": f"{what}: the worker process was killed"}
 
     def close(self) -> None:
         """Idle workers are told to end, busy ones (an interrupted run) killed; every one is joined."""
