@@ -96,3 +96,12 @@ def test_the_safe_grid_keeps_point_agent_plans_d_safe_apart(tmp_path):
     assert plan.success and all(r.status == RobotStatus.REACHED for r in plan.robots)
     big = PlannerConfig(robot=RobotConfig(radius=0.1))
     assert EECBSPlanner(binary=fake_binary(tmp_path), safe_grid=True, config=big).grid_size == 7
+
+
+def test_the_eecbs_groups_name_both_grids():
+    from lhd.evaluation.bench.methods import MethodOptions, MethodSet, expand_methods
+    assert expand_methods(["eecbs-safe"]) == ["eecbs-safe-true", "eecbs-safe-grounding"]
+    assert set(expand_methods(["eecbs"])) == {"eecbs-true", "eecbs-grounding", "eecbs-safe-true", "eecbs-safe-grounding"}
+    assert expand_methods(["eecbs,eecbs-safe"]) == expand_methods(["eecbs"])
+    methods = MethodSet(MethodOptions())
+    assert methods.get("eecbs-safe-true").grid_size == 14 and methods.get("eecbs-true").grid_size == 32

@@ -47,6 +47,7 @@ ABLATION_METHODS = tuple(f"{base}/{a}" for base in LHD for a in ABLATIONS
 METHODS = LHD + COORDINATED + BASELINES + ABLATION_METHODS
 GROUPS = {"lhd": LHD, "coordination": COORDINATED, "eecbs": tuple(m for m in BASELINES if m.startswith("eecbs-")),
           "ompl": tuple(m for m in BASELINES if m.startswith("ompl-")),
+          "eecbs-safe": ("eecbs-safe-true", "eecbs-safe-grounding"),
           "ompl-rrtc": ("ompl-rrtc-true", "ompl-rrtc-grounding"),
           "ompl-prrt": ("ompl-prrt-true", "ompl-prrt-grounding"), "baselines": BASELINES,
           **{k: (f"{k}-true", f"{k}-grounding") for k in DIFFUSION_KINDS},
