@@ -94,3 +94,12 @@ def test_robots_sharing_a_coarse_cell_get_distinct_cells_the_nearest_keeping_it(
     fine = planning_grid(make_scene((), (64, 64), (), "empty"), 0.05, 32)
     pts = np.stack([a, b, c])
     assert fine.distinct_cells(pts) == [fine.cell_of(p) for p in pts]              # distinct already: unchanged
+
+
+def test_a_swap_in_the_first_step_is_a_conflict():
+    """Two agents whose start cells are neighbours trade places at once: they meet halfway."""
+    grid = planning_grid(make_scene((), (64, 64), (), "empty"), 0.05, 14)
+    swap = [[(11, 1), (12, 1), (12, 2)], [(12, 1), (11, 1), (10, 1)]]
+    assert first_conflict(grid, swap, 0.1)[0] == (0, 0, 1)
+    apart = [[(11, 1), (10, 1), (9, 1)], [(12, 1), (12, 2), (12, 3)]]         # moving away: no conflict
+    assert first_conflict(grid, apart, 0.1) == (None, 0)

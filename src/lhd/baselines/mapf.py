@@ -41,14 +41,16 @@ class _Node:
 
 def first_conflict(grid: PlanningGrid, paths: list[list[Cell]], d_safe: float):
     """(t, i, j) of the earliest step t -> t+1 at which agents i < j come closer than d_safe, and the
-    number of conflicting pairs; (None, 0) when there is none. The first step is judged at its end
-    only (the starts' cells are given), and two agents both parked on their goal cells are left to
-    the validator (neither can move)."""
+    number of conflicting pairs; (None, 0) when there is none. The starts' cells are given, and two
+    of them may already be closer than d_safe: the first step is judged at its end, and on the way
+    only where a pair comes closer than it started (a swap, a head-on move), not for starting close.
+    Two agents both parked on their goal cells are left to the validator (neither can move)."""
     horizon = max(len(p) for p in paths)
     pos = grid.centre(np.array([[at(p, t) for p in paths] for t in range(horizon + 1)]))   # (T+1, N, 2)
     i, j = np.triu_indices(len(paths), 1)
     d = closest_approach(pos[:-1, i] - pos[:-1, j], pos[1:, i] - pos[1:, j])             # (T, M)
-    d[0] = np.linalg.norm(pos[1, i] - pos[1, j], axis=-1)
+    start, end = (np.linalg.norm(pos[k, i] - pos[k, j], axis=-1) for k in (0, 1))
+    d[0] = np.where(d[0] < np.minimum(start, d_safe) - 1e-9, d[0], end)
     lengths = np.array([len(p) for p in paths])
     steps = np.arange(horizon)[:, None]
     parked = (steps >= lengths[i] - 1) & (steps >= lengths[j] - 1)
