@@ -77,7 +77,8 @@ def record(plan) -> dict[str, np.ndarray]:
 def main() -> None:
     import os
     import sys
-    os.environ.setdefault("LHD_CACHE_DIR", __import__("tempfile").mkdtemp())    # an empty cache, as the tests have
+    import tempfile
+    os.environ.setdefault("LHD_CACHE_DIR", tempfile.mkdtemp())                   # an empty cache, as the tests have
     import torch
     torch.set_num_threads(1)                                                      # the tests' one thread (conftest)
     only = sys.argv[1] if len(sys.argv) > 1 else None          # a field: re-record its cases, keep the others

@@ -153,12 +153,9 @@ class MethodSet:
         from lhd.baselines.goals import GroundingGoals
         kw = {"goal_source": source, "time_budget": opt.time_budget,
               "grounding": GroundingGoals(self.learned_provider()) if source == "grounding" else None}
-        if kind == "eecbs":
+        if kind in ("eecbs", "eecbs-safe"):
             from lhd.baselines.eecbs import EECBSPlanner
-            return EECBSPlanner(binary=opt.eecbs, **kw)
-        if kind == "eecbs-safe":
-            from lhd.baselines.eecbs import EECBSPlanner
-            return EECBSPlanner(binary=opt.eecbs, safe_grid=True, **kw)
+            return EECBSPlanner(binary=opt.eecbs, safe_grid=kind == "eecbs-safe", **kw)
         if kind in DIFFUSION_KINDS:
             from lhd.baselines.diffusion import planners
             cls = {"dm": planners.DMPlanner, "mpd": planners.MPDPlanner, "mmd": planners.MMDPlanner,

@@ -164,7 +164,8 @@ class _Workers:
 
     def __init__(self, n: int, options: MethodOptions, cutoff: float, threads: int):
         self.ctx = multiprocessing.get_context("fork")      # the methods registered in this process go along
-        self.args, self.deadline = (options, cutoff, threads), cutoff + GRACE_S + KILL_AFTER_S
+        self.args, self.cutoff = (options, cutoff, threads), cutoff
+        self.deadline = cutoff + GRACE_S + KILL_AFTER_S
         self.free = [self._start() for _ in range(n)]
         self.busy: dict = {}                                # conn -> (process, case, time sent or begun, begun)
 
@@ -205,7 +206,7 @@ class _Workers:
                 self.free.append((conn, proc))
             except (EOFError, OSError):
                 proc.join(5)
-                row = {**case_base(case, self.args[1]), "outcome": "crash", "success": 0.0,
+                row = {**case_base(case, self.cutoff), "outcome": "crash", "success": 0.0,
                        "error": f"the worker process died (exit code {proc.exitcode})",
                        "wall_s": time.monotonic() - t0}
                 self._replace(conn, proc)
@@ -217,7 +218,7 @@ class _Workers:
                 self._replace(conn, proc)
                 what = (f"no answer {self.deadline:.0f} s after it began" if begun
                         else f"not begun {self.deadline + STARTUP_S:.0f} s after it was sent")
-                yield {**case_base(case, self.args[1]), "outcome": "timeout", "success": 0.0, "wall_s": now - t0,
+                yield {**case_base(case, self.cutoff), "outcome": "timeout", "success": 0.0, "wall_s": now - t0,
                        "error": f"{what}: the worker process was killed"}
 
     def close(self) -> None:
