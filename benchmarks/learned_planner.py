@@ -159,12 +159,15 @@ def main() -> None:
                    help="learned field: drop goal regions under this share of the strongest (default: the provider's)")
     p.add_argument("--no-flat-field", action="store_true",
                    help="learned field: feed the picture without dividing out its uneven light")
+    p.add_argument("--no-deblur", action="store_true",
+                   help="learned field: feed the picture without the blind deconvolution (LearnedFieldProvider.sharpest)")
     p.add_argument("--out", default="benchmarks/results")
     args = p.parse_args()
     out = Path(args.out)
     res = Results(out / "learned.jsonl")
     kw = {k: v for k, v in (("views", args.views), ("region_floor", args.region_floor)) if v is not None}
     kw.update({"flat_field": False} if args.no_flat_field else {})
+    kw.update({"deblur": False} if args.no_deblur else {})
     learned = HeatDiffusionPlanner(LearnedFieldProvider(args.checkpoint, **kw))
     oracle = HeatDiffusionPlanner(_ORACLE)
     # rows are keyed by what produced them: the learned planner's by checkpoint and views, the
@@ -174,7 +177,8 @@ def main() -> None:
     both = [pl for pl, name in ((learned, "learned"), (oracle, "oracle")) if name in args.planners]
     only_learned = [learned] if "learned" in args.planners else []
     lines = [f"checkpoint: {shown_path(otag)}, views: {learned.provider.views}, "
-             f"region floor: {learned.provider.region_floor:g}, flat field: {learned.provider.flat_field}", ""]
+             f"region floor: {learned.provider.region_floor:g}, flat field: {learned.provider.flat_field}, "
+             f"deblur: {learned.provider.deblur}", ""]
     try:
         if "heldout" in args.sections:
             for planner in both:

@@ -126,7 +126,7 @@ def test_the_provider_reads_any_grid_through_its_working_grid(tiny_run):
     from lhd.planning.learned import LearnedFieldProvider
     from lhd.scenes.scene import benchmark_scene
     _, ck = tiny_run
-    provider = LearnedFieldProvider(ck)
+    provider = LearnedFieldProvider(ck, deblur=False)           # (an untrained head: every picture looks blurred)
     image = benchmark_scene("room", 3, resolution=32).image
     texts = ["go to the apple", "go to the pear"]
     f, obstacles, goals = provider.predict(image, texts)

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import torch
 
 from lhd.geometry.clearance import GridClearance
 from lhd.planning.heat_planner import HeatDiffusionPlanner
@@ -13,7 +14,7 @@ from lhd.scenes.objects import ObjectInstance
 
 @pytest.fixture(scope="module")
 def provider(tiny_run):
-    return LearnedFieldProvider(tiny_run[1])
+    return LearnedFieldProvider(tiny_run[1], deblur=False)        # an untrained head is unsure of every picture
 
 
 def _scene(res=32):
@@ -117,7 +118,7 @@ def test_views_average_the_field_mapped_back_from_the_turned_image(tiny_run):
     """views=2: the mean of the prediction on the image and the prediction on the image turned by
     180 degrees, mapped back (flipped grids, negated vectors). A wrong map back would not match."""
     from lhd.scenes.geometry import symmetry
-    one, two = LearnedFieldProvider(tiny_run[1]), LearnedFieldProvider(tiny_run[1], views=2)
+    one, two = LearnedFieldProvider(tiny_run[1], deblur=False), LearnedFieldProvider(tiny_run[1], views=2, deblur=False)
     image, texts = _scene().image, ["go to the apple", "go to the pear"]
     f1, _, _ = one.predict(image, texts)
     f_turned, _, _ = one.predict(symmetry(3, image, np.zeros((32, 32)), np.zeros((0, 1, 32, 32, 2)),
@@ -140,7 +141,8 @@ def test_the_network_reads_the_picture_with_its_light_flattened_unless_told_not_
     c = cell_centres(sc.shape)
     lamp = 0.45 + 0.9 * np.exp(-((c[..., 0] - 0.3) ** 2 + (c[..., 1] + 0.2) ** 2) / (2 * 0.35 ** 2))
     spotted = np.clip(sc.image * lamp[..., None], 0, 255).astype(np.uint8)
-    flat, raw = LearnedFieldProvider(tiny_run[1]), LearnedFieldProvider(tiny_run[1], flat_field=False)
+    flat = LearnedFieldProvider(tiny_run[1], deblur=False)             # (deblurring: test_shipped)
+    raw = LearnedFieldProvider(tiny_run[1], flat_field=False, deblur=False)
     net = working_image(spotted, sc.shape, flat.working_side)
     assert np.array_equal(flat.network_image(spotted, sc.shape), flat_field(net))
     assert np.array_equal(raw.network_image(spotted, sc.shape), net)
@@ -148,6 +150,27 @@ def test_the_network_reads_the_picture_with_its_light_flattened_unless_told_not_
     texts = ["go to the apple"]
     assert not np.allclose(flat.predict(spotted, texts)[0], raw.predict(spotted, texts)[0])
     assert "flat_field=off" in raw.tag and "flat_field" not in flat.tag
+
+
+def test_deblurring_reads_the_image_or_one_deconvolution_of_it_and_encodes_each_once(tiny_run, monkeypatch):
+    """sharpest: the network reads the image as it is or its Richardson-Lucy deconvolution by one of
+    DEBLUR_SIGMAS, whichever its obstacle head is most certain of (beyond DEBLUR_MARGIN); each candidate is
+    encoded once, and the fields' own pass reuses the chosen one's features."""
+    from lhd.planning.learned import DEBLUR_MARGIN, DEBLUR_SIGMAS, obstacle_entropy
+    from lhd.scenes.picture import richardson_lucy
+    provider = LearnedFieldProvider(tiny_run[1])
+    image = _scene().image
+    calls = []
+    enc = provider.model.encode
+    monkeypatch.setattr(provider.model, "encode", lambda *a: calls.append(1) or enc(*a))
+    provider.fields(_scene(), [Task(instruction="go to the apple")])
+    entropies = {s: obstacle_entropy(provider._obstacle_logits(richardson_lucy(image, s))) for s in (0.0, *DEBLUR_SIGMAS)}
+    assert len(calls) == 1 + len(DEBLUR_SIGMAS)               # an untrained head is unsure: every candidate tried
+    chosen = provider.last_deblur_px
+    best = min(DEBLUR_SIGMAS, key=entropies.get)
+    assert chosen == (best if entropies[best] < DEBLUR_MARGIN * entropies[0.0] else 0.0), (entropies, chosen)
+    assert np.array_equal(provider.network_image(image, image.shape[:2]), richardson_lucy(image, chosen))
+    assert obstacle_entropy(torch.full((4, 4), 30.0)) < 1e-9 and abs(obstacle_entropy(torch.zeros(4, 4)) - np.log(2)) < 1e-6
 
 
 def test_strong_regions_drop_what_the_grounding_head_marks_weakly():

@@ -65,3 +65,26 @@ def test_the_robust_checkpoint_loads_by_name_and_plans_a_dark_room():
                                p.starts, p.tasks)
                 ok[name].append(planner.plan(dark, seed=0).success)
     assert np.mean(ok["robust"]) >= 0.75 and np.mean(ok["default"]) <= 0.5, ok     # measured 8/8 and 2/8
+
+
+def test_blind_deblurring_plans_blurred_pictures_and_leaves_sharp_ones_alone():
+    """LearnedFieldProvider(deblur=True), the default: a render blurred by 1.2 px (the camera-blur shift)
+    is read deconvolved, and more teams arrive (held-out variants, 6 robots, blur: 0.52 -> 0.88 of 48);
+    a sharp render reaches the network as it is (no deconvolution on any of the 48)."""
+    from dataclasses import replace
+    from lhd.planning.problems import Problem
+    from lhd.scenes.render import render
+    sharp_first, raw = LearnedFieldProvider("minilm-64-robust"), LearnedFieldProvider("minilm-64-robust", deblur=False)
+    assert "deblur=off" in raw.tag and "deblur" not in sharp_first.tag
+    ok = {"deblur": [], "raw": []}
+    for f in ("drop_region", "conveyor", "room", "shelf"):
+        for v in (1, 4, 7, 10):
+            p = sample_case(f, v, 6, 0)
+            assert np.array_equal(sharp_first.network_image(p.scene.image, p.scene.shape), p.scene.image)
+            assert sharp_first.last_deblur_px == 0.0
+            image = render(p.scene.boxes, p.scene.objects, p.scene.shape, style="blur")
+            blurred = Problem(replace(p.scene, image=image), p.starts, p.tasks)
+            for name, provider in (("deblur", sharp_first), ("raw", raw)):
+                ok[name].append(HeatDiffusionPlanner(provider).plan(blurred, seed=0).success)
+            assert sharp_first.last_deblur_px > 0.0
+    assert np.mean(ok["deblur"]) >= np.mean(ok["raw"]) + 0.2, ok          # measured 14/16 against 10/16

@@ -1,11 +1,12 @@
-"""lhd.scenes.picture.flat_field: uneven light divided out, even light left alone, no floor no change."""
+"""lhd.scenes.picture.flat_field: uneven light divided out, even light left alone, no floor no change;
+richardson_lucy: a Gaussian blur undone."""
 import numpy as np
 
 from lhd.geometry.grid import cell_centres
 from lhd.scenes.families import variant_boxes
 from lhd.scenes.geometry import rasterise_boxes
 from lhd.scenes.objects import ObjectInstance
-from lhd.scenes.picture import flat_field, floor_mask
+from lhd.scenes.picture import flat_field, floor_mask, richardson_lucy
 from lhd.scenes.render import render
 
 OBJECTS = (ObjectInstance("apple", 0.5, 0.5), ObjectInstance("mug", -0.5, -0.4))
@@ -52,3 +53,16 @@ def test_the_floor_is_the_common_colour_and_a_picture_without_one_is_left_alone(
         assert mask[~walls].mean() > 0.9 and mask[walls].mean() < 0.05
     noise = np.random.default_rng(0).integers(0, 256, size=(48, 64, 3), dtype=np.uint8)
     assert np.array_equal(flat_field(noise), noise)
+
+
+def test_richardson_lucy_undoes_a_gaussian_blur_and_leaves_sigma_zero_alone():
+    from scipy import ndimage
+    for family in ("room", "shelf"):
+        clean = picture(family)
+        blurred = np.round(ndimage.gaussian_filter(clean.astype(float), (1.2, 1.2, 0), mode="nearest")).astype(np.uint8)
+        error = lambda x: np.abs(x.astype(float) - clean).mean()          # noqa: E731
+        sharp = richardson_lucy(blurred, 1.2)
+        assert sharp.dtype == np.uint8 and sharp.shape == clean.shape
+        assert error(sharp) < 0.95 * error(blurred), (error(sharp), error(blurred))     # measured 0.91
+        assert error(richardson_lucy(blurred, 1.2, iterations=1)) > error(sharp)     # the iterations matter
+    assert richardson_lucy(clean, 0.0) is clean

@@ -315,15 +315,20 @@ def cmd_plan(args) -> int:
     cfg = _config(args)
     problem = _problem(args, cfg)
     cfg = _scene_config(args, cfg, problem.scene)
-    plan, _ = plan_problem(problem, cfg, args.field, args.checkpoint, args.device, args.views, args.seed)
+    plan, planner = plan_problem(problem, cfg, args.field, args.checkpoint, args.device, args.views, args.seed)
     from lhd.scenes.picture import picture_note
     note = picture_note(problem.scene)
     if note:
         plan.info["picture"] = note
+    deblurred = getattr(planner.provider, "last_deblur_px", 0.0)      # LearnedFieldProvider.sharpest
+    if deblurred:
+        plan.info["deblurred_px"] = deblurred
     kinds = ("json", "png") if args.no_gif else PLAN_FILES
     paths = write_plan_files(problem, plan, args.out, cfg.robot.radius, kinds, csv=args.csv)
     if note:
         print(note["text"])
+    if deblurred:
+        print(f"the picture looked blurred: the network read it deconvolved by {deblurred:g} px")
     print(_summary(plan))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return EXIT_TEAM_FAILED if (args.strict and not plan.success) else 0

@@ -34,7 +34,7 @@ from lhd.scenes.tasks import ProblemError, Task, task_sources
 from lhd.scenes.geometry import symmetry, symmetry_inverse
 from lhd.scenes.instructions import InstructionError, parse_instruction
 from lhd.geometry.grid import cell_centres, half_extent
-from lhd.scenes.picture import flat_field as flatten_light, working_image
+from lhd.scenes.picture import flat_field as flatten_light, richardson_lucy, working_image
 from lhd.scenes.scene import Scene
 from lhd.text.encoders import load_encoder
 
@@ -52,6 +52,9 @@ PACKAGED_CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 SHIPPED_CHECKPOINT = PACKAGED_CHECKPOINTS / "minilm-64"            # the default
 ROBUST_CHECKPOINT = PACKAGED_CHECKPOINTS / "minilm-64-robust"      # camera pictures: light, texture, clutter, size
 VIEW_SYMMETRIES = (0, 3, 5, 6, 1, 2, 4, 7)   # lhd.scenes.geometry.symmetry codes; the first 2 and 4 are groups
+DEBLUR_SIGMAS = (0.6, 0.9, 1.2)   # px of the working grid: the Gaussian blurs sharpest tries to undo
+DEBLUR_MARGIN = 0.8          # a deconvolution is read only when its obstacle entropy is under this share of the image's
+DEBLUR_FROM = 0.008          # nats: an image whose obstacle entropy is under this is sharp (no deconvolution tried)
 REGION_FLOOR = 0.5           # a goal region whose peak logit is under this share of its instruction's strongest: dropped
 
 
@@ -63,6 +66,14 @@ def checkpoint_path(checkpoint: str | Path | None) -> Path:
     path = Path(checkpoint)
     packaged = PACKAGED_CHECKPOINTS / str(checkpoint)
     return packaged if not path.exists() and len(path.parts) == 1 and packaged.is_dir() else path
+
+
+def obstacle_entropy(logits: torch.Tensor) -> float:
+    """Mean binary entropy (nats) of the obstacle head's cells from their (h, w) logits: 0 where the head
+    is certain. A blurred picture leaves it unsure along every wall (the blur test: 0.020 on the image as
+    it is, 0.011 deconvolved by 0.9 px; a sharp render 0.004, deconvolved 0.006-0.013)."""
+    p = torch.sigmoid(logits.float())
+    return float(-(p * torch.log(p.clamp_min(1e-9)) + (1 - p) * torch.log((1 - p).clamp_min(1e-9))).mean())
 
 
 def strong_regions(logits: np.ndarray, floor: float = REGION_FLOOR) -> np.ndarray:
@@ -101,33 +112,41 @@ class LearnedFieldProvider:
     flat_field: divide the picture's uneven light (a lamp spot, a vignette) out of the working-grid
     image before the network reads it (lhd.scenes.picture.flat_field): training's light augmentation is
     linear ramps and smooth gain fields, far milder than a lamp's spot. False feeds the image as it is.
+
+    deblur: undo a camera's blur blindly (sharpest): the working-grid image and its Richardson-Lucy
+    deconvolutions by each of DEBLUR_SIGMAS go through the encoder, and the network reads the one
+    whose obstacle map it is most certain of (the lowest mean binary entropy, obstacle_entropy), a
+    deconvolution only when it beats the image as it is by DEBLUR_MARGIN. False feeds the image as it is.
     """
     name = "learned"
     capabilities = ProviderCapabilities(exact_obstacles=False, estimated_obstacles=True, goal_regions=True,
                                         reachability=False, timings=True, warm_up=False)
 
     def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", cache_size: int = 8,
-                 goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR, flat_field: bool = True):
+                 goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR, flat_field: bool = True,
+                 deblur: bool = True):
         ck = load_checkpoint(checkpoint_path(checkpoint), device=device)
-        self._setup(ck.model, ck.config, device, cache_size, goal_gate, views, region_floor, flat_field)
+        self._setup(ck.model, ck.config, device, cache_size, goal_gate, views, region_floor, flat_field, deblur)
         self.checkpoint = ck.path
 
     @classmethod
     def from_model(cls, model: ScoreNet, config: TrainConfig, device="cpu", cache_size: int = 8,
                    goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR,
-                   flat_field: bool = True) -> "LearnedFieldProvider":
+                   flat_field: bool = True, deblur: bool = True) -> "LearnedFieldProvider":
         self = cls.__new__(cls)
-        self._setup(model, config, device, cache_size, goal_gate, views, region_floor, flat_field)
+        self._setup(model, config, device, cache_size, goal_gate, views, region_floor, flat_field, deblur)
         self.checkpoint = None
         return self
 
-    def _setup(self, model, config: TrainConfig, device, cache_size, goal_gate, views, region_floor, flat_field):
+    def _setup(self, model, config: TrainConfig, device, cache_size, goal_gate, views, region_floor, flat_field,
+               deblur):
         if views not in VIEWS:
             raise ProblemError(f"views must be 1, 2, 4 or 8 (symmetries of the square), got {views}")
         if not 0.0 <= region_floor < 1.0:
             raise ProblemError(f"region_floor must lie in [0, 1), got {region_floor}")
         self.goal_gate, self.views, self.region_floor = goal_gate, views, float(region_floor)
-        self.flat_field = bool(flat_field)
+        self.flat_field, self.deblur = bool(flat_field), bool(deblur)
+        self.last_deblur_px = 0.0                    # the deconvolution the last network_image chose (px)
         self.capabilities = replace(type(self).capabilities, goal_regions=goal_gate)
         self.model, self.config = model.eval(), config
         self.device = torch.device(device)
@@ -144,10 +163,10 @@ class LearnedFieldProvider:
     @property
     def tag(self) -> str:
         """What produced a result: the checkpoint, the views when more than one, a region floor
-        other than the default, the flat field when off."""
+        other than the default, the flat field and the deblurring when off."""
         return (str(self.checkpoint) + (f" views={self.views}" if self.views > 1 else "")
                 + (f" region_floor={self.region_floor:g}" if self.region_floor != REGION_FLOOR else "")
-                + ("" if self.flat_field else " flat_field=off"))
+                + ("" if self.flat_field else " flat_field=off") + ("" if self.deblur else " deblur=off"))
 
     @property
     def working_side(self) -> int:
@@ -157,9 +176,36 @@ class LearnedFieldProvider:
     def network_image(self, image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         """The picture (h, w, 3) uint8 of a scene whose grid is `shape`, on the network's working grid of
         that workspace (lhd.scenes.picture.working_image; area averaging), its light flattened when
-        `flat_field` (lhd.scenes.picture.flat_field)."""
+        `flat_field` (lhd.scenes.picture.flat_field), deblurred when `deblur` (sharpest)."""
         net = working_image(image, shape, self.working_side)
-        return flatten_light(net) if self.flat_field else net
+        net = flatten_light(net) if self.flat_field else net
+        return self.sharpest(net) if self.deblur else net
+
+    def sharpest(self, image: np.ndarray) -> np.ndarray:
+        """The working-grid image (h, w, 3) uint8 or its Richardson-Lucy deconvolution by one of
+        DEBLUR_SIGMAS (px), whichever the obstacle head reads with the lowest obstacle_entropy; a
+        deconvolution must beat the image as it is by DEBLUR_MARGIN (sets last_deblur_px). A sharp picture
+        comes back as it is: deconvolving it adds ringing, and the head grows less certain. One the head
+        reads with an entropy under DEBLUR_FROM is not searched (the renders: 0.0001-0.007; blurred 1.2 px:
+        0.006-0.022), so a sharp picture costs no more encoder passes."""
+        best, best_sigma = image, 0.0
+        best_h = obstacle_entropy(self._obstacle_logits(image))
+        self.last_deblur_px = 0.0
+        if best_h < DEBLUR_FROM:
+            return image
+        best_h *= DEBLUR_MARGIN
+        for sigma in DEBLUR_SIGMAS:
+            candidate = richardson_lucy(image, sigma)
+            h = obstacle_entropy(self._obstacle_logits(candidate))
+            if h < best_h:
+                best, best_sigma, best_h = candidate, sigma, h
+        self.last_deblur_px = best_sigma
+        return best
+
+    def _obstacle_logits(self, image: np.ndarray) -> torch.Tensor:
+        """(h, w) obstacle-head logits of a working-grid image (encoded once, cached with its features)."""
+        self._image_features(image)
+        return self._images[hashlib.sha1(image.tobytes() + str(image.shape).encode()).hexdigest()][3]
 
     def _image_features(self, image: np.ndarray):
         """(features, obstacle mask, its clearance) of a working-grid image (h, w, 3) uint8; the encoder

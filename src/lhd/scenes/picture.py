@@ -28,6 +28,7 @@ FLOOR_CHROMA_TOL = 0.02        # chromaticity (r, g over r + g + b) within which
 FLOOR_MIN_SHARE = 0.2          # fewer floor-coloured pixels than this share: no light field is estimated
 FLOOR_DARKER = np.log(1.6)     # a floor-coloured pixel this much darker (log) than the light there is a wall
 FLAT_FIELD_MIN_SPREAD = 1.35   # a light field brighter by less than this (98th over 2nd percentile) is even
+DEBLUR_ITERATIONS = 15         # Richardson-Lucy iterations of richardson_lucy
 
 
 def read_picture(path: str | Path) -> np.ndarray:
@@ -159,6 +160,21 @@ def flat_field(image: np.ndarray) -> np.ndarray:
     gain = np.exp(field - np.median(log_l[floor]))
     out = (image.astype(np.float64) + 1.0) / gain[..., None] - 1.0
     return np.clip(np.round(out), 0, 255).astype(np.uint8)
+
+
+def richardson_lucy(image: np.ndarray, sigma_px: float, iterations: int = DEBLUR_ITERATIONS) -> np.ndarray:
+    """(H, W, 3) uint8 picture deconvolved by a Gaussian blur of std `sigma_px` pixels: Richardson-Lucy
+    (the multiplicative update est *= B(x / B(est)), B the blur, each channel alone, edge pixels repeated),
+    `iterations` times from the picture itself. sigma_px <= 0 returns the picture as it is."""
+    if sigma_px <= 0:
+        return image
+    from scipy import ndimage
+    x = image.astype(np.float64) + 1.0                   # + 1: no division by a black pixel
+    blur = lambda a: ndimage.gaussian_filter(a, (sigma_px, sigma_px, 0), mode="nearest")   # noqa: E731
+    est = x.copy()
+    for _ in range(iterations):
+        est *= blur(x / np.maximum(blur(est), 1e-6))
+    return np.clip(np.round(est - 1.0), 0, 255).astype(np.uint8)
 
 
 def check_picture(picture: np.ndarray) -> None:
