@@ -141,3 +141,23 @@ def test_the_provider_reads_any_grid_through_its_working_grid(tiny_run):
     # a grid whose sides do not divide by 8 (the network pads its input and crops its output)
     f3, obstacles3, _ = provider.predict(resample_image(fine, (42, 64)), texts, (42, 64))
     assert f3.shape[2:4] == (42, 64) and obstacles3.shape == (42, 64) and np.isfinite(f3).all()
+
+
+def test_a_blurred_picture_is_read_deconvolved_and_plan_json_says_so(tmp_path, capsys):
+    """lhd plan --image on a camera-blurred render (1.2 px): the summary and plan.json name the
+    deconvolution the network read; the sharp render of the same scene is read as it is."""
+    from lhd.planning.problems import sample_case
+    p = sample_case("room", 4, 3, 0)
+    starts = [f"{x:.4f},{y:.4f}" for x, y in p.starts]
+    for style in ("blur", "default"):
+        Image.fromarray(render(p.scene.boxes, p.scene.objects, p.scene.shape, style=style)).save(tmp_path / f"{style}.png")
+        code, out, err = run(["plan", "--image", str(tmp_path / f"{style}.png"), "--checkpoint", "minilm-64-robust",
+                              "--no-gif", "--starts", *starts, "--instructions", *[t.instruction for t in p.tasks],
+                              "--out", str(tmp_path / style)], capsys)
+        assert code == 0, err + out
+        info = json.loads((tmp_path / style / "plan.json").read_text())["info"]
+        if style == "blur":
+            assert "the picture looked blurred: the network read it deconvolved by 0.9 px" in out
+            assert info["deblurred_px"] == 0.9
+        else:
+            assert "looked blurred" not in out and "deblurred_px" not in info
