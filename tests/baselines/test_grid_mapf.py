@@ -103,3 +103,26 @@ def test_a_swap_in_the_first_step_is_a_conflict():
     assert first_conflict(grid, swap, 0.1)[0] == (0, 0, 1)
     apart = [[(11, 1), (10, 1), (9, 1)], [(12, 1), (12, 2), (12, 3)]]         # moving away: no conflict
     assert first_conflict(grid, apart, 0.1) == (None, 0)
+
+
+def test_on_the_safe_grid_the_stand_in_plans_point_conflicts_and_keeps_discs_apart():
+    """eecbs-safe without a binary: pymapf's weighted CBS over vertex and swap conflicts (point_cbs). On
+    cells of >= sqrt(2) d_safe its paths have no disc conflict either, and a 9-robot Room case plans and
+    passes the validator (the disc-conflict search took up to 90 s on such cases)."""
+    from lhd.baselines.eecbs import safe_grid_size
+    from lhd.baselines.mapf import point_cbs
+    from lhd.planning.problems import sample_case
+    n = safe_grid_size(D_SAFE)
+    grid = planning_grid(wall_scene(door=0.45), R, n)
+    a, b = grid.cell_of(np.array([-0.5, 0.0])), grid.cell_of(np.array([0.5, 0.0]))
+    c, d = grid.cell_of(np.array([-0.5, 0.3])), grid.cell_of(np.array([0.5, -0.3]))
+    paths = point_cbs(grid, [a, b, c], [b, a, d], deadline=float("inf"))
+    assert [p[0] for p in paths] == [a, b, c] and [p[-1] for p in paths] == [b, a, d]
+    assert first_conflict(grid, paths, D_SAFE) == (None, 0)          # the disc check agrees
+    with pytest.raises(MAPFFailure, match="no grid path"):
+        point_cbs(planning_grid(wall_scene(door=0.0), R, n), [a], [b], deadline=float("inf"))
+    planner = EECBSPlanner("true", time_budget=30, safe_grid=True, binary=None)
+    assert planner.solver == "weighted-cbs(pymapf) 14x14"
+    plan = planner.plan(sample_case("room", 0, 9, 0), seed=0)
+    assert plan.success, [r.reasons for r in plan.robots if not r.success]
+    assert plan.timings["total"] < 30
