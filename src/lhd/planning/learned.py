@@ -68,6 +68,11 @@ def checkpoint_path(checkpoint: str | Path | None) -> Path:
     return packaged if not path.exists() and len(path.parts) == 1 and packaged.is_dir() else path
 
 
+def image_key(image: np.ndarray) -> str:
+    """The provider's cache key of a working-grid image: its bytes and shape."""
+    return hashlib.sha1(image.tobytes() + str(image.shape).encode()).hexdigest()
+
+
 def obstacle_entropy(logits: torch.Tensor) -> float:
     """Mean binary entropy (nats) of the obstacle head's cells from their (h, w) logits: 0 where the head
     is certain. A blurred picture leaves it unsure along every wall (the blur test: 0.020 on the image as
@@ -205,13 +210,13 @@ class LearnedFieldProvider:
     def _obstacle_logits(self, image: np.ndarray) -> torch.Tensor:
         """(h, w) obstacle-head logits of a working-grid image (encoded once, cached with its features)."""
         self._image_features(image)
-        return self._images[hashlib.sha1(image.tobytes() + str(image.shape).encode()).hexdigest()][3]
+        return self._images[image_key(image)][3]
 
     def _image_features(self, image: np.ndarray):
         """(features, obstacle mask, its clearance) of a working-grid image (h, w, 3) uint8; the encoder
         runs on it padded (edge pixels repeated, symmetrically) to sides that divide by 2^(levels-1),
         the mask is cropped back to (h, w)."""
-        key = hashlib.sha1(image.tobytes() + str(image.shape).encode()).hexdigest()
+        key = image_key(image)
         if key not in self._images:
             top, bottom, left, right = self._padding(image.shape[:2])
             padded = np.pad(image, ((top, bottom), (left, right), (0, 0)), mode="edge")
@@ -238,7 +243,7 @@ class LearnedFieldProvider:
         feats, obstacles, clearance = self._image_features(net)
         if obstacles.shape == tuple(shape):
             return obstacles, clearance
-        key = hashlib.sha1(net.tobytes() + str(net.shape).encode()).hexdigest()
+        key = image_key(net)
         logits = self._images[key][3] if key in self._images else torch.from_numpy(np.where(obstacles, 1.0, -1.0))
         mask = (resample_grid(logits[None, None].float(), shape)[0, 0] > 0).cpu().numpy()
         return mask, GridClearance(mask)
