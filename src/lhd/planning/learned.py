@@ -191,7 +191,7 @@ class LearnedFieldProvider:
         DEBLUR_SIGMAS (px), whichever the obstacle head reads with the lowest obstacle_entropy; a
         deconvolution must beat the image as it is by DEBLUR_MARGIN (sets last_deblur_px). A sharp picture
         comes back as it is: deconvolving it adds ringing, and the head grows less certain. One the head
-        reads with an entropy under DEBLUR_FROM is not searched (the renders: 0.0001-0.007; blurred 1.2 px:
+        reads with an entropy under DEBLUR_FROM is not searched (the renders: under 0.007; blurred 1.2 px:
         0.006-0.022), so a sharp picture costs no more encoder passes."""
         best, best_sigma = image, 0.0
         best_h = obstacle_entropy(self._obstacle_logits(image))
