@@ -67,6 +67,16 @@ def first_conflict(grid: PlanningGrid, paths: list[list[Cell]], d_safe: float):
     return (int(t), int(i[m]), int(j[m])), int(bad.any(axis=0).sum())
 
 
+def goal_distances(grid: PlanningGrid, starts: list[Cell], goals: list[Cell]) -> list[dict[Cell, int]]:
+    """Per robot, the breadth-first step counts to its goal cell (PlanningGrid.distances_to: the search's
+    exact heuristic); MAPFFailure naming the first robot whose start cell cannot reach its goal."""
+    tables = [grid.distances_to(g) for g in goals]
+    for k, (s, table) in enumerate(zip(starts, tables)):
+        if s not in table:
+            raise MAPFFailure(f"robot {k}: no grid path from its start cell to its goal cell")
+    return tables
+
+
 class FocalCBS:
     """Bounded-suboptimal CBS over disc conflicts (module docstring); `solve` honours a deadline."""
 
@@ -102,10 +112,7 @@ class FocalCBS:
         return self._node(cons, paths)
 
     def solve(self, starts: list[Cell], goals: list[Cell], deadline: float) -> list[list[Cell]]:
-        tables = [self.grid.distances_to(g) for g in goals]
-        for k, (s, table) in enumerate(zip(starts, tables)):
-            if s not in table:
-                raise MAPFFailure(f"robot {k}: no grid path from its start cell to its goal cell")
+        tables = goal_distances(self.grid, starts, goals)
         cons = [self._pm.Constraints() for _ in starts]
         root = self._node(cons, [self.low_level(s, g, c, tb) for s, g, c, tb in zip(starts, goals, cons, tables)])
         open_nodes, expanded = [root], 0
@@ -136,10 +143,7 @@ def point_cbs(grid: PlanningGrid, starts: list[Cell], goals: list[Cell], deadlin
     `deadline` (time.perf_counter()); MAPFFailure when it finds none. Valid for discs only on a grid of
     cells >= sqrt(2) d_safe (module docstring)."""
     import pymapf
-    tables = {g: grid.distances_to(g) for g in set(goals)}
-    for k, (s, g) in enumerate(zip(starts, goals)):
-        if s not in tables[g]:
-            raise MAPFFailure(f"robot {k}: no grid path from its start cell to its goal cell")
+    tables = dict(zip(goals, goal_distances(grid, starts, goals)))
     budget = deadline - time.perf_counter()
     if budget <= 0:
         raise MAPFFailure("time budget spent before the search")
