@@ -157,6 +157,9 @@ def main() -> None:
                    help="learned field: test-time symmetric views (default: the provider's)")
     p.add_argument("--region-floor", type=float, default=None,
                    help="learned field: drop goal regions under this share of the strongest (default: the provider's)")
+    p.add_argument("--obstacle-weak", type=float, default=None,
+                   help="learned field: obstacle logit over which a cell beside a predicted obstacle is one too "
+                        "(default: the provider's; 0: the head read at 0 alone)")
     p.add_argument("--no-flat-field", action="store_true",
                    help="learned field: feed the picture without dividing out its uneven light")
     p.add_argument("--no-deblur", action="store_true",
@@ -165,7 +168,8 @@ def main() -> None:
     args = p.parse_args()
     out = Path(args.out)
     res = Results(out / "learned.jsonl")
-    kw = {k: v for k, v in (("views", args.views), ("region_floor", args.region_floor)) if v is not None}
+    kw = {k: v for k, v in (("views", args.views), ("region_floor", args.region_floor),
+                            ("obstacle_weak", args.obstacle_weak)) if v is not None}
     kw.update({"flat_field": False} if args.no_flat_field else {})
     kw.update({"deblur": False} if args.no_deblur else {})
     learned = HeatDiffusionPlanner(LearnedFieldProvider(args.checkpoint, **kw))
@@ -177,7 +181,8 @@ def main() -> None:
     both = [pl for pl, name in ((learned, "learned"), (oracle, "oracle")) if name in args.planners]
     only_learned = [learned] if "learned" in args.planners else []
     lines = [f"checkpoint: {shown_path(otag)}, views: {learned.provider.views}, "
-             f"region floor: {learned.provider.region_floor:g}, flat field: {learned.provider.flat_field}, "
+             f"region floor: {learned.provider.region_floor:g}, obstacle weak: {learned.provider.obstacle_weak:g}, "
+             f"flat field: {learned.provider.flat_field}, "
              f"deblur: {learned.provider.deblur}", ""]
     try:
         if "heldout" in args.sections:
@@ -338,6 +343,14 @@ def report(rows, lname, oname) -> list[str]:
     return out
 
 
+def show_legend_or_note(ax, note: str, **legend_kw) -> None:
+    """The panel's legend, or `note` in its middle when the run stored nothing it plots."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**legend_kw)
+    else:
+        ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes, color="grey")
+
+
 def plot(rows, lname, oname, path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -355,7 +368,7 @@ def plot(rows, lname, oname, path: Path) -> None:
     axes[0].set_ylabel("team success")
     axes[0].set_ylim(0, 1.02)
     axes[0].grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+    show_legend_or_note(axes[0], "no held-out rows in this run", fontsize=7)
     axes[0].set_title("held-out benchmark variants")
     lat = [r for r in rows if r["section"] == "latency" and "timings" in r]
     for i, n in enumerate((9, 30)):
@@ -368,7 +381,7 @@ def plot(rows, lname, oname, path: Path) -> None:
                 bottom += v
     axes[1].set_xticks([0, 1], ["9 robots", "30 robots"])
     axes[1].set_ylabel("median planning time (s)")
-    axes[1].legend()
+    show_legend_or_note(axes[1], "no latency rows in this run")
     axes[1].set_title("latency breakdown (network = fields)")
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")

@@ -187,3 +187,22 @@ def test_strong_regions_drop_what_the_grounding_head_marks_weakly():
     np.testing.assert_array_equal(strong_regions(logits, 0.0), logits > 0)
     with pytest.raises(ProblemError, match="region_floor"):
         LearnedFieldProvider(region_floor=1.5)
+
+
+def test_cautious_obstacles_add_only_unsure_cells_beside_a_predicted_obstacle():
+    """Hysteresis, one step: a cell over the weak logit joins the map only when 4-adjacent to a cell
+    over 0; an unsure cell alone, one beside a wall only diagonally, one under the weak logit stay free."""
+    from lhd.planning.learned import cautious_obstacles
+    logits = np.full((8, 8), -6.0)
+    logits[3:5, 3:5] = 5.0                        # a predicted wall
+    logits[3, 5] = logits[2, 3] = -0.5            # unsure edge cells beside it: joined
+    logits[4, 2] = -1.5                           # beside it, but under the weak logit: free
+    logits[2, 2] = -0.3                           # touches it only at a corner: free
+    logits[7, 7] = -0.2                           # unsure, far from any wall: free
+    mask = cautious_obstacles(logits, -1.0)
+    expected = logits > 0
+    expected[3, 5] = expected[2, 3] = True
+    np.testing.assert_array_equal(mask, expected)
+    np.testing.assert_array_equal(cautious_obstacles(logits, 0.0), logits > 0)
+    with pytest.raises(ProblemError, match="obstacle_weak"):
+        LearnedFieldProvider(obstacle_weak=0.5)

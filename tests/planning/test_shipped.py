@@ -88,3 +88,27 @@ def test_blind_deblurring_plans_blurred_pictures_and_leaves_sharp_ones_alone():
                 ok[name].append(HeatDiffusionPlanner(provider).plan(blurred, seed=0).success)
             assert sharp_first.last_deblur_px > 0.0
     assert np.mean(ok["deblur"]) >= np.mean(ok["raw"]) + 0.2, ok          # measured 14/16 against 10/16
+
+
+def test_cautious_obstacles_cover_the_wall_ends_of_a_picture_of_another_size():
+    """A 300 x 220 picture of a held-out room (rendered at 300 x 300): its walls' edge cells lie off the
+    working grid's lines and the robust head reads them at logits under 0. The default obstacle map
+    (cautious_obstacles) takes those beside a wall as wall: it misses far fewer of the true wall cells
+    than the head read at 0, adds few free cells, and the team plans where it did not (measured: 49 ->
+    35 wall cells missed, 0 free added; 5/6 -> 6/6 robots arrived)."""
+    from dataclasses import replace
+    from PIL import Image
+    from lhd.planning.problems import Problem
+    from lhd.scenes.render import render
+    p = sample_case("room", 0, 6, 0)
+    picture = np.asarray(Image.fromarray(render(p.scene.boxes, p.scene.objects, (300, 300), seed=0))
+                         .resize((300, 220), Image.BICUBIC))
+    problem = Problem(replace(p.scene, image=picture), p.starts, p.tasks)
+    cautious, plain = LearnedFieldProvider("minilm-64-robust"), LearnedFieldProvider("minilm-64-robust", obstacle_weak=0.0)
+    assert "obstacle_weak=0" in plain.tag and "obstacle_weak" not in cautious.tag
+    truth = p.scene.mask
+    masks = {name: prov.obstacles(problem.scene) for name, prov in (("cautious", cautious), ("plain", plain))}
+    missed = {name: int((truth & ~m).sum()) for name, m in masks.items()}
+    assert missed["cautious"] <= missed["plain"] - 10 and (masks["plain"] & ~masks["cautious"]).sum() == 0, missed
+    assert (masks["cautious"] & ~truth).sum() <= 3
+    assert HeatDiffusionPlanner(cautious).plan(problem, seed=0).success

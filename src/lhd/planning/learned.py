@@ -56,6 +56,7 @@ DEBLUR_SIGMAS = (0.6, 0.9, 1.2)   # px of the working grid: the Gaussian blurs s
 DEBLUR_MARGIN = 0.8          # a deconvolution is read only when its obstacle entropy is under this share of the image's
 DEBLUR_FROM = 0.008          # nats: an image whose obstacle entropy is under this is sharp (no deconvolution tried)
 REGION_FLOOR = 0.5           # a goal region whose peak logit is under this share of its instruction's strongest: dropped
+OBSTACLE_WEAK = -1.0         # obstacle logit: a cell beside a predicted obstacle is one too from this (cautious_obstacles)
 
 
 def checkpoint_path(checkpoint: str | Path | None) -> Path:
@@ -79,6 +80,17 @@ def obstacle_entropy(logits: torch.Tensor) -> float:
     it is, 0.011 deconvolved by 0.9 px; a sharp render 0.004, deconvolved 0.006-0.013)."""
     p = torch.sigmoid(logits.float())
     return float(-(p * torch.log(p.clamp_min(1e-9)) + (1 - p) * torch.log((1 - p).clamp_min(1e-9))).mean())
+
+
+def cautious_obstacles(logits: np.ndarray, weak: float = OBSTACLE_WEAK) -> np.ndarray:
+    """(H, W) obstacle-head logits -> (H, W) bool obstacle map: every cell over 0, and every cell over
+    `weak` that is 4-adjacent to one (hysteresis, one step). A wall's edge cell that the picture covers
+    only in part (a picture of another size: its walls off the working grid's lines) is read at logits
+    -0.2 to -3; taken as free, it let a robot cut a wall's end by 4 mm. Measured with minilm-64-robust
+    (docs/vision.md): on the held-out renders the step adds 582 wall cells and 10 free ones."""
+    strong = logits > 0
+    return strong | (ndimage.binary_dilation(strong, structure=ndimage.generate_binary_structure(2, 1))
+                     & (logits > weak))
 
 
 def strong_regions(logits: np.ndarray, floor: float = REGION_FLOOR) -> np.ndarray:
@@ -122,6 +134,10 @@ class LearnedFieldProvider:
     deconvolutions by each of DEBLUR_SIGMAS go through the encoder, and the network reads the one
     whose obstacle map it is most certain of (the lowest mean binary entropy, obstacle_entropy), a
     deconvolution only when it beats the image as it is by DEBLUR_MARGIN. False feeds the image as it is.
+
+    obstacle_weak: the obstacle map (the shield's, the start check's, the coordination's) holds the cells
+    the obstacle head reads over 0 and those over this logit beside them (cautious_obstacles); 0 reads
+    the head at 0 alone.
     """
     name = "learned"
     capabilities = ProviderCapabilities(exact_obstacles=False, estimated_obstacles=True, goal_regions=True,
@@ -129,26 +145,32 @@ class LearnedFieldProvider:
 
     def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", cache_size: int = 8,
                  goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR, flat_field: bool = True,
-                 deblur: bool = True):
+                 deblur: bool = True, obstacle_weak: float = OBSTACLE_WEAK):
         ck = load_checkpoint(checkpoint_path(checkpoint), device=device)
-        self._setup(ck.model, ck.config, device, cache_size, goal_gate, views, region_floor, flat_field, deblur)
+        self._setup(ck.model, ck.config, device, cache_size, goal_gate, views, region_floor, flat_field, deblur,
+                    obstacle_weak)
         self.checkpoint = ck.path
 
     @classmethod
     def from_model(cls, model: ScoreNet, config: TrainConfig, device="cpu", cache_size: int = 8,
                    goal_gate: bool = True, views: int = 1, region_floor: float = REGION_FLOOR,
-                   flat_field: bool = True, deblur: bool = True) -> "LearnedFieldProvider":
+                   flat_field: bool = True, deblur: bool = True, obstacle_weak: float = OBSTACLE_WEAK
+                   ) -> "LearnedFieldProvider":
         self = cls.__new__(cls)
-        self._setup(model, config, device, cache_size, goal_gate, views, region_floor, flat_field, deblur)
+        self._setup(model, config, device, cache_size, goal_gate, views, region_floor, flat_field, deblur,
+                    obstacle_weak)
         self.checkpoint = None
         return self
 
     def _setup(self, model, config: TrainConfig, device, cache_size, goal_gate, views, region_floor, flat_field,
-               deblur):
+               deblur, obstacle_weak):
         if views not in VIEWS:
             raise ProblemError(f"views must be 1, 2, 4 or 8 (symmetries of the square), got {views}")
         if not 0.0 <= region_floor < 1.0:
             raise ProblemError(f"region_floor must lie in [0, 1), got {region_floor}")
+        if not obstacle_weak <= 0.0:
+            raise ProblemError(f"obstacle_weak is an obstacle logit at most 0, got {obstacle_weak}")
+        self.obstacle_weak = float(obstacle_weak)
         self.goal_gate, self.views, self.region_floor = goal_gate, views, float(region_floor)
         self.flat_field, self.deblur = bool(flat_field), bool(deblur)
         self.last_deblur_px = 0.0                    # the deconvolution the last network_image chose (px)
@@ -168,9 +190,11 @@ class LearnedFieldProvider:
     @property
     def tag(self) -> str:
         """What produced a result: the checkpoint, the views when more than one, a region floor
-        other than the default, the flat field and the deblurring when off."""
+        other than the default, the flat field and the deblurring when off, an obstacle_weak other than the
+        default."""
         return (str(self.checkpoint) + (f" views={self.views}" if self.views > 1 else "")
                 + (f" region_floor={self.region_floor:g}" if self.region_floor != REGION_FLOOR else "")
+                + (f" obstacle_weak={self.obstacle_weak:g}" if self.obstacle_weak != OBSTACLE_WEAK else "")
                 + ("" if self.flat_field else " flat_field=off") + ("" if self.deblur else " deblur=off"))
 
     @property
@@ -224,7 +248,7 @@ class LearnedFieldProvider:
             with torch.no_grad():
                 feats = self.model.encode(x)
             logits = feats.obstacle_logits[0, 0, top:top + image.shape[0], left:left + image.shape[1]]
-            obstacles = (logits > 0).cpu().numpy()
+            obstacles = cautious_obstacles(logits.cpu().numpy(), self.obstacle_weak)
             self._images[key] = (feats, obstacles, GridClearance(obstacles), logits)
             while len(self._images) > self.cache_size:
                 self._images.popitem(last=False)
@@ -239,13 +263,15 @@ class LearnedFieldProvider:
 
     def _grid_obstacles(self, net: np.ndarray, shape: tuple[int, int]):
         """(obstacle mask, clearance) on the scene's grid `shape` from the working-grid image `net`
-        (network_image): the obstacle head's logits resampled (bilinear) from the working grid, > 0."""
+        (network_image): the obstacle head's logits resampled (bilinear) from the working grid, > 0, and
+        the cells cautious_obstacles added there, taken whole (nearest)."""
         feats, obstacles, clearance = self._image_features(net)
         if obstacles.shape == tuple(shape):
             return obstacles, clearance
-        key = image_key(net)
-        logits = self._images[key][3] if key in self._images else torch.from_numpy(np.where(obstacles, 1.0, -1.0))
-        mask = (resample_grid(logits[None, None].float(), shape)[0, 0] > 0).cpu().numpy()
+        logits = self._images[image_key(net)][3].float()
+        added = torch.from_numpy(obstacles & ~(logits > 0).cpu().numpy()).float()
+        mask = ((resample_grid(logits[None, None], shape)[0, 0] > 0)
+                | (resample_grid(added[None, None], shape, mode="nearest")[0, 0] > 0)).cpu().numpy()
         return mask, GridClearance(mask)
 
     def obstacles(self, scene: Scene) -> np.ndarray:
