@@ -206,3 +206,23 @@ def test_cautious_obstacles_add_only_unsure_cells_beside_a_predicted_obstacle():
     np.testing.assert_array_equal(cautious_obstacles(logits, 0.0), logits > 0)
     with pytest.raises(ProblemError, match="obstacle_weak"):
         LearnedFieldProvider(obstacle_weak=0.5)
+
+
+def test_cells_the_cautious_map_adds_are_taken_whole_on_a_finer_scene_grid(tiny_run):
+    """On a scene grid twice the working grid, each cell cautious_obstacles added on the working grid
+    covers its 2 x 2 block; the cells the head reads over 0 are resampled from its logits as before."""
+    from lhd.planning.learned import image_key, resample_grid
+    provider = LearnedFieldProvider(tiny_run[1], deblur=False, obstacle_weak=-50.0)   # an untrained head: many unsure cells
+    image = _scene(32).image
+    net = provider.network_image(image, (64, 64))
+    mask, _ = provider._grid_obstacles(net, (64, 64))
+    coarse = provider._image_features(net)[1]
+    logits = provider._images[image_key(net)][3].float()
+    added = coarse & ~(logits > 0).numpy()
+    assert added.sum() > 10
+    rows, cols = np.nonzero(added)
+    for dr in (0, 1):
+        for dc in (0, 1):
+            assert mask[2 * rows + dr, 2 * cols + dc].all()
+    strong = (resample_grid(logits[None, None], (64, 64))[0, 0] > 0).numpy()
+    np.testing.assert_array_equal(mask & ~np.kron(added, np.ones((2, 2), dtype=bool)), strong & ~np.kron(added, np.ones((2, 2), dtype=bool)))

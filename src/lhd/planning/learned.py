@@ -86,7 +86,7 @@ def cautious_obstacles(logits: np.ndarray, weak: float = OBSTACLE_WEAK) -> np.nd
     """(H, W) obstacle-head logits -> (H, W) bool obstacle map: every cell over 0, and every cell over
     `weak` that is 4-adjacent to one (hysteresis, one step). A wall's edge cell that the picture covers
     only in part (a picture of another size: its walls off the working grid's lines) is read at logits
-    -0.2 to -3; taken as free, it let a robot cut a wall's end by 4 mm. Measured with minilm-64-robust
+    between -0.2 and -4.8; taken as free, it let a robot cut a wall's end by 4 mm. Measured with minilm-64-robust
     (docs/vision.md): on the held-out renders the step adds 582 wall cells and 10 free ones."""
     strong = logits > 0
     return strong | (ndimage.binary_dilation(strong, structure=ndimage.generate_binary_structure(2, 1))
