@@ -225,4 +225,5 @@ def test_cells_the_cautious_map_adds_are_taken_whole_on_a_finer_scene_grid(tiny_
         for dc in (0, 1):
             assert mask[2 * rows + dr, 2 * cols + dc].all()
     strong = (resample_grid(logits[None, None], (64, 64))[0, 0] > 0).numpy()
-    np.testing.assert_array_equal(mask & ~np.kron(added, np.ones((2, 2), dtype=bool)), strong & ~np.kron(added, np.ones((2, 2), dtype=bool)))
+    elsewhere = ~np.kron(added, np.ones((2, 2), dtype=bool))
+    np.testing.assert_array_equal(mask & elsewhere, strong & elsewhere)
