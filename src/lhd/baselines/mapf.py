@@ -69,8 +69,10 @@ def first_conflict(grid: PlanningGrid, paths: list[list[Cell]], d_safe: float):
 
 def goal_distances(grid: PlanningGrid, starts: list[Cell], goals: list[Cell]) -> list[dict[Cell, int]]:
     """Per robot, the breadth-first step counts to its goal cell (PlanningGrid.distances_to: the search's
-    exact heuristic); MAPFFailure naming the first robot whose start cell cannot reach its goal."""
-    tables = [grid.distances_to(g) for g in goals]
+    exact heuristic; one search per distinct goal, robots sharing a goal share its table); MAPFFailure
+    naming the first robot whose start cell cannot reach its goal."""
+    by_goal = {g: grid.distances_to(g) for g in dict.fromkeys(goals)}
+    tables = [by_goal[g] for g in goals]
     for k, (s, table) in enumerate(zip(starts, tables)):
         if s not in table:
             raise MAPFFailure(f"robot {k}: no grid path from its start cell to its goal cell")
