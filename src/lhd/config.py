@@ -269,7 +269,7 @@ class ModelConfig:
 
 
 INPUT_NORMS = ("none", "image")
-AUGMENTS = ("paper", "robust", "strong", "camera", "camera-clean")
+AUGMENTS = ("paper", "robust", "strong", "camera", "camera-clean", "camera-lookalike")
 
 
 @dataclass(frozen=True)
@@ -330,12 +330,17 @@ class TrainConfig:
                                   # floor textures, clutter, icon colours, illumination, blur, JPEG; "strong": the
                                   # same, more often and stronger; "camera": "strong" on the data's fine pictures
                                   # half the time; "camera-clean": "camera", a quarter of the images left as
-                                  # rendered (lhd.training.batches.AUGMENT_LEVELS)
+                                  # rendered; "camera-lookalike": "camera-clean" with more clutter, more of it
+                                  # in the objects' colours (lhd.training.batches.AUGMENT_LEVELS)
+    instructions: str = "templates"  # "templates": the benchmark's TEMPLATES; "wide": also WIDER_TEMPLATES
+                                     # (lhd.scenes.instructions; never the held-out paraphrases)
 
     def validate(self) -> "TrainConfig":
         self.model.validate(), self.data.validate(), self.heat.validate(), self.robot.validate()
         if self.augment not in AUGMENTS:
             raise ConfigError(f"augment must be one of {', '.join(AUGMENTS)}, got {self.augment!r}")
+        if self.instructions not in ("templates", "wide"):
+            raise ConfigError(f"instructions must be 'templates' or 'wide', got {self.instructions!r}")
         if self.objective not in ("points", "dense"):
             raise ConfigError(f"objective must be 'points' or 'dense', got {self.objective!r}")
         _check(self, positive=("lr", "grad_clip", "max_minutes"), non_negative=("warmup_steps", "weight_decay"),

@@ -9,7 +9,8 @@ from lhd.scenes.families import FAMILIES, NUM_VARIANTS, UnknownMapError, random_
 from lhd.geometry.distance import distance_to_boxes, segment_box_distance, segment_distance_to_boxes
 from lhd.geometry.grid import cell_centres, grid_to_world, world_to_grid
 from lhd.scenes.geometry import Box, boxes_array, mask_to_boxes, rasterise_boxes
-from lhd.scenes.instructions import HELD_OUT_PARAPHRASES, TEMPLATES, InstructionError, instruction, parse_instruction
+from lhd.scenes.instructions import (HELD_OUT_PARAPHRASES, TEMPLATES, WIDER_TEMPLATES, InstructionError, instruction,
+                                     parse_instruction)
 from lhd.scenes.objects import CATALOGUE
 from lhd.scenes.render import STYLES, render
 from lhd.scenes.scene import Scene, SceneError, benchmark_scene, random_scene
@@ -191,3 +192,12 @@ def test_symmetry_inverse_undoes_every_symmetry_of_the_square():
         assert k == 0 or not np.array_equal(moved[2], field)
         for a, b in zip(symmetry_inverse(k, *moved), (image, obstacles, field, weights)):
             np.testing.assert_array_equal(a, b)
+
+
+def test_wider_training_wordings_share_no_word_with_the_held_out_paraphrases():
+    words = lambda t: set(t.replace("{obj}", " ").replace(":", " ").split()) - {"the", "to"}
+    held = set().union(*(words(p) for p in HELD_OUT_PARAPHRASES))
+    for t in WIDER_TEMPLATES:
+        assert not words(t) & held, t
+        assert t not in TEMPLATES
+        assert parse_instruction(t.format(obj="mug")) == "mug"

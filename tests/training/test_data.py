@@ -9,6 +9,7 @@ from lhd.scenes.geometry import symmetry
 from lhd.training.batches import photometric, sample_positions, training_instructions
 from lhd.training.data import DataError, generate, load_split, make_layout, shard_path, siblings
 from lhd.scenes.instructions import HELD_OUT_PARAPHRASES, parse_instruction
+from lhd.scenes.objects import CATALOGUE
 from tests.conftest import tiny_train_config
 
 
@@ -146,6 +147,9 @@ def test_photometric_augmentation_and_instructions():
     held = {p.format(obj="apple") for p in HELD_OUT_PARAPHRASES}
     assert not held & set(texts)                                  # paraphrases never trained on
     assert all(parse_instruction(t) for t in texts[:20])
+    wide, wide_kinds = training_instructions(wide=True)             # TrainConfig.instructions = "wide"
+    assert len(wide) == 2 * len(texts) and set(texts) < set(wide) and not held & set(wide)
+    assert all(CATALOGUE[k].name == parse_instruction(t) for t, k in zip(wide, wide_kinds))
 
 
 def test_icon_footprints_are_stored_with_the_images(tmp_path):
@@ -179,6 +183,25 @@ def test_robust_augmentation_keeps_shapes_and_range_and_clutter_stays_small():
     for s in range(200):                                                   # a distractor is a few pixels
         m = clutter_shape((64, 64), np.random.default_rng(s))
         assert m.sum() <= 120
+
+
+def test_exact_colour_share_sets_how_many_clutter_shapes_look_like_objects():
+    from lhd.scenes.render import icon_footprint
+    from lhd.training.batches import OBJECT_COLOURS, AugmentLevel, scene_augment
+    layout = make_layout(tiny_train_config(Path(".")).data, 0, "train", 0)
+    sc = layout.scene
+    icons = icon_footprint(sc.objects, sc.shape)
+    floor = ~sc.mask & (icons == 0)
+
+    def lookalike_share(p):                 # floor pixels within the +-10% jitter of an object's colour
+        near = []
+        for s in range(30):
+            x = scene_augment(sc.image, sc.mask, icons, np.random.default_rng(s),
+                              AugmentLevel(clutter_p=1.0, light_p=0.0, exact_colour_p=p))[floor]
+            ratio = x[:, None, :] / np.maximum(OBJECT_COLOURS[None], 1.0)
+            near.append((np.abs(ratio - 1) <= 0.101).all(-1).any(-1).mean())
+        return float(np.mean(near))
+    assert lookalike_share(1.0) > 3 * lookalike_share(0.0) > 0
 
 
 

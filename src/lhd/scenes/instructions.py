@@ -28,6 +28,23 @@ HELD_OUT_PARAPHRASES: tuple[str, ...] = (
     "the {obj} is where you should end up",
 )
 
+# More wordings for training only (TrainConfig.instructions = "wide"): verbs of stopping and places
+# beside an object, where TEMPLATES are all verbs of motion. The benchmark draws from TEMPLATES alone,
+# and none of these shares a word with HELD_OUT_PARAPHRASES other than "the", "to" and the object's
+# (a test checks it), so the held-out sentences stay a test of new wording.
+WIDER_TEMPLATES: tuple[str, ...] = (
+    "stop beside the {obj}",
+    "wait by the {obj}",
+    "pull in close to the {obj}",
+    "come to rest near the {obj}",
+    "finish at the {obj}",
+    "steer towards the {obj}",
+    "halt alongside the {obj}",
+    "proceed to the {obj}",
+    "target: the {obj}",
+    "the goal for this robot: the {obj}",
+)
+
 
 class InstructionError(ValueError):
     """An instruction that names no known object, or several."""

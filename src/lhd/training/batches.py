@@ -24,7 +24,7 @@ import numpy as np
 from PIL import Image
 from scipy import ndimage
 
-from lhd.scenes.instructions import TEMPLATES
+from lhd.scenes.instructions import TEMPLATES, WIDER_TEMPLATES
 from lhd.scenes.objects import CATALOGUE
 
 OBJECT_COLOURS = np.array([k.colour for k in CATALOGUE], dtype=np.float32)
@@ -97,6 +97,7 @@ class AugmentLevel:
     """Probabilities and ranges of scene_augment and camera_augment (TrainConfig.augment names one)."""
     clutter_p: float = 0.5        # clutter on the floor
     clutter_max: int = 14         # at most this many shapes
+    exact_colour_p: float = 0.6   # share of the clutter shapes in an object's exact colour (look-alikes)
     light_p: float = 0.4          # uneven illumination
     ramp: float = 0.35            # its linear gradient: gain 1 +- ramp across the picture
     blot: float = 0.3             # its smooth gain field: amplitude
@@ -113,14 +114,17 @@ AUGMENT_LEVELS = {"robust": AugmentLevel(),
                   "camera": AugmentLevel(clutter_p=0.7, clutter_max=18, light_p=0.6, ramp=0.5, blot=0.5, blur_p=0.4,
                                          noise_max=0.15, fine_p=0.5),
                   "camera-clean": AugmentLevel(clutter_p=0.7, clutter_max=18, light_p=0.6, ramp=0.5, blot=0.5,
-                                               blur_p=0.4, noise_max=0.15, fine_p=0.5, clean_p=0.25)}
+                                               blur_p=0.4, noise_max=0.15, fine_p=0.5, clean_p=0.25),
+                  "camera-lookalike": AugmentLevel(clutter_p=0.85, clutter_max=18, exact_colour_p=0.8, light_p=0.6,
+                                                   ramp=0.5, blot=0.5, blur_p=0.4, noise_max=0.15, fine_p=0.5,
+                                                   clean_p=0.25)}
 
 
 def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, rng: np.random.Generator,
                   level: AugmentLevel = AugmentLevel()) -> np.ndarray:
     """One rendered image (H, W, 3) uint8 -> float32 (0-255) with, each at random: a floor colour change
-    and texture, wall texture, 2-`clutter_max` clutter shapes on the floor (60% in an object's colour, no
-    halo), colour jitter of the icons and an uneven illumination (linear gradient and smooth gain).
+    and texture, wall texture, 2-`clutter_max` clutter shapes on the floor (`exact_colour_p` of them in an object's
+    colour, no halo), colour jitter of the icons and an uneven illumination (linear gradient and smooth gain).
     obstacles (H, W) bool; icons (H, W) uint8 (lhd.scenes.render.icon_footprint: 1 icon, 2 halo)."""
     x = image.astype(np.float32)
     shape = image.shape[:2]
@@ -135,7 +139,8 @@ def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, r
         free = floor & ~ndimage.binary_dilation(icons > 0, iterations=1)
         for _ in range(int(rng.integers(2, level.clutter_max + 1))):
             m = clutter_shape(shape, rng) & free
-            colour = OBJECT_COLOURS[rng.integers(len(OBJECT_COLOURS))] if rng.random() < 0.6 else rng.uniform(0, 255, 3)
+            colour = OBJECT_COLOURS[rng.integers(len(OBJECT_COLOURS))] if rng.random() < level.exact_colour_p \
+                else rng.uniform(0, 255, 3)
             x[m] = colour * rng.uniform(0.9, 1.1, 3)
     if rng.random() < 0.5:
         ic = icons == 1
@@ -183,12 +188,13 @@ def camera_augment(images: np.ndarray, rng: np.random.Generator, level: AugmentL
     return out
 
 
-def training_instructions() -> tuple[list[str], np.ndarray]:
-    """Every template instruction for every kind and synonym: (texts, kind index of each)."""
+def training_instructions(wide: bool = False) -> tuple[list[str], np.ndarray]:
+    """Every template instruction for every kind and synonym: (texts, kind index of each); `wide` adds
+    WIDER_TEMPLATES to the benchmark's TEMPLATES."""
     texts, kinds = [], []
     for i, k in enumerate(CATALOGUE):
         for name in (k.name,) + k.synonyms:
-            for t in TEMPLATES:
+            for t in TEMPLATES + (WIDER_TEMPLATES if wide else ()):
                 texts.append(t.format(obj=name))
                 kinds.append(i)
     return texts, np.array(kinds)

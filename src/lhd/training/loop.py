@@ -262,7 +262,7 @@ def make_batchers(cfg: TrainConfig, data_dir, rank: int, distributed: bool, say)
     if encoder.dim != cfg.model.text_dim:
         raise ValueError(f"text encoder {cfg.model.text_encoder!r} gives {encoder.dim}-d tokens, "
                          f"model.text_dim is {cfg.model.text_dim}")
-    texts, kinds = training_instructions()
+    texts, kinds = training_instructions(wide=cfg.instructions == "wide")
     text = encoder.encode(texts)
     texts_of_kind = [np.nonzero(kinds == k)[0] for k in range(kinds.max() + 1)]
     return Batcher(cfg, train_data, text, texts_of_kind), Batcher(cfg, val_data, text, texts_of_kind)
