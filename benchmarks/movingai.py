@@ -44,6 +44,7 @@ from common import Progress, Results, emit_table  # noqa: E402
 
 from lhd.baselines.eecbs import run_eecbs  # noqa: E402
 from lhd.baselines.grid import PlanningGrid, paths_to_states  # noqa: E402
+from lhd.baselines.mapf import MAPFFailure, lacam  # noqa: E402
 from lhd.config import PlannerConfig  # noqa: E402
 from lhd.evaluation.metrics import path_lengths  # noqa: E402
 from lhd.planning.heat_planner import HeatDiffusionPlanner, max_speed_units  # noqa: E402
@@ -57,22 +58,13 @@ RADIUS_CELLS = 0.25
 
 
 def lacam_paths(blocked: np.ndarray, starts, goals, budget: float):
-    """(paths as (row, col) lists or None, seconds) from pymapf's LaCAM."""
-    import pymapf as pm
-    agents = [pm.Agent(f"a{i}", tuple(s), tuple(g)) for i, (s, g) in enumerate(zip(starts, goals))]
+    """(paths as (row, col) lists or None, seconds) from pymapf's LaCAM (lhd.baselines.mapf.lacam)."""
     t0 = time.perf_counter()
     try:
-        sol = pm.solve(pm.MAPFProblem(pm.GridMap(blocked.astype(int).tolist()), agents), "lacam",
-                       time_limit=budget)
-    except TypeError:                                   # a pymapf without time_limit
-        sol = pm.solve(pm.MAPFProblem(pm.GridMap(blocked.astype(int).tolist()), agents), "lacam")
-    except Exception:                                   # noqa: BLE001 - no solution is a row, not a crash
-        return None, time.perf_counter() - t0
-    dt = time.perf_counter() - t0
-    paths = getattr(sol, "paths", None)
-    if not paths:
-        return None, dt
-    return [list(map(tuple, paths[f"a{i}"])) for i in range(len(agents))], dt
+        paths = lacam(blocked, starts, goals, budget)
+    except MAPFFailure:                                 # no solution is a row, not a crash
+        paths = None
+    return paths, time.perf_counter() - t0
 
 
 def sum_of_costs(paths) -> int:

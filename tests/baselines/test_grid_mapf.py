@@ -122,7 +122,32 @@ def test_on_the_safe_grid_the_stand_in_plans_point_conflicts_and_keeps_discs_apa
     with pytest.raises(MAPFFailure, match="no grid path"):
         point_cbs(planning_grid(wall_scene(door=0.0), R, n), [a], [b], deadline=float("inf"))
     planner = EECBSPlanner("true", time_budget=30, safe_grid=True, binary=None)
-    assert planner.solver == "weighted-cbs(pymapf) 14x14"
-    plan = planner.plan(sample_case("room", 0, 9, 0), seed=0)
+    assert planner.solver == "weighted-cbs+lacam(pymapf) 14x14"
+    from lhd.evaluation.bench.runner import plan_row
+    problem = sample_case("room", 0, 9, 0)
+    plan = planner.plan(problem, seed=0)
     assert plan.success, [r.reasons for r in plan.robots if not r.success]
-    assert plan.timings["total"] < 30
+    assert plan.timings["total"] < 30 and plan_row(plan, problem, 0.1)["solved_by"] == "weighted-cbs"
+
+
+def test_where_the_weighted_cbs_stalls_lacam_plans_the_safe_grid():
+    """Room, variant 0, case 1, 9 robots: the weighted CBS spent 180 s on it (2026-12-23); point_mapf gives
+    it cbs_seconds, then LaCAM, whose paths keep discs apart on the safe grid and pass the validator."""
+    from lhd.baselines.eecbs import safe_grid_size
+    from lhd.baselines.goals import true_goals
+    from lhd.baselines.mapf import lacam, point_cbs, point_mapf
+    from lhd.planning.problems import sample_case
+    import time
+    problem = sample_case("room", 0, 9, 1)
+    grid = planning_grid(problem.scene, R, safe_grid_size(D_SAFE))
+    starts, goals = grid.distinct_cells(problem.starts), grid.distinct_cells(true_goals(problem))
+    with pytest.raises(MAPFFailure, match="time budget"):
+        point_cbs(grid, starts, goals, deadline=time.perf_counter() + 0.5)
+    paths, solver = point_mapf(grid, starts, goals, deadline=time.perf_counter() + 10, cbs_seconds=0.5)
+    assert solver == "lacam"
+    assert [p[0] for p in paths] == starts and [p[-1] for p in paths] == goals
+    assert first_conflict(grid, paths, D_SAFE) == (None, 0)
+    closed = planning_grid(wall_scene(door=0.0), R, safe_grid_size(D_SAFE))
+    a, b = closed.cell_of(np.array([-0.5, 0.0])), closed.cell_of(np.array([0.5, 0.0]))
+    with pytest.raises(MAPFFailure, match="LaCAM"):
+        lacam(closed.blocked, [a], [b], time_limit=2.0)

@@ -37,6 +37,8 @@ class BaselinePlanner:
         self.name = f"{self.method}-{goal_source}"
 
     def solve(self, problem: Problem, goals: np.ndarray, deadline: float, rng: np.random.Generator) -> np.ndarray:
+        """(T, N, 2) states from the starts to `goals` by time.perf_counter() `deadline`, or BaselineFailure;
+        what it puts in self.notes (reset for each plan) goes into the plan's info."""
         raise NotImplementedError
 
     def plan(self, problem: Problem, seed: int = 0) -> Plan:
@@ -47,6 +49,7 @@ class BaselinePlanner:
         t1 = time.perf_counter()
         info = {"goal_source": self.goal_source, "goals": np.round(goals, 6).tolist(), "seed": seed,
                 "solver": getattr(self, "solver", self.method)}
+        self.notes = {}
         try:
             states = self.solve(problem, goals, t1 + max(self.time_budget - (t1 - t0), 0.0),
                                 np.random.default_rng(seed))
@@ -54,6 +57,7 @@ class BaselinePlanner:
         except BaselineFailure as e:
             states = np.asarray(problem.starts, float)[None]
             info.update(solved=False, failure=str(e))
+        info.update(self.notes)
         t2 = time.perf_counter()
         if len(states) == 1:
             trajectory = Trajectory(np.zeros(1), states)

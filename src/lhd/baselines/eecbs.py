@@ -14,7 +14,8 @@ Two solvers behind one planner:
 `eecbs-safe` is the same planner on the finest grid whose cell is at least sqrt(2) d_safe
 (safe_grid_size: 14 x 14 for the default robots): there, plans made for point agents keep every
 pair of robots d_safe apart, so the official binary's paths pass the continuous validator too, and
-the stand-in is pymapf's own bounded-suboptimal CBS over point conflicts (lhd.baselines.mapf.point_cbs).
+the stand-in is pymapf's own bounded-suboptimal CBS over point conflicts for a few seconds, then its
+LaCAM (lhd.baselines.mapf.point_mapf; the plan's info names which one solved).
 
 Either way the grid is lhd.baselines.grid.planning_grid (cells whose centre the inflated
 obstacles cover are blocked), the starts and goals are snapped to their nearest free cells, and
@@ -34,7 +35,7 @@ import numpy as np
 
 from lhd.baselines.base import BaselineFailure, BaselinePlanner
 from lhd.baselines.grid import Cell, PlanningGrid, paths_to_states, planning_grid
-from lhd.baselines.mapf import FocalCBS, MAPFFailure, point_cbs
+from lhd.baselines.mapf import FocalCBS, MAPFFailure, point_mapf
 from lhd.planning.interface import Problem
 
 GRID_SIZE = 32          # the paper's grid for EECBS
@@ -115,7 +116,7 @@ class EECBSPlanner(BaselinePlanner):
             raise ValueError(f"EECBS binary {self.binary!r} is not an executable file")
         self.grid_size = safe_grid_size(self.config.robot.safe_distance) if safe_grid else grid_size
         self.safe_grid = bool(safe_grid)
-        stand_in = "weighted-cbs(pymapf)" if safe_grid else "focal-cbs(pymapf)"
+        stand_in = "weighted-cbs+lacam(pymapf)" if safe_grid else "focal-cbs(pymapf)"
         self.solver = ("eecbs-binary" if self.binary else stand_in) + f" {self.grid_size}x{self.grid_size}"
 
     def solve(self, problem: Problem, goals: np.ndarray, deadline: float, rng: np.random.Generator) -> np.ndarray:
@@ -133,7 +134,7 @@ class EECBSPlanner(BaselinePlanner):
         else:
             try:
                 if self.safe_grid:
-                    paths = point_cbs(grid, starts, goal_cells, deadline)
+                    paths, self.notes["solved_by"] = point_mapf(grid, starts, goal_cells, deadline)
                 else:
                     paths = FocalCBS(grid, robot.safe_distance).solve(starts, goal_cells, deadline)
             except MAPFFailure as e:

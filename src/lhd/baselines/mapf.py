@@ -18,9 +18,13 @@ cells; the search over disc conflicts is the part a fair comparison needs.
 
 On a grid whose cells are at least sqrt(2) d_safe (lhd.baselines.eecbs.safe_grid_size), point
 conflicts are enough: there a plan free of vertex and swap conflicts keeps every pair d_safe apart.
-`point_cbs` is the stand-in there: pymapf's own bounded-suboptimal CBS (`WeightedCBS`, focal search
+`point_cbs` plans there with pymapf's own bounded-suboptimal CBS (`WeightedCBS`, focal search
 with the same w) over point conflicts, as EECBS itself plans; 9 robots on a 14 x 14 Room grid in
-0.02-0.04 s, where the disc-conflict search above took up to 90 s.
+0.02-0.04 s, where the disc-conflict search above took up to 90 s. But on Room and Shelf at 9
+robots (doors one cell wide on that grid) it spent the whole 180 s on some problems that the
+official binary solves in 10-30 ms. So the stand-in there is `point_mapf`: the weighted CBS for a
+few seconds, then pymapf's LaCAM (Okumura, AAAI 2023; the solver of benchmarks/movingai.py),
+complete and fast (those problems in 6-18 ms) with longer paths, for the rest of the budget.
 """
 from __future__ import annotations
 
@@ -158,3 +162,36 @@ def point_cbs(grid: PlanningGrid, starts: list[Cell], goals: list[Cell], deadlin
         spent = time.perf_counter() > deadline
         raise MAPFFailure("time budget spent" if spent else f"no conflict-free plan within {max_nodes} nodes")
     return [[tuple(c) for c in solution.paths[f"r{k}"]] for k in range(len(starts))]
+
+
+def lacam(blocked: np.ndarray, starts: list[Cell], goals: list[Cell], time_limit: float) -> list[list[Cell]]:
+    """Paths (cells, one per step, each ending on its goal) free of vertex and swap conflicts, by pymapf's
+    LaCAM within `time_limit` seconds; blocked (H, W) bool, cells (row, col). MAPFFailure when it finds
+    none. Valid for discs only on a grid of cells >= sqrt(2) d_safe (module docstring)."""
+    import pymapf
+    if time_limit <= 0:
+        raise MAPFFailure("time budget spent before the search")
+    agents = [pymapf.Agent(f"r{k}", tuple(s), tuple(g)) for k, (s, g) in enumerate(zip(starts, goals))]
+    problem = pymapf.MAPFProblem(pymapf.GridMap(np.asarray(blocked).astype(int).tolist()), agents)
+    try:
+        solution = pymapf.LaCAM(time_limit=time_limit).solve(problem)
+    except Exception as e:                      # noqa: BLE001 - pymapf raises its own errors for no solution
+        raise MAPFFailure(f"LaCAM found no plan ({type(e).__name__}: {e})"[:200]) from None
+    if solution is None or not solution.paths:
+        raise MAPFFailure("LaCAM found no plan within the budget")
+    paths = [[tuple(c) for c in solution.paths[f"r{k}"]] for k in range(len(starts))]
+    if any(p[-1] != tuple(g) for p, g in zip(paths, goals)):
+        raise MAPFFailure("LaCAM returned a plan that leaves a robot off its goal")
+    return paths
+
+
+def point_mapf(grid: PlanningGrid, starts: list[Cell], goals: list[Cell], deadline: float,
+               cbs_seconds: float = 5.0, weight: float = 1.2) -> tuple[list[list[Cell]], str]:
+    """(paths, the solver that found them): point_cbs for at most `cbs_seconds` (bounded-suboptimal, as
+    EECBS), then lacam for the rest of the budget up to `deadline` (time.perf_counter()); MAPFFailure
+    when neither finds a plan. Point conflicts: for a safe grid only (module docstring)."""
+    try:
+        return point_cbs(grid, starts, goals, min(deadline, time.perf_counter() + cbs_seconds), weight), "weighted-cbs"
+    except MAPFFailure:
+        pass
+    return lacam(grid.blocked, starts, goals, deadline - time.perf_counter()), "lacam"

@@ -111,6 +111,8 @@ def plan_row(plan, problem, seconds: float) -> dict:
     row["goal_time_s"] = float(plan.timings.get("goal_extraction", 0.0))
     row["wall_s"] = seconds
     row["solver"] = plan.info.get("solver", plan.planner)
+    if "solved_by" in plan.info:                    # a planner with several solvers: the one that planned
+        row["solved_by"] = plan.info["solved_by"]
     row["failure"] = plan.info.get("failure")
     return row
 
