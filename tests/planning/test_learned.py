@@ -227,3 +227,5 @@ def test_cells_the_cautious_map_adds_are_taken_whole_on_a_finer_scene_grid(tiny_
     strong = (resample_grid(logits[None, None], (64, 64))[0, 0] > 0).numpy()
     elsewhere = ~np.kron(added, np.ones((2, 2), dtype=bool))
     np.testing.assert_array_equal(mask & elsewhere, strong & elsewhere)
+    again, clearance = provider._grid_obstacles(net, (64, 64))            # once per image and grid
+    assert again is mask and provider._grid_obstacles(net, (64, 64))[1] is clearance

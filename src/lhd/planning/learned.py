@@ -249,7 +249,7 @@ class LearnedFieldProvider:
                 feats = self.model.encode(x)
             logits = feats.obstacle_logits[0, 0, top:top + image.shape[0], left:left + image.shape[1]]
             obstacles = cautious_obstacles(logits.cpu().numpy(), self.obstacle_weak)
-            self._images[key] = (feats, obstacles, GridClearance(obstacles), logits)
+            self._images[key] = (feats, obstacles, GridClearance(obstacles), logits, {})   # {}: other grids
             while len(self._images) > self.cache_size:
                 self._images.popitem(last=False)
         self._images.move_to_end(key)
@@ -266,13 +266,17 @@ class LearnedFieldProvider:
         (network_image): the obstacle head's logits resampled (bilinear) from the working grid, > 0, and
         the cells cautious_obstacles added there, taken whole (nearest)."""
         feats, obstacles, clearance = self._image_features(net)
-        if obstacles.shape == tuple(shape):
+        shape = tuple(shape)
+        if obstacles.shape == shape:
             return obstacles, clearance
-        logits = self._images[image_key(net)][3].float()
-        added = torch.from_numpy(obstacles & ~(logits > 0).cpu().numpy()).float()
-        mask = ((resample_grid(logits[None, None], shape)[0, 0] > 0)
-                | (resample_grid(added[None, None], shape, mode="nearest")[0, 0] > 0)).cpu().numpy()
-        return mask, GridClearance(mask)
+        *_, logits, on_grids = self._images[image_key(net)]
+        if shape not in on_grids:                     # computed once per image and grid
+            logits = logits.float()
+            added = torch.from_numpy(obstacles & ~(logits > 0).cpu().numpy()).float()
+            mask = ((resample_grid(logits[None, None], shape)[0, 0] > 0)
+                    | (resample_grid(added[None, None], shape, mode="nearest")[0, 0] > 0)).cpu().numpy()
+            on_grids[shape] = (mask, GridClearance(mask))
+        return on_grids[shape]
 
     def obstacles(self, scene: Scene) -> np.ndarray:
         """(H, W) bool obstacle mask predicted from the scene's image, on the scene's grid."""
