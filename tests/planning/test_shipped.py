@@ -46,16 +46,17 @@ def test_shipped_grounding_map_marks_the_instructed_objects_only():
 
 
 def test_the_robust_checkpoint_loads_by_name_and_plans_a_dark_room():
-    """minilm-64-robust (camera pictures): on Dark renderings of held-out cases it plans what the
-    default checkpoint cannot (Table IV, Dark, 3 robots: 1.00 against 0.46)."""
+    """minilm-64-robust (the default since 2026-12-24): on Dark renderings of held-out cases it plans what
+    the old default, minilm-64, cannot (Table IV, Dark, 3 robots: 1.00 against 0.46)."""
     from dataclasses import replace
-    from lhd.planning.learned import ROBUST_CHECKPOINT
+    from lhd.planning.learned import CLEAN_CHECKPOINT, ROBUST_CHECKPOINT
     from lhd.planning.problems import Problem
     from lhd.scenes.render import render
     robust = LearnedFieldProvider("minilm-64-robust")
     assert robust.checkpoint == ROBUST_CHECKPOINT and load_checkpoint(ROBUST_CHECKPOINT).config.model.input_norm == "image"
     ok = {}
-    for name, provider in (("robust", robust), ("default", LearnedFieldProvider())):
+    assert LearnedFieldProvider().checkpoint == ROBUST_CHECKPOINT
+    for name, provider in (("robust", robust), ("clean", LearnedFieldProvider("minilm-64"))):
         planner = HeatDiffusionPlanner(provider)
         ok[name] = []
         for f in ("drop_region", "conveyor", "room", "shelf"):
@@ -64,7 +65,8 @@ def test_the_robust_checkpoint_loads_by_name_and_plans_a_dark_room():
                 dark = Problem(replace(p.scene, image=render(p.scene.boxes, p.scene.objects, p.scene.shape, style="dark")),
                                p.starts, p.tasks)
                 ok[name].append(planner.plan(dark, seed=0).success)
-    assert np.mean(ok["robust"]) >= 0.75 and np.mean(ok["default"]) <= 0.5, ok     # measured 8/8 and 2/8
+    assert LearnedFieldProvider("minilm-64").checkpoint == CLEAN_CHECKPOINT
+    assert np.mean(ok["robust"]) >= 0.75 and np.mean(ok["clean"]) <= 0.5, ok       # measured 8/8 and 2/8
 
 
 def test_blind_deblurring_plans_blurred_pictures_and_leaves_sharp_ones_alone():

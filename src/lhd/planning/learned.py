@@ -49,8 +49,9 @@ def resample_grid(values: torch.Tensor, shape: tuple[int, int], mode: str = "bil
 
 
 PACKAGED_CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
-SHIPPED_CHECKPOINT = PACKAGED_CHECKPOINTS / "minilm-64"            # the default
 ROBUST_CHECKPOINT = PACKAGED_CHECKPOINTS / "minilm-64-robust"      # camera pictures: light, texture, clutter, size
+SHIPPED_CHECKPOINT = ROBUST_CHECKPOINT                              # the default (since 2026-12-24)
+CLEAN_CHECKPOINT = PACKAGED_CHECKPOINTS / "minilm-64"              # the default before: clean renders only
 VIEW_SYMMETRIES = (0, 3, 5, 6, 1, 2, 4, 7)   # lhd.scenes.geometry.symmetry codes; the first 2 and 4 are groups
 DEBLUR_SIGMAS = (0.6, 0.9, 1.2)   # px of the working grid: the Gaussian blurs sharpest tries to undo
 DEBLUR_MARGIN = 0.8          # a deconvolution is read only when its obstacle entropy is under this share of the image's
