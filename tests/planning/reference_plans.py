@@ -22,7 +22,8 @@ bit. The learned cases were re-recorded on 2026-12-21 on that EPYC with their pr
 on 2026-12-22 when the print became a digest of all the fields (a sample of 512 values had missed
 a difference of 4e-7 in the waypoints) and each instruction came to be encoded alone (text
 encoder CACHE_VERSION 2), from an empty embedding cache and with torch on one thread, as every test
-run has (tests/conftest.py): the thread count changes the network's float order too.
+run has (tests/conftest.py): the thread count changes the network's float order too. Re-recorded on
+2026-12-24 when the default checkpoint became the sixth robust fine-tune (both cases still succeed).
 """
 from __future__ import annotations
 
