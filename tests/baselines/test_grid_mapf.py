@@ -151,3 +151,5 @@ def test_where_the_weighted_cbs_stalls_lacam_plans_the_safe_grid():
     a, b = closed.cell_of(np.array([-0.5, 0.0])), closed.cell_of(np.array([0.5, 0.0]))
     with pytest.raises(MAPFFailure, match="LaCAM"):
         lacam(closed.blocked, [a], [b], time_limit=2.0)
+    with pytest.raises(MAPFFailure, match="no grid path"):          # said as before, LaCAM not tried
+        point_mapf(closed, [a], [b], deadline=time.perf_counter() + 10, cbs_seconds=0.5)

@@ -41,6 +41,22 @@ class MAPFFailure(RuntimeError):
     """No conflict-free grid plan was found (time budget, node limit, or no path)."""
 
 
+class UnreachableGoal(MAPFFailure):
+    """A robot's start cell has no grid path to its goal cell: no solver can plan it."""
+
+
+def _pymapf_problem(blocked: np.ndarray, starts: list[Cell], goals: list[Cell]):
+    """pymapf's MAPFProblem of a grid (blocked (H, W) bool) and its robots, agent k named "r{k}"."""
+    import pymapf
+    agents = [pymapf.Agent(f"r{k}", tuple(s), tuple(g)) for k, (s, g) in enumerate(zip(starts, goals))]
+    return pymapf.MAPFProblem(pymapf.GridMap(np.asarray(blocked).astype(int).tolist()), agents)
+
+
+def _pymapf_paths(solution, n: int) -> list[list[Cell]]:
+    """The n robots' paths (cells) of a pymapf solution of _pymapf_problem."""
+    return [[tuple(c) for c in solution.paths[f"r{k}"]] for k in range(n)]
+
+
 @dataclass
 class _Node:
     constraints: list       # agent index -> pymapf Constraints
@@ -74,12 +90,12 @@ def first_conflict(grid: PlanningGrid, paths: list[list[Cell]], d_safe: float):
 def goal_distances(grid: PlanningGrid, starts: list[Cell], goals: list[Cell]) -> list[dict[Cell, int]]:
     """Per robot, the breadth-first step counts to its goal cell (PlanningGrid.distances_to: the search's
     exact heuristic; one search per distinct goal, robots sharing a goal share its table); MAPFFailure
-    naming the first robot whose start cell cannot reach its goal."""
+    (UnreachableGoal) naming the first robot whose start cell cannot reach its goal."""
     by_goal = {g: grid.distances_to(g) for g in dict.fromkeys(goals)}
     tables = [by_goal[g] for g in goals]
     for k, (s, table) in enumerate(zip(starts, tables)):
         if s not in table:
-            raise MAPFFailure(f"robot {k}: no grid path from its start cell to its goal cell")
+            raise UnreachableGoal(f"robot {k}: no grid path from its start cell to its goal cell")
     return tables
 
 
@@ -153,15 +169,14 @@ def point_cbs(grid: PlanningGrid, starts: list[Cell], goals: list[Cell], deadlin
     budget = deadline - time.perf_counter()
     if budget <= 0:
         raise MAPFFailure("time budget spent before the search")
-    problem = pymapf.MAPFProblem(pymapf.GridMap(grid.blocked.astype(int).tolist()),
-                                 [pymapf.Agent(f"r{k}", s, g) for k, (s, g) in enumerate(zip(starts, goals))])
+    problem = _pymapf_problem(grid.blocked, starts, goals)
     exact = lambda cell, goal: float(tables[goal].get(cell, 1e9))     # noqa: E731  (the BFS distance)
     solution = pymapf.WeightedCBS(weight=weight, heuristic=exact, max_expansions=max_nodes,
                                   time_limit=budget).solve(problem)
     if solution is None or not solution.paths:
         spent = time.perf_counter() > deadline
         raise MAPFFailure("time budget spent" if spent else f"no conflict-free plan within {max_nodes} nodes")
-    return [[tuple(c) for c in solution.paths[f"r{k}"]] for k in range(len(starts))]
+    return _pymapf_paths(solution, len(starts))
 
 
 def lacam(blocked: np.ndarray, starts: list[Cell], goals: list[Cell], time_limit: float) -> list[list[Cell]]:
@@ -171,15 +186,13 @@ def lacam(blocked: np.ndarray, starts: list[Cell], goals: list[Cell], time_limit
     import pymapf
     if time_limit <= 0:
         raise MAPFFailure("time budget spent before the search")
-    agents = [pymapf.Agent(f"r{k}", tuple(s), tuple(g)) for k, (s, g) in enumerate(zip(starts, goals))]
-    problem = pymapf.MAPFProblem(pymapf.GridMap(np.asarray(blocked).astype(int).tolist()), agents)
     try:
-        solution = pymapf.LaCAM(time_limit=time_limit).solve(problem)
+        solution = pymapf.LaCAM(time_limit=time_limit).solve(_pymapf_problem(blocked, starts, goals))
     except Exception as e:                      # noqa: BLE001 - pymapf raises its own errors for no solution
         raise MAPFFailure(f"LaCAM found no plan ({type(e).__name__}: {e})"[:200]) from None
     if solution is None or not solution.paths:
         raise MAPFFailure("LaCAM found no plan within the budget")
-    paths = [[tuple(c) for c in solution.paths[f"r{k}"]] for k in range(len(starts))]
+    paths = _pymapf_paths(solution, len(starts))
     if any(p[-1] != tuple(g) for p, g in zip(paths, goals)):
         raise MAPFFailure("LaCAM returned a plan that leaves a robot off its goal")
     return paths
@@ -189,9 +202,12 @@ def point_mapf(grid: PlanningGrid, starts: list[Cell], goals: list[Cell], deadli
                cbs_seconds: float = 5.0, weight: float = 1.2) -> tuple[list[list[Cell]], str]:
     """(paths, the solver that found them): point_cbs for at most `cbs_seconds` (bounded-suboptimal, as
     EECBS), then lacam for the rest of the budget up to `deadline` (time.perf_counter()); MAPFFailure
-    when neither finds a plan. Point conflicts: for a safe grid only (module docstring)."""
+    when neither finds a plan, UnreachableGoal at once when a robot has no grid path (LaCAM is not
+    tried). Point conflicts: for a safe grid only (module docstring)."""
     try:
         return point_cbs(grid, starts, goals, min(deadline, time.perf_counter() + cbs_seconds), weight), "weighted-cbs"
+    except UnreachableGoal:
+        raise
     except MAPFFailure:
         pass
     return lacam(grid.blocked, starts, goals, deadline - time.perf_counter()), "lacam"

@@ -18,7 +18,7 @@ Pure functions on numpy arrays (the loop turns them into tensors):
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from PIL import Image
@@ -114,10 +114,8 @@ AUGMENT_LEVELS = {"robust": AugmentLevel(),
                   "camera": AugmentLevel(clutter_p=0.7, clutter_max=18, light_p=0.6, ramp=0.5, blot=0.5, blur_p=0.4,
                                          noise_max=0.15, fine_p=0.5),
                   "camera-clean": AugmentLevel(clutter_p=0.7, clutter_max=18, light_p=0.6, ramp=0.5, blot=0.5,
-                                               blur_p=0.4, noise_max=0.15, fine_p=0.5, clean_p=0.25),
-                  "camera-lookalike": AugmentLevel(clutter_p=0.85, clutter_max=18, exact_colour_p=0.8, light_p=0.6,
-                                                   ramp=0.5, blot=0.5, blur_p=0.4, noise_max=0.15, fine_p=0.5,
-                                                   clean_p=0.25)}
+                                               blur_p=0.4, noise_max=0.15, fine_p=0.5, clean_p=0.25)}
+AUGMENT_LEVELS["camera-lookalike"] = replace(AUGMENT_LEVELS["camera-clean"], clutter_p=0.85, exact_colour_p=0.8)
 
 
 def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, rng: np.random.Generator,
