@@ -269,7 +269,7 @@ class ModelConfig:
 
 
 INPUT_NORMS = ("none", "image")
-AUGMENTS = ("paper", "robust", "strong", "camera", "camera-clean", "camera-lookalike")
+AUGMENTS = ("paper", "robust", "strong", "camera", "camera-clean", "camera-lookalike", "camera-hard")
 
 
 @dataclass(frozen=True)
@@ -313,6 +313,8 @@ class TrainConfig:
                                    # field must lead away (a sink there sends robots to the wrong object)
     obstacle_weight: float = 0.5  # weight of the auxiliary obstacle-segmentation loss
     goal_weight: float = 0.5      # weight of the auxiliary grounding loss (where the instructed object is)
+    lookalike_weight: float = 0.0  # extra weight of the grounding loss on the look-alikes' pixels (clutter in an
+                                   # object's colour, a robust augment's): hard negatives, 1 + this per pixel
     batch_size: int = 16
     steps: int = 4000
     lr: float = 2e-3
@@ -331,7 +333,9 @@ class TrainConfig:
                                   # same, more often and stronger; "camera": "strong" on the data's fine pictures
                                   # half the time; "camera-clean": "camera", a quarter of the images left as
                                   # rendered; "camera-lookalike": "camera-clean" with more clutter, more of it
-                                  # in the objects' colours (lhd.training.batches.AUGMENT_LEVELS)
+                                  # in the objects' colours; "camera-hard": "camera-lookalike" with look-alikes
+                                  # in unjittered colours and discs of an icon's size among them
+                                  # (lhd.training.batches.AUGMENT_LEVELS)
     instructions: str = "templates"  # "templates": the benchmark's TEMPLATES; "wide": also WIDER_TEMPLATES
                                      # (lhd.scenes.instructions; never the held-out paraphrases)
 
@@ -346,6 +350,10 @@ class TrainConfig:
         _check(self, positive=("lr", "grad_clip", "max_minutes"), non_negative=("warmup_steps", "weight_decay"),
                at_least_one=("batch_size", "steps", "points_per_level", "checkpoint_every", "validate_every",
                              "log_every"), optional=("max_minutes",))
+        if self.lookalike_weight < 0:
+            raise ConfigError(f"lookalike_weight must be >= 0, got {self.lookalike_weight}")
+        if self.lookalike_weight > 0 and self.augment not in AUGMENTS[1:]:
+            raise ConfigError("lookalike_weight needs an augment that draws look-alikes (not 'paper')")
         if not 0 <= self.uniform_share < 1:
             raise ConfigError(f"uniform_share must be in [0, 1), got {self.uniform_share}")
         if not 0 <= self.distractor_share < 1 - self.uniform_share:

@@ -1,4 +1,5 @@
 from pathlib import Path
+from dataclasses import replace
 import numpy as np
 import pytest
 
@@ -181,8 +182,63 @@ def test_robust_augmentation_keeps_shapes_and_range_and_clutter_stays_small():
     np.testing.assert_array_equal(scene_augment(sc.image, sc.mask, icons, np.random.default_rng(3)),
                                   scene_augment(sc.image, sc.mask, icons, np.random.default_rng(3)))
     for s in range(200):                                                   # a distractor is a few pixels
-        m = clutter_shape((64, 64), np.random.default_rng(s))
-        assert m.sum() <= 120
+        for kinds in (3, 4):
+            m = clutter_shape((64, 64), np.random.default_rng(s), kinds)
+            assert m.sum() <= 120
+    discs = [clutter_shape((64, 64), np.random.default_rng(s), 4) for s in range(200)]
+    assert any(3 <= m.sum() <= 40 and abs(np.ptp(np.nonzero(m)[0]) - np.ptp(np.nonzero(m)[1])) <= 2
+               for m in discs)                                              # roundish, an icon's size
+
+
+def test_lookalike_mask_marks_exactly_the_clutter_in_the_objects_colours():
+    """scene_augment_marked: the same image as scene_augment, and the mask of its look-alikes: with every
+    shape in an object's colour (no jitter) each marked pixel is one, on the floor; with none, no mark."""
+    from lhd.scenes.render import icon_footprint
+    from lhd.training.batches import OBJECT_COLOURS, AugmentLevel, scene_augment, scene_augment_marked
+    sc = make_layout(tiny_train_config(Path(".")).data, 0, "train", 0).scene
+    icons = icon_footprint(sc.objects, sc.shape)
+    exact = AugmentLevel(clutter_p=1.0, light_p=0.0, exact_colour_p=1.0, lookalike_jitter=0.0)
+    marked = 0
+    for s in range(10):
+        x, look = scene_augment_marked(sc.image, sc.mask, icons, np.random.default_rng(s), exact)
+        np.testing.assert_array_equal(x, scene_augment(sc.image, sc.mask, icons, np.random.default_rng(s), exact))
+        assert not (look & (sc.mask | (icons > 0))).any()
+        colours = x[look]
+        assert (np.abs(colours[:, None, :] - OBJECT_COLOURS[None]).max(-1).min(-1) < 0.5).all()
+        marked += look.sum()
+        none = replace(exact, exact_colour_p=0.0)
+        assert not scene_augment_marked(sc.image, sc.mask, icons, np.random.default_rng(s), none)[1].any()
+    assert marked >= 50
+
+
+def test_batches_carry_the_lookalikes_turned_with_the_image(tmp_path, monkeypatch):
+    """With lookalike_weight, a batch's "lookalikes" mask lies on the pixels painted in an object's colour
+    in its (turned or mirrored) image; without it the batch has none."""
+    from types import SimpleNamespace
+    import lhd.training.loop as loop
+    from lhd.training.batches import AUGMENT_LEVELS, OBJECT_COLOURS
+    from lhd.training.data import build_shard
+    cfg = replace(tiny_train_config(tmp_path), augment="camera-hard", lookalike_weight=10.0)
+    data = build_shard(cfg, "train", 0)
+    data["sibling"] = siblings(data["layout"])
+    data["fine"] = data["image"].copy()
+    monkeypatch.setitem(AUGMENT_LEVELS, "camera-hard", replace(AUGMENT_LEVELS["camera-hard"], clean_p=0.0,
+                                                               lookalike_jitter=0.0, light_p=0.0, exact_colour_p=1.0))
+    monkeypatch.setattr(loop, "camera_augment", lambda images, *a: images.astype(np.float32) / 255.0)
+    z = np.zeros((1, 4, 8), np.float32)
+    text = SimpleNamespace(tokens=z, mask=np.ones((1, 4), bool), pooled=z[:, 0])
+    kinds = [np.zeros(1, int)] * 20
+    b = loop.Batcher(cfg, data, text, kinds)
+    seen = 0
+    for s in range(12):
+        batch = b(np.random.default_rng(s), np.array([0, 1]))
+        look = batch["lookalikes"][:, 0].numpy() > 0
+        pixels = (batch["image"].permute(0, 2, 3, 1).numpy() * 255.0)[look]
+        assert (np.abs(pixels[:, None, :] - OBJECT_COLOURS[None]).max(-1).min(-1) < 1.0).all()
+        seen += look.sum()
+    assert seen >= 50
+    assert "lookalikes" not in loop.Batcher(replace(cfg, lookalike_weight=0.0), data, text, kinds)(
+        np.random.default_rng(0), np.array([0]))
 
 
 def test_exact_colour_share_sets_how_many_clutter_shapes_look_like_objects():
@@ -238,7 +294,8 @@ def test_camera_augmentation_starts_from_the_fine_picture_half_the_time(tmp_path
     data = build_shard(cfg, "train", 0)
     data["sibling"] = siblings(data["layout"])
     data["fine"] = np.zeros_like(data["image"])                              # a black fine picture shows through
-    monkeypatch.setattr(loop, "scene_augment", lambda image, *a: image.astype(np.float32))
+    monkeypatch.setattr(loop, "scene_augment_marked",
+                        lambda image, *a: (image.astype(np.float32), np.zeros(image.shape[:2], bool)))
     monkeypatch.setattr(loop, "camera_augment", lambda images, *a: images.astype(np.float32) / 255.0)
     z = np.zeros((1, 4, 8), np.float32)
     text = SimpleNamespace(tokens=z, mask=np.ones((1, 4), bool), pooled=z[:, 0])

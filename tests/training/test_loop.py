@@ -155,6 +155,32 @@ def test_two_process_distributed_run_ends_with_identical_weights(tmp_path):
     assert checksum(load_checkpoint(tmp_path / "ddp").model) == ranks[0]["checksum"]
 
 
+def test_grounding_loss_weighs_the_lookalikes_as_hard_negatives():
+    """Logits high on a look-alike pixel cost 1 + lookalike_weight times what they cost elsewhere on the
+    floor; weight 0 (or no mask) is the plain BCE with the goal cells GOAL_POS_WEIGHT times as heavy."""
+    import torch
+    import torch.nn.functional as F_
+    from lhd.training.loop import GOAL_POS_WEIGHT, grounding_loss
+    target = torch.zeros(1, 1, 4, 4)
+    target[0, 0, 0, 0] = 1.0
+    look = torch.zeros(1, 1, 4, 4)
+    look[0, 0, 3, 3] = 1.0
+    plain = F_.binary_cross_entropy_with_logits(torch.zeros(1, 1, 4, 4), target,
+                                                pos_weight=torch.tensor(GOAL_POS_WEIGHT))
+    assert torch.isclose(grounding_loss(torch.zeros(1, 1, 4, 4), target), plain)
+    assert torch.isclose(grounding_loss(torch.zeros(1, 1, 4, 4), target, look, 0.0), plain)
+    on_look, on_floor = torch.full((1, 1, 4, 4), -5.0), torch.full((1, 1, 4, 4), -5.0)
+    on_look[0, 0, 3, 3] = 5.0
+    on_floor[0, 0, 2, 3] = 5.0
+    base = grounding_loss(torch.full((1, 1, 4, 4), -5.0), target, look, 9.0)
+    extra_look = grounding_loss(on_look, target, look, 9.0) - base
+    extra_floor = grounding_loss(on_floor, target, look, 9.0) - base
+    assert torch.isclose(extra_look, 10.0 * extra_floor, rtol=1e-3)
+    with pytest.raises(Exception, match="lookalike_weight"):
+        from lhd.config import TrainConfig
+        TrainConfig(lookalike_weight=1.0).validate()             # the paper's augment draws no look-alikes
+
+
 def test_goal_mask_marks_the_cells_of_the_instances():
     w = torch.zeros(1, 2, 8, 8)
     w[0, 0, 2, 3], w[0, 0, 6, 6] = 0.7, 0.3          # two instances at the smallest level

@@ -68,16 +68,22 @@ def floor_texture(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarra
     return 1.0 + rng.uniform(0.05, 0.25) * g / (np.abs(g).max() + 1e-9)
 
 
-def clutter_shape(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
-    """(H, W) bool: one random distractor (an elongated ellipse, a stroke or a convex polygon),
-    a few pixels across, somewhere on the image."""
+def clutter_shape(shape: tuple[int, int], rng: np.random.Generator, kinds: int = 3) -> np.ndarray:
+    """(H, W) bool: one random distractor (an elongated ellipse, a stroke or a convex polygon; with
+    kinds=4 also a union of two or three discs of an icon's size), a few pixels across, somewhere on the image."""
     h, w = shape
     rr, cc = np.mgrid[0:h, 0:w].astype(np.float32)
     y0, x0 = rng.uniform(0, h), rng.uniform(0, w)
     ang = rng.uniform(0, np.pi)
     u = (cc - x0) * np.cos(ang) + (rr - y0) * np.sin(ang)
     v = -(cc - x0) * np.sin(ang) + (rr - y0) * np.cos(ang)
-    pick = rng.integers(3)
+    pick = rng.integers(kinds)
+    if pick == 3:                                       # discs: two or three of 1.2-2.4 px, overlapping
+        m = np.zeros(shape, dtype=bool)
+        for _ in range(int(rng.integers(2, 4))):
+            du, dv, r = rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(1.2, 2.4)
+            m |= (u - du) ** 2 + (v - dv) ** 2 <= r * r
+        return m
     if pick == 0:                                       # ellipse, aspect 1.8-4
         a = rng.uniform(2.0, 5.0)
         b = a / rng.uniform(1.8, 4.0)
@@ -98,6 +104,8 @@ class AugmentLevel:
     clutter_p: float = 0.5        # clutter on the floor
     clutter_max: int = 14         # at most this many shapes
     exact_colour_p: float = 0.6   # share of the clutter shapes in an object's exact colour (look-alikes)
+    lookalike_jitter: float = 0.1  # a look-alike's colour times 1 +- this per channel
+    shape_kinds: int = 3          # clutter_shape's kinds (4: also discs of an icon's size)
     light_p: float = 0.4          # uneven illumination
     ramp: float = 0.35            # its linear gradient: gain 1 +- ramp across the picture
     blot: float = 0.3             # its smooth gain field: amplitude
@@ -116,6 +124,8 @@ AUGMENT_LEVELS = {"robust": AugmentLevel(),
                   "camera-clean": AugmentLevel(clutter_p=0.7, clutter_max=18, light_p=0.6, ramp=0.5, blot=0.5,
                                                blur_p=0.4, noise_max=0.15, fine_p=0.5, clean_p=0.25)}
 AUGMENT_LEVELS["camera-lookalike"] = replace(AUGMENT_LEVELS["camera-clean"], clutter_p=0.85, exact_colour_p=0.8)
+# look-alikes as hard as an icon's colour and size: unjittered colours, discs among the shapes
+AUGMENT_LEVELS["camera-hard"] = replace(AUGMENT_LEVELS["camera-lookalike"], lookalike_jitter=0.02, shape_kinds=4)
 
 
 def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, rng: np.random.Generator,
@@ -124,7 +134,15 @@ def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, r
     and texture, wall texture, 2-`clutter_max` clutter shapes on the floor (`exact_colour_p` of them in an object's
     colour, no halo), colour jitter of the icons and an uneven illumination (linear gradient and smooth gain).
     obstacles (H, W) bool; icons (H, W) uint8 (lhd.scenes.render.icon_footprint: 1 icon, 2 halo)."""
+    return scene_augment_marked(image, obstacles, icons, rng, level)[0]
+
+
+def scene_augment_marked(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, rng: np.random.Generator,
+                         level: AugmentLevel = AugmentLevel()) -> tuple[np.ndarray, np.ndarray]:
+    """scene_augment's image and (H, W) bool: the pixels of its look-alikes (clutter in an object's colour),
+    the grounding loss's hard negatives (TrainConfig.lookalike_weight). The same draws as scene_augment."""
     x = image.astype(np.float32)
+    lookalikes = np.zeros(image.shape[:2], dtype=bool)
     shape = image.shape[:2]
     floor = ~obstacles & (icons == 0)
     if rng.random() < 0.3:
@@ -136,10 +154,12 @@ def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, r
     if rng.random() < level.clutter_p:
         free = floor & ~ndimage.binary_dilation(icons > 0, iterations=1)
         for _ in range(int(rng.integers(2, level.clutter_max + 1))):
-            m = clutter_shape(shape, rng) & free
-            colour = OBJECT_COLOURS[rng.integers(len(OBJECT_COLOURS))] if rng.random() < level.exact_colour_p \
-                else rng.uniform(0, 255, 3)
-            x[m] = colour * rng.uniform(0.9, 1.1, 3)
+            m = clutter_shape(shape, rng, level.shape_kinds) & free
+            exact = rng.random() < level.exact_colour_p
+            colour = OBJECT_COLOURS[rng.integers(len(OBJECT_COLOURS))] if exact else rng.uniform(0, 255, 3)
+            x[m] = colour * rng.uniform(1 - level.lookalike_jitter, 1 + level.lookalike_jitter, 3)
+            if exact:
+                lookalikes |= m
     if rng.random() < 0.5:
         ic = icons == 1
         x[ic] = x[ic] * rng.uniform(0.85, 1.15, 3).astype(np.float32) + rng.uniform(-12, 12, 3).astype(np.float32)
@@ -151,7 +171,7 @@ def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, r
         blot = ndimage.gaussian_filter(rng.normal(size=shape), max(shape) / 6)
         gain = 1.0 + ramp + rng.uniform(0, level.blot) * blot / (np.abs(blot).max() + 1e-9)
         x *= gain[..., None].astype(np.float32)
-    return np.clip(x, 0, 255)
+    return np.clip(x, 0, 255), lookalikes
 
 
 def camera_augment(images: np.ndarray, rng: np.random.Generator, level: AugmentLevel = AugmentLevel()) -> np.ndarray:

@@ -40,7 +40,7 @@ from lhd.model.checkpoint import CheckpointError, load_checkpoint, load_optimize
 from lhd.model.unet import ScoreNet, count_parameters
 from lhd.scenes.geometry import symmetry
 from lhd.text.encoders import load_encoder
-from lhd.training.batches import (AUGMENT_LEVELS, camera_augment, photometric, sample_positions, scene_augment,
+from lhd.training.batches import (AUGMENT_LEVELS, camera_augment, photometric, sample_positions, scene_augment_marked,
                                   training_instructions)
 from lhd.training.data import DataError, generate, load_split
 
@@ -72,7 +72,7 @@ class Batcher:
 
     def __call__(self, rng: np.random.Generator, index: np.ndarray, augment: bool = True) -> dict[str, torch.Tensor]:
         cfg, d = self.cfg, self.data
-        imgs, obst, fields, wts, dis, clean = [], [], [], [], [], []
+        imgs, obst, fields, wts, dis, clean, looks = [], [], [], [], [], [], []
         level = AUGMENT_LEVELS.get(cfg.augment)           # None: the paper's photometric augmentation
         for i in index:
             k = int(rng.integers(8)) if augment else 0
@@ -81,12 +81,15 @@ class Batcher:
             sib = int(d["sibling"][i]) if cfg.distractor_share > 0 else -1
             w = d["weights"][i] if sib < 0 else np.concatenate([d["weights"][i], d["weights"][sib]])
             image = d["image"][i]
+            look = np.zeros(image.shape[:2], dtype=bool)
             clean.append(bool(augment and level and level.clean_p > 0 and rng.random() < level.clean_p))
             if augment and level and not clean[-1]:
                 if level.fine_p > 0 and rng.random() < level.fine_p:     # no draw otherwise: older runs repeat
                     image = d["fine"][i]
-                image = scene_augment(image, d["obstacles"][i], d["icons"][i], rng, level)
+                image, look = scene_augment_marked(image, d["obstacles"][i], d["icons"][i], rng, level)
             im, ob, f, w = symmetry(k, image, d["obstacles"][i], d["field"][i], w)
+            if cfg.lookalike_weight > 0:                # the look-alikes' pixels, transformed alike
+                looks.append(symmetry(k, image[:, :, :0], look, d["field"][i][:0], d["weights"][i][:0])[1])
             imgs.append(im), obst.append(ob), fields.append(f), wts.append(w[:levels])
             if cfg.distractor_share > 0:
                 dis.append(w[levels:] if sib >= 0 else np.full_like(w, 1.0 / w[0].size))
@@ -111,6 +114,8 @@ class Batcher:
                                                            distractor, cfg.distractor_share))
         elif cfg.distractor_share > 0:
             out["distractor"] = torch.from_numpy(distractor)
+        if looks:
+            out["lookalikes"] = torch.from_numpy(np.stack(looks).astype(np.float32))[:, None]
         return out
 
 
@@ -144,12 +149,22 @@ def losses(net, batch: dict[str, torch.Tensor], sigma: torch.Tensor, cfg: TrainC
     field_loss = dsm_loss(pred, batch["field"], pos, batch["weights"], cfg.uniform_share, batch.get("distractor"),
                           cfg.distractor_share)
     obstacle_loss = F_.binary_cross_entropy_with_logits(logits, batch["obstacles"])
-    goal_loss = F_.binary_cross_entropy_with_logits(goal, goal_mask(batch["weights"]), pos_weight=torch.tensor(GOAL_POS_WEIGHT))
+    goal_loss = grounding_loss(goal, goal_mask(batch["weights"]), batch.get("lookalikes"), cfg.lookalike_weight)
     return {"loss": field_loss + cfg.obstacle_weight * obstacle_loss + cfg.goal_weight * goal_loss,
             "field": field_loss, "obstacle": obstacle_loss, "goal": goal_loss}
 
 
 GOAL_POS_WEIGHT = 20.0          # goal cells are ~0.5% of the map
+
+
+def grounding_loss(goal_logits: torch.Tensor, target: torch.Tensor, lookalikes: torch.Tensor | None = None,
+                   lookalike_weight: float = 0.0) -> torch.Tensor:
+    """BCE of the goal logits (B, 1, H, W) against the goal mask, its positives GOAL_POS_WEIGHT times as
+    heavy; with `lookalikes` (B, 1, H, W) 0/1, each look-alike pixel 1 + lookalike_weight times as heavy
+    (hard negatives: what shares an object's colour but is not one)."""
+    weight = None if lookalikes is None else 1.0 + lookalike_weight * lookalikes * (1.0 - target)
+    return F_.binary_cross_entropy_with_logits(goal_logits, target, weight=weight,
+                                              pos_weight=torch.tensor(GOAL_POS_WEIGHT))
 
 
 def goal_mask(weights: torch.Tensor) -> torch.Tensor:
