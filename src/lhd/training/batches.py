@@ -158,8 +158,7 @@ def scene_augment_marked(image: np.ndarray, obstacles: np.ndarray, icons: np.nda
             exact = rng.random() < level.exact_colour_p
             colour = OBJECT_COLOURS[rng.integers(len(OBJECT_COLOURS))] if exact else rng.uniform(0, 255, 3)
             x[m] = colour * rng.uniform(1 - level.lookalike_jitter, 1 + level.lookalike_jitter, 3)
-            if exact:
-                lookalikes |= m
+            lookalikes[m] = exact                        # a later shape paints over an earlier one
     if rng.random() < 0.5:
         ic = icons == 1
         x[ic] = x[ic] * rng.uniform(0.85, 1.15, 3).astype(np.float32) + rng.uniform(-12, 12, 3).astype(np.float32)

@@ -9,9 +9,10 @@ output F = sigma * s_theta:
 where rho = uniform_share and delta = distractor_share, u'_t the heat of another object on the
 same image (the places a field that ignores the instruction would wrongly lead to).
 
-plus obstacle_weight x the BCE of the auxiliary obstacle mask. Batches are a
-deterministic function of (seed, rank, step), so --resume continues the same
-stream. Under torchrun (WORLD_SIZE > 1) the model is wrapped in
+plus obstacle_weight x the BCE of the auxiliary obstacle mask and goal_weight x that of the
+grounding map (grounding_loss; lookalike_weight: clutter in an object's colour as hard
+negatives). Batches are a deterministic function of (seed, rank, step), so --resume
+continues the same stream. Under torchrun (WORLD_SIZE > 1) the model is wrapped in
 DistributedDataParallel (NCCL on CUDA, gloo on CPU); rank 0 writes checkpoints
 and logs, and every rank records a checksum of its final weights in
 DIR/ranks/rank<r>.json. Ctrl-C writes a checkpoint before exiting.
