@@ -209,6 +209,10 @@ def test_lookalike_mask_marks_exactly_the_clutter_in_the_objects_colours():
         none = replace(exact, exact_colour_p=0.0)
         assert not scene_augment_marked(sc.image, sc.mask, icons, np.random.default_rng(s), none)[1].any()
     assert marked >= 50
+    mixed = replace(exact, exact_colour_p=0.5, clutter_max=30)    # overlapping shapes of both kinds
+    for s in range(20):                                            # a pixel painted over keeps its last colour's mark
+        x, look = scene_augment_marked(sc.image, sc.mask, icons, np.random.default_rng(s), mixed)
+        assert (np.abs(x[look][:, None, :] - OBJECT_COLOURS[None]).max(-1).min(-1) < 0.5).all()
 
 
 def test_batches_carry_the_lookalikes_turned_with_the_image(tmp_path, monkeypatch):
