@@ -254,11 +254,14 @@ class ModelConfig:
     field_cap: float = 4.0        # |sigma * score| of the targets is capped here (network output scale)
     input_norm: str = "none"      # "image": each image standardised (mean 0, std 1 over its pixels and
                                   # channels) before the stem (lhd.model.unet.normalise_image); "none": x in [0, 1]
+    goal_context: int = 0         # width of the grounding keys' context branch over the three finest levels
+                                  # (lhd.model.unet.goal_context_branch); 0: the 1x1 key alone
 
     def validate(self) -> "ModelConfig":
         if len(self.channels) < 2 or any(c < 4 or c % 4 for c in self.channels):
             raise ConfigError(f"channels must list >= 2 widths, each a positive multiple of 4, got {self.channels}")
         _check(self, positive=("field_cap",), at_least_one=("head_width", "embed_dim", "heads", "text_dim", "max_tokens"))
+        _check(self, non_negative=("goal_context",))
         if self.input_norm not in INPUT_NORMS:
             raise ConfigError(f"input_norm must be one of {', '.join(INPUT_NORMS)}, got {self.input_norm!r}")
         if self.embed_dim % 2:

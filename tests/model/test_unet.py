@@ -1,6 +1,8 @@
 import numpy as np
 import pytest
 import torch
+import torch.nn as nn
+from dataclasses import replace
 
 from lhd.config import ConfigError, ModelConfig
 from lhd.model.unet import ScoreNet, sinusoidal_embedding
@@ -93,3 +95,19 @@ def test_image_normalisation_makes_the_encoder_blind_to_brightness_gain_and_offs
                                   atol=1e-3)
     with pytest.raises(ConfigError, match="input_norm"):
         ModelConfig(input_norm="per-pixel").validate()
+
+
+def test_goal_context_branch_starts_at_zero_and_then_adds_to_the_keys():
+    torch.manual_seed(0)
+    cfg = ModelConfig(channels=(8, 16, 16), head_width=16, embed_dim=16, heads=2, text_dim=12, goal_context=8)
+    plain, ctx = ScoreNet(replace(cfg, goal_context=0)).eval(), ScoreNet(cfg).eval()
+    missing, unexpected = ctx.load_state_dict(plain.state_dict(), strict=False)
+    assert not unexpected and missing and all(k.startswith("goal_context.") for k in missing)
+    img = _inputs()[0]
+    with torch.no_grad():
+        torch.testing.assert_close(ctx.encode(img).goal_keys, plain.encode(img).goal_keys)   # zero at start
+        nn.init.normal_(ctx.goal_context[-1].weight)
+        keys = ctx.encode(img).goal_keys
+        assert not torch.allclose(keys, plain.encode(img).goal_keys, atol=1e-4)
+    with pytest.raises(ConfigError, match="goal_context"):
+        replace(cfg, goal_context=-1).validate()

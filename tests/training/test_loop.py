@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from lhd.model.checkpoint import CheckpointError, load_checkpoint
-from lhd.training.loop import GOAL_POS_WEIGHT, checksum, dsm_loss, goal_mask, learning_rate, losses, train
+from lhd.model.unet import ScoreNet
+from lhd.training.loop import GOAL_POS_WEIGHT, checksum, dsm_loss, goal_mask, learning_rate, load_weights, losses, train
 from tests.conftest import tiny_train_config
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -234,3 +235,18 @@ def test_fine_tuning_may_change_the_input_normalisation_only(tiny_run, tmp_path)
     assert load_checkpoint(tmp_path / "ft").config.model.input_norm == "image"
     with pytest.raises(CheckpointError, match="model settings differ"):       # resuming is exact
         train(replace(ft, model=cfg.model), tmp_path / "ft", resume=True, device="cpu", log=lambda *_: None)
+
+
+def test_fine_tuning_may_add_the_goal_context_branch_and_starts_from_the_same_function(tiny_run, tmp_path):
+    cfg, run = tiny_run
+    grown = replace(cfg, steps=1, init_from=str(run), validation_cases=0, model=replace(cfg.model, goal_context=8))
+    model = ScoreNet(grown.model)
+    load_weights(model, grown, run, "start from")
+    base = load_checkpoint(run).model
+    img = torch.rand(1, 3, 16, 16)
+    with torch.no_grad():
+        torch.testing.assert_close(model.encode(img).goal_keys, base.encode(img).goal_keys)
+    train(grown, tmp_path / "ft", device="cpu", log=lambda *_: None)
+    assert load_checkpoint(tmp_path / "ft").config.model.goal_context == 8
+    with pytest.raises(CheckpointError, match="model settings differ"):        # never the other way round
+        load_weights(ScoreNet(cfg.model), replace(cfg, init_from=str(tmp_path / "ft")), tmp_path / "ft", "start from")

@@ -10,6 +10,10 @@
 * grounding: goal logits per cell = image key . instruction query (an auxiliary
   head trained on where the instructed object's instances are); the map enters
   every decoder stage, so the field's sinks follow the instruction, not every icon.
+  The key is a 1x1 convolution of the two finest encoder levels; with
+  `goal_context > 0` a residual branch over three levels and two 3x3 convolutions
+  adds what lies around a cell (an icon's halo and outline against a blob of its colour),
+  its last layer zero at start, so a checkpoint without it is fine-tuned from the same function.
 * decoder: the U-Net's upward path down to half resolution; every block is a residual
   block modulated by the pooled text embedding (FiLM) followed by cross-attention from
   the cells to the instruction's token embeddings; the bottleneck adds self-attention
@@ -122,6 +126,16 @@ class ImageFeatures:
         return ImageFeatures([s[index] for s in self.skips], self.obstacle_logits[index], self.goal_keys[index])
 
 
+def goal_context_branch(c_in: int, width: int, c_out: int) -> nn.Sequential:
+    """The grounding keys' context branch: 1x1 (c_in -> width), two 3x3 (5 x 5 cells more around a
+    cell), 1x1 (width -> c_out) initialised to zero: adding it leaves a trained model's keys unchanged."""
+    out = nn.Conv2d(width, c_out, 1)
+    nn.init.zeros_(out.weight)
+    nn.init.zeros_(out.bias)
+    return nn.Sequential(nn.Conv2d(c_in, width, 1), nn.SiLU(), nn.Conv2d(width, width, 3, padding=1), nn.SiLU(),
+                         nn.Conv2d(width, width, 3, padding=1), nn.SiLU(), out)
+
+
 NORM_MEAN, NORM_STD = 0.26, 0.33    # mean and std of 2x - 1 over the training renders (200 layouts)
 
 
@@ -148,6 +162,7 @@ class ScoreNet(nn.Module):
         self.text_pool = nn.Sequential(nn.Linear(cfg.text_dim, cond), nn.SiLU(), nn.Linear(cond, cond))
         gk = ch[0]
         self.goal_key = nn.Conv2d(ch[0] + ch[1], gk, 1)
+        self.goal_context = None if not cfg.goal_context else goal_context_branch(sum(ch[:3]), cfg.goal_context, gk)
         self.goal_query = nn.Sequential(nn.Linear(cfg.text_dim, gk), nn.SiLU(), nn.Linear(gk, gk))
         n_dec = len(ch) - 2
         self.goal_in = nn.ModuleList([nn.Conv2d(1, c, 3, padding=1)
@@ -182,6 +197,9 @@ class ScoreNet(nn.Module):
             skips.append(h)
         f0, f1 = skips[0], skips[1]
         keys = self.goal_key(torch.cat([f0, F_.interpolate(f1, size=f0.shape[-2:], mode="nearest")], dim=1))
+        if self.goal_context is not None:
+            up = [F_.interpolate(f, size=f0.shape[-2:], mode="bilinear", align_corners=False) for f in skips[1:3]]
+            keys = keys + self.goal_context(torch.cat([f0, *up], dim=1))
         return ImageFeatures(skips, self.obstacle_head(f0), keys)
 
     def ground(self, feats: ImageFeatures, pooled: torch.Tensor) -> torch.Tensor:

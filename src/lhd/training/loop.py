@@ -285,14 +285,21 @@ def make_batchers(cfg: TrainConfig, data_dir, rank: int, distributed: bool, say)
 
 
 def load_weights(model: ScoreNet, cfg: TrainConfig, path, what: str):
-    """Load a checkpoint's weights into `model` (its model settings must be the config's)."""
+    """Load a checkpoint's weights into `model` (its model settings must be the config's). Fine-tuning
+    ("start from") may change how the input is normalised and add the grounding keys' context branch to
+    a checkpoint without one (the branch starts at zero: the same function), nothing else."""
     ck = load_checkpoint(path)
     same = ck.config.model == cfg.model
-    if what == "start from":            # fine-tuning may change how the input is normalised, not the layers
-        same = replace(ck.config.model, input_norm=cfg.model.input_norm) == cfg.model
+    grows = what == "start from" and ck.config.model.goal_context == 0 < cfg.model.goal_context
+    if what == "start from":
+        base = replace(ck.config.model, input_norm=cfg.model.input_norm,
+                       goal_context=cfg.model.goal_context if grows else ck.config.model.goal_context)
+        same = base == cfg.model
     if not same:
         raise CheckpointError(f"cannot {what} {path}: its model settings differ from the config")
-    model.load_state_dict(ck.model.state_dict())
+    missing, unexpected = model.load_state_dict(ck.model.state_dict(), strict=not grows)
+    if unexpected or any(not k.startswith("goal_context.") for k in missing):
+        raise CheckpointError(f"cannot {what} {path}: its weights do not fit the config's model")
     return ck
 
 
