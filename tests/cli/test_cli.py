@@ -159,6 +159,17 @@ def test_fields_png_and_npz(tmp_path, capsys):
     assert s[row, col - 2, 0] > 0 and s[row - 2, col, 1] < 0
 
 
+def test_learned_fields_figure_shows_the_grounding_head_first(tmp_path, capsys):
+    widths = {}
+    for field in ("oracle", "learned"):
+        code, out, err = run(["fields", "--family", "room", "--variant", "3", "--instruction", "go to the apple",
+                              "--field", field, "--levels", "0", "--out", str(tmp_path / f"{field}.png")], capsys)
+        assert code == 0, err
+        with Image.open(tmp_path / f"{field}.png") as im:
+            widths[field] = im.size[0]
+    assert widths["learned"] > 1.6 * widths["oracle"]        # the grounding panel beside the level's
+
+
 @pytest.mark.slow
 def test_demo(tmp_path, capsys):
     code, out, err = run(["demo", "--out", str(tmp_path)], capsys)

@@ -61,3 +61,24 @@ def test_plan_png_marks_a_failed_robot_in_red(tmp_path):
     plot_plan(problem.scene, plan, tmp_path / "ok.png")
     plot_plan(problem.scene, failed, tmp_path / "failed.png")
     assert red(tmp_path / "failed.png") > red(tmp_path / "ok.png") + 20
+
+
+def test_field_figure_draws_the_grounding_head_first_where_its_logits_are(tmp_path):
+    problem = sample_case("conveyor", 1, 3, 0)
+    f = OracleFieldProvider().fields(problem.scene, [Task(instruction="go to the " + problem.scene.objects[0].kind)])
+    plot_fields(problem.scene, f.sigma, f.score[:, 0], [0], tmp_path / "plain.png", f.insulated)
+    drawn = []
+    for corner in ((slice(4, 16), slice(4, 16)), (slice(48, 60), slice(48, 60))):
+        logits = np.full((64, 64), -8.0)
+        logits[corner] = 6.0
+        path = tmp_path / f"g{len(drawn)}.png"
+        plot_fields(problem.scene, f.sigma, f.score[:, 0], [0], path, f.insulated, grounding=(logits, logits > 0))
+        with Image.open(path) as im:
+            drawn.append(np.array(im.convert("RGB"), dtype=int))
+    with Image.open(tmp_path / "plain.png") as im:
+        plain_width = im.size[0]
+    a, b = drawn
+    assert a.shape == b.shape and a.shape[1] > 1.6 * plain_width          # one panel more
+    half = a.shape[1] // 2
+    assert np.abs(a[:, :half] - b[:, :half]).sum() > 0                      # the grounding panel follows the logits
+    np.testing.assert_array_equal(a[:, half + 10:], b[:, half + 10:])       # the field's panel does not

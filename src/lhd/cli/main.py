@@ -348,7 +348,12 @@ def draw_score_fields(provider, scene, task: Task, levels, path):
     if any(not 0 <= lv < L for lv in levels):
         raise UsageError(f"levels must be in 0..{L - 1}")
     blocked = f.insulated if f.insulated is not None else f.obstacles
-    plot_fields(scene, f.sigma, f.score[:, 0], levels, path, blocked, title=f"{task.label} ({provider.name} field)")
+    grounding = None
+    if f.goal_logits is not None:         # a learned field: where its grounding head put the object
+        k = int(f.target_of_robot[0])
+        grounding = (f.goal_logits[k], f.goal_regions[k] if f.goal_regions is not None else f.goal_logits[k] > 0)
+    plot_fields(scene, f.sigma, f.score[:, 0], levels, path, blocked, title=f"{task.label} ({provider.name} field)",
+                grounding=grounding)
     return f
 
 

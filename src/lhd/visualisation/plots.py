@@ -257,21 +257,37 @@ def animate_plan(scene: Scene, plan: Plan, path: str | Path, radius: float = 0.0
 
 
 def plot_fields(scene: Scene, sigma: np.ndarray, score: np.ndarray, levels, path: str | Path,
-                insulated: np.ndarray | None = None, title: str = "", stride: int = 2) -> None:
+                insulated: np.ndarray | None = None, title: str = "", stride: int = 2,
+                grounding: tuple[np.ndarray, np.ndarray] | None = None) -> None:
     """Quiver of the normalised score over log|score| heat map at the chosen levels.
 
-    score (L, H, W, 2) units^-1 for one instruction.
+    score (L, H, W, 2) units^-1 for one instruction. grounding: (goal logits (H, W), kept goal regions
+    (H, W) bool) of a learned field's grounding head, drawn first: where the network places the
+    instructed object (sigmoid of the logits) and, outlined, the regions the planner keeps as goals.
     """
     levels = list(levels)
     w, h = _figsize(scene, 4)
-    fig, axes = plt.subplots(1, len(levels), figsize=(w * len(levels), h))
+    panels = len(levels) + (grounding is not None)
+    fig, axes = plt.subplots(1, panels, figsize=(w * panels, h))
     axes = np.atleast_1d(axes)
     c = cell_centres(score.shape[1:3])
+    extent = scene.workspace.extent
+    if grounding is not None:
+        logits, regions = grounding
+        ax, axes = axes[0], axes[1:]
+        _base(ax, scene)
+        p = 1.0 / (1.0 + np.exp(-np.asarray(logits, dtype=float)))
+        rgba = np.zeros(p.shape + (4,))
+        rgba[..., 0], rgba[..., 3] = 1.0, 0.8 * p          # red, as opaque as the head is sure
+        ax.imshow(rgba, extent=extent, origin="upper", interpolation="nearest")
+        if np.any(regions):
+            yy, xx = cell_centres(regions.shape)[..., 1], cell_centres(regions.shape)[..., 0]
+            ax.contour(xx, yy, regions.astype(float), levels=[0.5], colors="c", linewidths=1.2)
+        ax.set_title(f"grounding: {int(np.sum(regions > 0))} goal cells kept, peak p = {p.max():.2f}")
     for ax, lvl in zip(axes, levels):
         s = score[lvl]
         mag = np.linalg.norm(s, axis=-1)
         _base(ax, scene)
-        extent = scene.workspace.extent
         ax.imshow(np.log10(mag * sigma[lvl] + 1e-6), extent=extent, origin="upper", cmap="magma", alpha=0.55)
         if insulated is not None:
             ax.imshow(np.ma.masked_where(~insulated, insulated), extent=extent, origin="upper", cmap="gray",
