@@ -272,7 +272,7 @@ class ModelConfig:
 
 
 INPUT_NORMS = ("none", "image")
-AUGMENTS = ("paper", "robust", "strong", "camera", "camera-clean", "camera-lookalike", "camera-hard")
+AUGMENTS = ("paper", "robust", "strong", "camera", "camera-clean", "camera-lookalike", "camera-hard", "camera-sharp")
 
 
 @dataclass(frozen=True)
@@ -337,7 +337,8 @@ class TrainConfig:
                                   # half the time; "camera-clean": "camera", a quarter of the images left as
                                   # rendered; "camera-lookalike": "camera-clean" with more clutter, more of it
                                   # in the objects' colours; "camera-hard": "camera-lookalike" with look-alikes
-                                  # in unjittered colours and discs of an icon's size among them
+                                  # in unjittered colours and discs of an icon's size among them; "camera-sharp":
+                                  # "camera-hard" with 35 % of the pictures free of blur, noise and JPEG
                                   # (lhd.training.batches.AUGMENT_LEVELS)
     instructions: str = "templates"  # "templates": the benchmark's TEMPLATES; "wide": also WIDER_TEMPLATES
                                      # (lhd.scenes.instructions; never the held-out paraphrases)

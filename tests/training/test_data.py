@@ -339,3 +339,18 @@ def test_camera_clean_leaves_a_quarter_of_the_images_as_rendered(tmp_path):
         imgs = [b(np.random.default_rng(s), np.array([0]))["image"][0] for s in range(80)]
         as_rendered[augment] = np.mean([any(torch.equal(im, v) for v in views) for im in imgs])
     assert 0.1 <= as_rendered["camera-clean"] <= 0.45 and as_rendered["camera"] == 0.0, as_rendered
+
+
+def test_camera_augment_keeps_sharp_pictures_free_of_blur_noise_and_jpeg():
+    from lhd.training.batches import AugmentLevel, camera_augment
+    images = np.full((6, 16, 16, 3), 120.0)
+    images[:, 8, 8] = 255.0                                   # one bright pixel: blur or JPEG would spread it
+    level = AugmentLevel(blur_p=1.0, noise_max=0.3)
+    sharp = np.array([True, True, True, False, False, False])
+    out = camera_augment(images, np.random.default_rng(0), level, sharp)
+    for i in range(6):
+        rest = np.delete(out[i].reshape(-1, 3), 8 * 16 + 8, axis=0)
+        uniform = np.ptp(rest, axis=0).max() < 1e-6
+        assert uniform == bool(sharp[i]), i                   # photometric changes keep a flat floor flat
+    np.testing.assert_array_equal(camera_augment(images, np.random.default_rng(1), level),
+                                  camera_augment(images, np.random.default_rng(1), level, np.zeros(6, bool)))

@@ -114,6 +114,9 @@ class AugmentLevel:
     fine_p: float = 0.0           # start from the example's `fine` picture (lhd-data/3) instead of its render
     clean_p: float = 0.0          # leave the image as rendered (no scene or camera augmentation): the clean
                                   # renders' precision, which a model trained only on augmented ones loses
+    sharp_p: float = 0.0          # scene augmentation as usual but no blur, noise or JPEG (and the picture
+                                  # rendered at 64, not the fine one): look-alikes beside icons whose halo and
+                                  # outline stay sharp, the cues that tell them apart (0: no draw, older runs repeat)
 
 
 AUGMENT_LEVELS = {"robust": AugmentLevel(),
@@ -126,6 +129,8 @@ AUGMENT_LEVELS = {"robust": AugmentLevel(),
 AUGMENT_LEVELS["camera-lookalike"] = replace(AUGMENT_LEVELS["camera-clean"], clutter_p=0.85, exact_colour_p=0.8)
 # look-alikes as hard as an icon's colour and size: unjittered colours, discs among the shapes
 AUGMENT_LEVELS["camera-hard"] = replace(AUGMENT_LEVELS["camera-lookalike"], lookalike_jitter=0.02, shape_kinds=4)
+# the same with a third of the pictures kept sharp (AugmentLevel.sharp_p)
+AUGMENT_LEVELS["camera-sharp"] = replace(AUGMENT_LEVELS["camera-hard"], sharp_p=0.35)
 
 
 def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, rng: np.random.Generator,
@@ -173,15 +178,17 @@ def scene_augment_marked(image: np.ndarray, obstacles: np.ndarray, icons: np.nda
     return np.clip(x, 0, 255), lookalikes
 
 
-def camera_augment(images: np.ndarray, rng: np.random.Generator, level: AugmentLevel = AugmentLevel()) -> np.ndarray:
+def camera_augment(images: np.ndarray, rng: np.random.Generator, level: AugmentLevel = AugmentLevel(),
+                   sharp: np.ndarray | None = None) -> np.ndarray:
     """images (B, H, W, 3) float 0-255 -> float32 in [0, 1]: per image blur (p `blur_p`, Gaussian 0.3-1.0
     px), contrast 0.4-1.6 and brightness +-0.2 about the mean, colour cast (p 0.5, gains 0.85-1.15), gamma
     (p 0.3, 0.6-1.6), Gaussian noise (p 0.7, std 0-`noise_max`), JPEG (p 0.3, quality 40-95), grayscale
-    (p 0.1) and inversion (p 0.05)."""
+    (p 0.1) and inversion (p 0.05). sharp (B,) bool: those images get neither blur, noise nor JPEG."""
     out = np.empty(images.shape, dtype=np.float32)
     for i, im in enumerate(images):
         x = im.astype(np.float32) / 255.0
-        if rng.random() < level.blur_p:
+        soft = sharp is None or not sharp[i]
+        if soft and rng.random() < level.blur_p:
             x = ndimage.gaussian_filter(x, (rng.uniform(0.3, 1.0),) * 2 + (0,))
         mean = x.mean()
         x = (x - mean) * rng.uniform(0.4, 1.6) + mean + rng.uniform(-0.2, 0.2)
@@ -189,10 +196,10 @@ def camera_augment(images: np.ndarray, rng: np.random.Generator, level: AugmentL
             x = x * rng.uniform(0.85, 1.15, 3).astype(np.float32)
         if rng.random() < 0.3:
             x = np.clip(x, 0, 1) ** rng.uniform(0.6, 1.6)
-        if rng.random() < 0.7:
+        if soft and rng.random() < 0.7:
             x = x + rng.normal(size=x.shape).astype(np.float32) * rng.uniform(0, level.noise_max)
         x = np.clip(x, 0, 1)
-        if rng.random() < 0.3:
+        if soft and rng.random() < 0.3:
             buf = io.BytesIO()
             Image.fromarray((x * 255).round().astype(np.uint8)).save(buf, format="JPEG",
                                                                      quality=int(rng.integers(40, 96)))

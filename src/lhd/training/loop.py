@@ -73,7 +73,7 @@ class Batcher:
 
     def __call__(self, rng: np.random.Generator, index: np.ndarray, augment: bool = True) -> dict[str, torch.Tensor]:
         cfg, d = self.cfg, self.data
-        imgs, obst, fields, wts, dis, clean, looks = [], [], [], [], [], [], []
+        imgs, obst, fields, wts, dis, clean, looks, sharp = [], [], [], [], [], [], [], []
         level = AUGMENT_LEVELS.get(cfg.augment)           # None: the paper's photometric augmentation
         for i in index:
             k = int(rng.integers(8)) if augment else 0
@@ -84,8 +84,9 @@ class Batcher:
             image = d["image"][i]
             look = np.zeros(image.shape[:2], dtype=bool)
             clean.append(bool(augment and level and level.clean_p > 0 and rng.random() < level.clean_p))
+            sharp.append(bool(augment and level and not clean[-1] and level.sharp_p > 0 and rng.random() < level.sharp_p))
             if augment and level and not clean[-1]:
-                if level.fine_p > 0 and rng.random() < level.fine_p:     # no draw otherwise: older runs repeat
+                if not sharp[-1] and level.fine_p > 0 and rng.random() < level.fine_p:  # no draw otherwise: older runs repeat
                     image = d["fine"][i]
                 image, look = scene_augment_marked(image, d["obstacles"][i], d["icons"][i], rng, level)
             im, ob, f, w = symmetry(k, image, d["obstacles"][i], d["field"][i], w)
@@ -98,7 +99,7 @@ class Batcher:
         if not augment:
             image = imgs.astype(np.float32) / 255.0
         else:
-            image = camera_augment(imgs, rng, level) if level else photometric(imgs, rng)
+            image = camera_augment(imgs, rng, level, np.array(sharp)) if level else photometric(imgs, rng)
             image[clean] = imgs[clean].astype(np.float32) / 255.0        # clean_p: as rendered
         weights = np.stack(wts).astype(np.float32)
         distractor = np.stack(dis).astype(np.float32) if dis else None
