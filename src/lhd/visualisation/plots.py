@@ -281,8 +281,8 @@ def plot_fields(scene: Scene, sigma: np.ndarray, score: np.ndarray, levels, path
         rgba[..., 0], rgba[..., 3] = 1.0, 0.8 * p          # red, as opaque as the head is sure
         ax.imshow(rgba, extent=extent, origin="upper", interpolation="nearest")
         if np.any(regions):
-            yy, xx = cell_centres(regions.shape)[..., 1], cell_centres(regions.shape)[..., 0]
-            ax.contour(xx, yy, regions.astype(float), levels=[0.5], colors="c", linewidths=1.2)
+            cc = cell_centres(regions.shape)
+            ax.contour(cc[..., 0], cc[..., 1], regions.astype(float), levels=[0.5], colors="c", linewidths=1.2)
         ax.set_title(f"grounding: {int(np.sum(regions > 0))} goal cells kept, peak p = {p.max():.2f}")
     for ax, lvl in zip(axes, levels):
         s = score[lvl]
