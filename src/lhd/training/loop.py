@@ -290,13 +290,12 @@ def load_weights(model: ScoreNet, cfg: TrainConfig, path, what: str):
     ("start from") may change how the input is normalised and add the grounding keys' context branch to
     a checkpoint without one (the branch starts at zero: the same function), nothing else."""
     ck = load_checkpoint(path)
-    same = ck.config.model == cfg.model
-    grows = what == "start from" and ck.config.model.goal_context == 0 < cfg.model.goal_context
+    settings = ck.config.model
+    grows = what == "start from" and settings.goal_context == 0 < cfg.model.goal_context
     if what == "start from":
-        base = replace(ck.config.model, input_norm=cfg.model.input_norm,
-                       goal_context=cfg.model.goal_context if grows else ck.config.model.goal_context)
-        same = base == cfg.model
-    if not same:
+        settings = replace(settings, input_norm=cfg.model.input_norm,
+                           goal_context=cfg.model.goal_context if grows else settings.goal_context)
+    if settings != cfg.model:
         raise CheckpointError(f"cannot {what} {path}: its model settings differ from the config")
     missing, unexpected = model.load_state_dict(ck.model.state_dict(), strict=not grows)
     if unexpected or any(not k.startswith("goal_context.") for k in missing):

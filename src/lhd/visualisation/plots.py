@@ -11,6 +11,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from scipy.special import expit  # noqa: E402
 
 from lhd.io import atomic_write_bytes  # noqa: E402
 from lhd.planning.interface import Plan  # noqa: E402
@@ -276,7 +277,7 @@ def plot_fields(scene: Scene, sigma: np.ndarray, score: np.ndarray, levels, path
         logits, regions = grounding
         ax, axes = axes[0], axes[1:]
         _base(ax, scene)
-        p = 1.0 / (1.0 + np.exp(-np.asarray(logits, dtype=float)))
+        p = expit(np.asarray(logits, dtype=float))
         rgba = np.zeros(p.shape + (4,))
         rgba[..., 0], rgba[..., 3] = 1.0, 0.8 * p          # red, as opaque as the head is sure
         ax.imshow(rgba, extent=extent, origin="upper", interpolation="nearest")
