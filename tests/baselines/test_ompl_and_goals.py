@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lhd.baselines.base import sealed_goals
 from lhd.baselines.goals import extract_goals, region_point, true_goals
 from lhd.baselines.ompl_joint import JointRRTConnectPlanner
 from lhd.baselines.ompl_prioritised import PrioritisedRRTStarPlanner, SpaceTimeObstacles, synchronise
@@ -38,6 +39,27 @@ def test_an_invalid_joint_goal_fails_the_plan_without_a_crash():
     bad = Problem.from_goals(problem.scene, problem.starts, [[0.0, 0.6], [-0.5, 0.0]])   # inside the wall
     plan = JointRRTConnectPlanner("true", time_budget=5).plan(bad)
     assert not plan.info["solved"] and "collision" in plan.info["failure"] and not plan.success
+
+
+def sealed_room_problem(gap: float):
+    """Robot 0 outside a walled room (inner side 0.4 around the origin, walls 0.1 thick, a door `gap` wide
+    in its top wall; 0 seals it), its goal inside; robot 1 crosses the open floor."""
+    piece = (0.6 - gap) / 2
+    top = (Box(-0.3 + piece / 2, 0.25, piece, 0.1), Box(0.3 - piece / 2, 0.25, piece, 0.1))
+    boxes = top + (Box(0.0, -0.25, 0.6, 0.1), Box(-0.25, 0.0, 0.1, 0.6), Box(0.25, 0.0, 0.1, 0.6))
+    scene = make_scene(boxes, (64, 64), (), "room")
+    return Problem.from_goals(scene, [[-0.7, 0.7], [-0.7, -0.7]], [[0.0, 0.0], [0.7, -0.7]])
+
+
+def test_a_goal_sealed_off_by_walls_fails_at_once_and_an_open_door_does_not():
+    sealed, open_ = sealed_room_problem(0.0), sealed_room_problem(0.12)
+    assert sealed_goals(sealed, true_goals(sealed)).tolist() == [True, False]
+    assert sealed_goals(open_, true_goals(open_)).tolist() == [False, False]     # a door a robot fits through
+    assert not sealed_goals(swap_problem(), true_goals(swap_problem())).any()
+    plan = JointRRTConnectPlanner("true", time_budget=60).plan(sealed)
+    assert not plan.info["solved"] and "robot 0 is sealed off" in plan.info["failure"]
+    assert plan.timings["planning"] < 5.0                        # not the 60 s budget
+    assert not plan.success and plan.robots[1].status != RobotStatus.REACHED
 
 
 def test_space_time_obstacles_see_a_crossing_and_a_parked_robot():

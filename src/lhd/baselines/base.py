@@ -6,6 +6,9 @@ the starts are checked, the goals extracted (timed on their own), the waypoints 
 the same speed limit as lhd's (max_speed_units: each step as long as its fastest robot needs), and the trajectory
 judged by `validate_plan` against the problem alone. A solver that fails returns its starts as
 the trajectory, so every robot is judged (GOAL_NOT_REACHED) and the reason is kept in info.
+A goal the map seals off from its robot's start (sealed_goals) fails at once, before the solver
+runs: no planner can reach it, and a sampling planner would otherwise spend its whole budget
+finding that out (the reachability experiment's sealed apple).
 """
 from __future__ import annotations
 
@@ -14,15 +17,25 @@ import time
 import numpy as np
 
 from lhd.baselines.goals import GroundingGoals, extract_goals
-from lhd.config import PlannerConfig
+from lhd.config import PlannerConfig, RobotConfig
 from lhd.planning.heat_planner import max_speed_units
 from lhd.planning.interface import Plan, Problem
 from lhd.planning.trajectory import Trajectory
-from lhd.planning.validation import check_starts, validate_plan
+from lhd.planning.validation import check_starts, connected_goals, validate_plan
+
+POINT_ROBOT = RobotConfig(radius=1e-6, heat_margin=0.0)   # the thinnest robot: what it cannot reach, none can
 
 
 class BaselineFailure(RuntimeError):
     """The baseline found no plan within its budget (recorded as a failed plan, not a crash)."""
+
+
+def sealed_goals(problem: Problem, goals: np.ndarray) -> np.ndarray:
+    """(N,) bool: robots whose goal (N, 2) lies in no free space connected to their start on the scene's
+    grid, for a point robot (cells whose centre is inside an obstacle box or on the border are walls,
+    4-connected): a passage any robot fits through is open, so a True is a goal no planner reaches."""
+    return np.array([not connected_goals(problem.scene, problem.starts[i], np.asarray(goals[i])[None], POINT_ROBOT)[0]
+                     for i in range(problem.num_robots)], dtype=bool)
 
 
 class BaselinePlanner:
@@ -51,6 +64,10 @@ class BaselinePlanner:
                 "solver": getattr(self, "solver", self.method)}
         self.notes = {}
         try:
+            sealed = np.flatnonzero(sealed_goals(problem, goals))
+            if len(sealed):
+                raise BaselineFailure(f"the goal of robot {', '.join(map(str, sealed))} is sealed off from its start "
+                                      "by the map's walls (no path for any planner)")
             states = self.solve(problem, goals, t1 + max(self.time_budget - (t1 - t0), 0.0),
                                 np.random.default_rng(seed))
             info["solved"] = True
