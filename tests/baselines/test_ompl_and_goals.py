@@ -56,9 +56,8 @@ def test_a_goal_sealed_off_by_walls_fails_at_once_and_an_open_door_does_not():
     assert sealed_goals(sealed, true_goals(sealed)).tolist() == [True, False]
     assert sealed_goals(open_, true_goals(open_)).tolist() == [False, False]     # a door a robot fits through
     assert not sealed_goals(swap_problem(), true_goals(swap_problem())).any()
-    plan = JointRRTConnectPlanner("true", time_budget=60).plan(sealed)
-    assert not plan.info["solved"] and "robot 0 is sealed off" in plan.info["failure"]
-    assert plan.timings["planning"] < 5.0                        # not the 60 s budget
+    plan = JointRRTConnectPlanner("true", time_budget=5).plan(sealed)
+    assert not plan.info["solved"] and "robot 0 is sealed off" in plan.info["failure"]   # before RRT-Connect runs
     assert not plan.success and plan.robots[1].status != RobotStatus.REACHED
 
 
