@@ -61,6 +61,21 @@ def test_a_goal_sealed_off_by_walls_fails_at_once_and_an_open_door_does_not():
     assert not plan.success and plan.robots[1].status != RobotStatus.REACHED
 
 
+def test_a_planner_that_does_not_search_the_map_still_runs_to_a_sealed_goal():
+    from lhd.baselines.base import BaselinePlanner
+    from lhd.baselines.diffusion.planners import DiffusionBaseline
+
+    class Straight(BaselinePlanner):          # a sampler's kind: a path without a search of the map
+        method, searches_map = "straight", False
+
+        def solve(self, problem, goals, deadline, rng):
+            return np.stack([problem.starts, goals])
+
+    plan = Straight("true", time_budget=5).plan(sealed_room_problem(0.0))
+    assert plan.info["solved"] and "failure" not in plan.info and not plan.success   # through the wall
+    assert DiffusionBaseline.searches_map is False
+
+
 def test_space_time_obstacles_see_a_crossing_and_a_parked_robot():
     obs = SpaceTimeObstacles(0.1)
     obs.add(np.array([0.0, 1.0]), np.array([[-0.5, 0.0], [0.5, 0.0]]))      # crosses x = 0 at tau 0.5

@@ -6,9 +6,10 @@ the starts are checked, the goals extracted (timed on their own), the waypoints 
 the same speed limit as lhd's (max_speed_units: each step as long as its fastest robot needs), and the trajectory
 judged by `validate_plan` against the problem alone. A solver that fails returns its starts as
 the trajectory, so every robot is judged (GOAL_NOT_REACHED) and the reason is kept in info.
-A goal the map seals off from its robot's start (sealed_goals) fails at once, before the solver
-runs: no planner can reach it, and a sampling planner would otherwise spend its whole budget
-finding that out (the reachability experiment's sealed apple).
+A goal the map seals off from its robot's start (sealed_goals) fails a searching planner at once,
+before its solver runs (`searches_map`): no planner can reach it, and a sampling planner would
+otherwise spend its whole budget finding that out (the reachability experiment's sealed apple).
+The diffusion baselines sample paths without searching the map, so they are left to run to it.
 """
 from __future__ import annotations
 
@@ -41,6 +42,7 @@ def sealed_goals(problem: Problem, goals: np.ndarray) -> np.ndarray:
 class BaselinePlanner:
     """Base of the baselines; subclasses set `method` and implement `solve`."""
     method = "baseline"
+    searches_map = True        # a search over the map's free space: a sealed goal fails before solve
 
     def __init__(self, goal_source: str = "true", time_budget: float = 180.0, config: PlannerConfig | None = None,
                  grounding: GroundingGoals | None = None):
@@ -64,10 +66,11 @@ class BaselinePlanner:
                 "solver": getattr(self, "solver", self.method)}
         self.notes = {}
         try:
-            sealed = np.flatnonzero(sealed_goals(problem, goals))
+            sealed = np.flatnonzero(sealed_goals(problem, goals)) if self.searches_map else ()
             if len(sealed):
-                raise BaselineFailure(f"the goal of robot {', '.join(map(str, sealed))} is sealed off from its start "
-                                      "by the map's walls (no path for any planner)")
+                who = f"robot {sealed[0]} is" if len(sealed) == 1 else f"robots {', '.join(map(str, sealed))} are"
+                raise BaselineFailure(f"the goal of {who} sealed off from its start by the map's walls "
+                                      "(no path for any planner)")
             states = self.solve(problem, goals, t1 + max(self.time_budget - (t1 - t0), 0.0),
                                 np.random.default_rng(seed))
             info["solved"] = True

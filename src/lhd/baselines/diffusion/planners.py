@@ -32,6 +32,7 @@ def model_dir(checkpoints: Path, robots: int) -> Path:
 class DiffusionBaseline(BaselinePlanner):
     """What the four share: models loaded once, the map's clearance lattice, ends, clearances."""
     method = "diffusion"
+    searches_map = False       # samples paths from a model: to a sealed goal it runs through the walls (the paper)
 
     def __init__(self, checkpoints: str | Path | None = None, settings: DiffusionPlannerConfig | None = None, **kw):
         super().__init__(**kw)
