@@ -26,6 +26,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import expit
 
 from lhd.config import CoordinationConfig, RobotConfig
 from lhd.coordination.grid import CoordinationGrid
@@ -173,7 +174,7 @@ def slot_doubt(fields: ScoreFields, k: int, slots: np.ndarray) -> np.ndarray:
     if fields.goal_logits is None or not len(slots):
         return np.zeros(len(slots))
     rows, cols = cell_of_point(slots, fields.goal_logits.shape[1:]).T
-    return 1.0 - 1.0 / (1.0 + np.exp(-fields.goal_logits[k][rows, cols]))
+    return expit(-fields.goal_logits[k][rows, cols])
 
 
 def greedy_slots(costs: np.ndarray, slots: np.ndarray, spacing: float, fixed: np.ndarray) -> np.ndarray:
