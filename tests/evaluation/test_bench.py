@@ -317,3 +317,30 @@ def test_robot0_counts_only_validated_arrivals_within_the_cutoff():
             {"outcome": "timeout", "robot_status": ["reached"]}, {"outcome": "crash"},
             {"outcome": "ok", "robot_status": ["goal_not_reached"]}]
     assert report.robot0_reached(rows) == 0.25 and np.isnan(report.robot0_reached([]))
+
+
+def test_sigterm_stops_the_run_keeps_its_rows_and_records_no_case_it_cut_short(tmp_path):
+    """A scheduler's SIGTERM, to the workers and then the parent: exit 130, the finished rows and the
+    report kept, and the cases in flight left out (not rows of crashes), so the same command resumes them."""
+    import multiprocessing
+    import threading
+
+    def stop():
+        time.sleep(3.0)
+        for child in multiprocessing.active_children():
+            os.kill(child.pid, signal.SIGTERM)
+        time.sleep(1.0)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    old = signal.getsignal(signal.SIGTERM)
+    threading.Thread(target=stop, daemon=True).start()
+    t0 = time.perf_counter()
+    try:
+        rc = main(["bench", "table2", "--methods", "sleepy,straight", "--families", "room", "--robots", "3",
+                   "--variants", "1", "--cases", "2", "--cutoff", "60", "--workers", "2", "--out", str(tmp_path)])
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    assert rc == 130 and time.perf_counter() - t0 < 30
+    rows = rows_of(tmp_path / "table2.jsonl")
+    assert rows and all(r["outcome"] == "ok" and r["method"] == "straight" for r in rows)
+    assert (tmp_path / "table2.md").exists()

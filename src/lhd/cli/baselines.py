@@ -10,10 +10,11 @@ Bad input: one line on stderr and exit status 2.
 from __future__ import annotations
 
 import json
-import signal
 import sys
 from dataclasses import replace
 from pathlib import Path
+
+from lhd.cli.signals import stop_on_sigterm
 
 EXIT_BAD_INPUT = 2
 QUICK = {"layouts": 8, "shard_size": 4, "steps": 50}
@@ -41,14 +42,10 @@ def _config(args):
     return cfg.validate()
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def _run(job, interrupted: str) -> int:
     """Run job(); Ctrl-C / SIGTERM -> the resume hint and 130; a bad setting or file -> one line and 2
     (ConfigError, ExpertDataError and CheckpointError are ValueErrors)."""
-    signal.signal(signal.SIGTERM, _interrupt)
+    stop_on_sigterm()
     try:
         job()
     except KeyboardInterrupt:

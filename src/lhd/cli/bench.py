@@ -148,15 +148,19 @@ def _run_experiment(args) -> int:
     store = Store(out / f"{name}.jsonl")
     options = MethodOptions(time_budget=s["cutoff"], eecbs=eecbs, checkpoint=args.checkpoint,
                             prrt_chunk=0.25 if args.quick else 1.0, diffusion=args.diffusion)
+    from lhd.cli.signals import stop_on_sigterm
+    stop_on_sigterm()                                  # a job scheduler's stop: the same as Ctrl-C
+    interrupted = False
     try:
         run(cases, store, options, s["cutoff"], args.workers, name + (f" shard {args.shard}" if args.shard else ""))
     except KeyboardInterrupt:
+        interrupted = True
         print("\ninterrupted: the rows so far are kept; the same command resumes", file=sys.stderr)
     keys = {c.key for c in cases}
     rows = [r for k, r in store.rows.items() if k in keys]
     paths = write_reports(name, rows, out) if rows else []
     print(f"{len(rows)}/{len(cases)} cases in {store.path}" + "".join(f"; wrote {p}" for p in paths))
-    return 0
+    return 130 if interrupted else 0
 
 
 def _run_merge(args) -> int:

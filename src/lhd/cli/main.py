@@ -426,11 +426,6 @@ def cmd_data(args) -> int:
     return 0
 
 
-def _interrupt(signum, frame):
-    """SIGTERM handler: raise KeyboardInterrupt, so training checkpoints and says how to resume."""
-    raise KeyboardInterrupt
-
-
 def cmd_train(args) -> int:
     from lhd.model.checkpoint import CheckpointError, load_checkpoint
     from lhd.training.data import DataError
@@ -450,8 +445,8 @@ def cmd_train(args) -> int:
             raise UsageError("--out DIR is required (or --resume DIR)")
         cfg = _train_config(args)
         out = args.out
-    import signal
-    signal.signal(signal.SIGTERM, _interrupt)          # a job scheduler's stop: the same as Ctrl-C
+    from lhd.cli.signals import stop_on_sigterm
+    stop_on_sigterm()                                  # a job scheduler's stop: the same as Ctrl-C
     try:
         train(cfg, out, resume=bool(args.resume), device=args.device, data_dir=args.data_dir)
     except KeyboardInterrupt:

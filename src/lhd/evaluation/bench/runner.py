@@ -152,7 +152,11 @@ def run_case(case: Case, methods: MethodSet, cutoff: float) -> dict:
 
 
 def _worker_loop(conn, options: MethodOptions, cutoff: float, threads: int) -> None:
-    """A worker process: for each case the parent sends, STARTED as it begins, then its row; None ends it."""
+    """A worker process: for each case the parent sends, STARTED as it begins, then its row; None ends it.
+    Ctrl-C and SIGTERM are the parent's to handle (it kills a busy worker): a worker that died of one
+    would read as a crash of its case, a row that a resumed run would not plan again."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     import torch
     torch.set_num_threads(threads)
     methods = MethodSet(options)
