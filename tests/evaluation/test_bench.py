@@ -335,12 +335,10 @@ def test_sigterm_stops_the_run_keeps_its_rows_and_records_no_case_it_cut_short(t
     old = signal.getsignal(signal.SIGTERM)
     threading.Thread(target=stop, daemon=True).start()
     t0 = time.perf_counter()
-    try:
-        rc = main(["bench", "table2", "--methods", "sleepy,straight", "--families", "room", "--robots", "3",
-                   "--variants", "1", "--cases", "2", "--cutoff", "60", "--workers", "2", "--out", str(tmp_path)])
-    finally:
-        signal.signal(signal.SIGTERM, old)
+    rc = main(["bench", "table2", "--methods", "sleepy,straight", "--families", "room", "--robots", "3",
+               "--variants", "1", "--cases", "2", "--cutoff", "60", "--workers", "2", "--out", str(tmp_path)])
     assert rc == 130 and time.perf_counter() - t0 < 30
+    assert signal.getsignal(signal.SIGTERM) is old                  # the caller's handler is back
     rows = rows_of(tmp_path / "table2.jsonl")
     assert rows and all(r["outcome"] == "ok" and r["method"] == "straight" for r in rows)
     assert (tmp_path / "table2.md").exists()

@@ -45,9 +45,9 @@ def _config(args):
 def _run(job, interrupted: str) -> int:
     """Run job(); Ctrl-C / SIGTERM -> the resume hint and 130; a bad setting or file -> one line and 2
     (ConfigError, ExpertDataError and CheckpointError are ValueErrors)."""
-    stop_on_sigterm()
     try:
-        job()
+        with stop_on_sigterm():
+            job()
     except KeyboardInterrupt:
         print(interrupted, file=sys.stderr)
         return 130

@@ -16,6 +16,8 @@ import os
 import sys
 from pathlib import Path
 
+from lhd.cli.signals import stop_on_sigterm
+
 EXIT_BAD_INPUT = 2
 
 
@@ -148,11 +150,10 @@ def _run_experiment(args) -> int:
     store = Store(out / f"{name}.jsonl")
     options = MethodOptions(time_budget=s["cutoff"], eecbs=eecbs, checkpoint=args.checkpoint,
                             prrt_chunk=0.25 if args.quick else 1.0, diffusion=args.diffusion)
-    from lhd.cli.signals import stop_on_sigterm
-    stop_on_sigterm()                                  # a job scheduler's stop: the same as Ctrl-C
     interrupted = False
     try:
-        run(cases, store, options, s["cutoff"], args.workers, name + (f" shard {args.shard}" if args.shard else ""))
+        with stop_on_sigterm():                        # a job scheduler's stop: the same as Ctrl-C
+            run(cases, store, options, s["cutoff"], args.workers, name + (f" shard {args.shard}" if args.shard else ""))
     except KeyboardInterrupt:
         interrupted = True
         print("\ninterrupted: the rows so far are kept; the same command resumes", file=sys.stderr)

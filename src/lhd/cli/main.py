@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 # numpy, scipy and the planner's modules are imported where they are used: the one-shot commands
 # choose their thread settings (command_settings) before numpy loads its BLAS
+from lhd.cli.signals import stop_on_sigterm
 from lhd.config import COORDINATION_METHODS, ConfigError, CoordinationConfig, PlannerConfig
 from lhd.scenes.objects import KINDS
 
@@ -445,10 +446,9 @@ def cmd_train(args) -> int:
             raise UsageError("--out DIR is required (or --resume DIR)")
         cfg = _train_config(args)
         out = args.out
-    from lhd.cli.signals import stop_on_sigterm
-    stop_on_sigterm()                                  # a job scheduler's stop: the same as Ctrl-C
     try:
-        train(cfg, out, resume=bool(args.resume), device=args.device, data_dir=args.data_dir)
+        with stop_on_sigterm():                        # a job scheduler's stop: the same as Ctrl-C
+            train(cfg, out, resume=bool(args.resume), device=args.device, data_dir=args.data_dir)
     except KeyboardInterrupt:
         print(f"lhd train: interrupted; resume with: lhd train --resume {out}", file=sys.stderr)
         return 130

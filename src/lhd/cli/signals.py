@@ -4,12 +4,19 @@ each says how to resume."""
 from __future__ import annotations
 
 import signal
+from contextlib import contextmanager
 
 
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def stop_on_sigterm() -> None:
-    """From now on SIGTERM raises KeyboardInterrupt in this process (the main thread)."""
-    signal.signal(signal.SIGTERM, _raise_interrupt)
+@contextmanager
+def stop_on_sigterm():
+    """Inside the block SIGTERM raises KeyboardInterrupt in this process (the main thread); the handler
+    before it is put back on the way out, so a caller of `lhd.cli.main.main` keeps its own."""
+    old = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
