@@ -342,3 +342,12 @@ def test_sigterm_stops_the_run_keeps_its_rows_and_records_no_case_it_cut_short(t
     rows = rows_of(tmp_path / "table2.jsonl")
     assert rows and all(r["outcome"] == "ok" and r["method"] == "straight" for r in rows)
     assert (tmp_path / "table2.md").exists()
+
+
+def test_table2_report_counts_solved_per_variant_and_names_its_layout():
+    rows = [dict(_row("a", s, 1.0), family="conveyor", variant=v, case=c)
+            for v, c, s in ((0, 0, 1.0), (0, 1, 0.0), (1, 0, 0.0), (1, 1, 0.0), (2, 0, 1.0))]
+    md = report.table2_markdown(rows)
+    assert "| n | method | v0 | v1 | v2 |" in md
+    assert "| 3 | a | 1/2 | 0/2 | 1/1 |" in md
+    assert "v1: w0 0.7, y1 0.35, w1 1.2" in md          # the long belts of conveyor's variant 1

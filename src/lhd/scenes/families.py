@@ -96,6 +96,23 @@ def variant_params(family: str, variant: int):
         family, [()] * NUM_VARIANTS)[variant]
 
 
+_PARAM_NAMES = {"drop_region": ("a", "s"), "conveyor": ("w0", "y1", "w1"), "room": ("ox", "oy", "doors"),
+                "shelf": ("x1", "x2", "opening")}
+
+
+def variant_label(family: str, variant: int) -> str:
+    """The fixed variant's layout parameters, named as in its generator: 'w0 0.7, y1 0.35, w1 1.2'
+    (units of the [-1, 1] map); '' for a family without fixed variants."""
+    names = _PARAM_NAMES.get(family, ())
+    return ", ".join(f"{k} {_fmt(v)}" for k, v in zip(names, variant_params(family, variant)))
+
+
+def _fmt(value) -> str:
+    if isinstance(value, tuple):
+        return "(" + " ".join(_fmt(v) for v in value) + ")"
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
 def check_family(family: str) -> None:
     if family not in FAMILIES:
         raise UnknownMapError(f"unknown map family {family!r}; choose one of: {', '.join(FAMILIES)}")

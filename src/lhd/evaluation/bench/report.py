@@ -93,6 +93,27 @@ def _outcomes(rows, family, methods, robots) -> list[str]:
     return lines
 
 
+def _by_variant(rows, family, methods, robots) -> list[str]:
+    """Solved / cases per fixed layout (variant), one row per (n, method), and what each variant is:
+    where a method's failures gather in a few layouts, this is where a reader sees it."""
+    from lhd.scenes.families import variant_label
+    variants = sorted({r["variant"] for r in rows if r["family"] == family})
+    lines = ["| n | method | " + " | ".join(f"v{v}" for v in variants) + " |",
+             "|---|---|" + "---|" * len(variants)]
+    for n in robots:
+        for m in methods:
+            sel = [r for r in rows if r["family"] == family and r["robots"] == n and r["method"] == m]
+            if not sel:
+                continue
+            cells = []
+            for v in variants:
+                vs = [r for r in sel if r["variant"] == v]
+                cells.append(f"{sum(1 for r in vs if r['success'])}/{len(vs)}" if vs else "")
+            lines.append(f"| {n} | {m} | " + " | ".join(cells) + " |")
+    labels = [f"v{v}: {variant_label(family, v)}" for v in variants if variant_label(family, v)]
+    return lines + (["", "Variants (layout parameters, map units): " + "; ".join(labels) + "."] if labels else [])
+
+
 def table2_markdown(rows: list[dict]) -> str:
     methods = sorted({r["method"] for r in rows}, key=_method_order)
     families = [f for f in ("drop_region", "conveyor", "room", "shelf") if any(r["family"] == f for r in rows)]
@@ -103,7 +124,8 @@ def table2_markdown(rows: list[dict]) -> str:
         cases = len({(r["variant"], r["case"], r["robots"]) for r in rows if r["family"] == f})
         out += [f"## {f} ({cases} problems)", "", *_block_table(rows, f, methods, robots, MAIN), "",
                 "Further metrics:", "", *_block_table(rows, f, methods, robots, EXTRA), "",
-                "Outcomes (cases; failure statuses counted once per case):", "", *_outcomes(rows, f, methods, robots), ""]
+                "Outcomes (cases; failure statuses counted once per case):", "", *_outcomes(rows, f, methods, robots), "",
+                "Solved by variant (fixed layout):", "", *_by_variant(rows, f, methods, robots), ""]
     return "\n".join(out)
 
 
