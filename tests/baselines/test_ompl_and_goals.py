@@ -109,3 +109,25 @@ def test_grounding_goals_from_the_shipped_network_land_on_the_objects():
     assert seconds > 0 and np.linalg.norm(goals - true_goals(problem), axis=1).max() < 0.05
     with pytest.raises(ValueError, match="unknown goal source"):
         extract_goals(problem, "lang-sam")
+
+
+def test_team_clear_is_the_validators_geometry_robot_by_robot():
+    """The joint planner's one-by-one check answers as the exact segment clearance over all robots at once
+    and the closest approach of every pair, on motions that clear, graze and cross the walls."""
+    from lhd.baselines.ompl_common import team_clear
+    from lhd.planning.validation import closest_approach
+    scene = swap_problem().scene
+    rng = np.random.default_rng(3)
+    i, j = np.triu_indices(4, 1)
+    answers = []
+    for _ in range(400):
+        a = rng.uniform(-0.95, 0.95, (4, 2))
+        b = np.clip(a + rng.normal(0, 0.15, a.shape), -1, 1)
+        expected = bool(np.all(scene.exact_clearance.segment(a, b) >= 0.05)
+                        and np.all(closest_approach(a[i] - a[j], b[i] - b[j]) >= 0.1))
+        assert team_clear(scene, a, b, 0.05, 0.1) == expected
+        answers.append(expected)
+    assert 0 < sum(answers) < len(answers)
+    door = np.array([[-0.2, 0.0], [0.6, 0.6]]), np.array([[0.2, 0.0], [0.6, 0.7]])
+    assert team_clear(scene, *door, 0.05, 0.1)                       # through the door, far apart
+    assert not team_clear(scene, door[0] + [0, 0.2], door[1] + [0, 0.2], 0.05, 0.1)   # into the wall

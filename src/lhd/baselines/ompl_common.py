@@ -8,6 +8,8 @@ motion OMPL accepts is one the validator accepts; the validator still judges the
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from lhd.planning.validation import closest_approach
@@ -48,13 +50,24 @@ def box_space(ob, low, high):
 
 def team_clear(scene: Scene, a: np.ndarray, b: np.ndarray, radius: float, d_safe: float) -> bool:
     """Whether the team moving linearly a -> b (N, 2) keeps clearance r from obstacles and the border
-    and d_safe between every pair (exact)."""
-    if np.any(scene.exact_clearance.segment(a, b) < radius):
-        return False
+    and d_safe between every pair (exact: the validator's geometry). The robots' segments go one by one
+    through BoxClearance.segment_keeps (plain Python, the first too near an obstacle ends the check), then
+    every pair at once through closest_approach: this check is most of a joint planner's time, and the
+    numpy form over all robots and boxes costs 3-6x as much per call."""
+    clearance = scene.exact_clearance
+    for p0, p1 in zip(a.tolist(), b.tolist()):
+        if not clearance.segment_keeps(p0, p1, radius):
+            return False
     if len(a) < 2:
         return True
-    i, j = np.triu_indices(len(a), 1)
+    i, j = _pairs(len(a))
     return bool(np.all(closest_approach(a[i] - a[j], b[i] - b[j]) >= d_safe))
+
+
+@functools.lru_cache(maxsize=64)
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every robot pair (i < j) of a team of n."""
+    return np.triu_indices(n, 1)
 
 
 def path_states(ob_path, dim: int) -> np.ndarray:
