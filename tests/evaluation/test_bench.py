@@ -351,3 +351,4 @@ def test_table2_report_counts_solved_per_variant_and_names_its_layout():
     assert "| n | method | v0 | v1 | v2 |" in md
     assert "| 3 | a | 1/2 | 0/2 | 1/1 |" in md
     assert "v1: w0 0.7, y1 0.35, w1 1.2" in md          # the long belts of conveyor's variant 1
+    assert "Variants" not in report.table2_markdown([dict(r, family="maze-32-32-2") for r in rows])

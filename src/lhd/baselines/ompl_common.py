@@ -53,7 +53,8 @@ def team_clear(scene: Scene, a: np.ndarray, b: np.ndarray, radius: float, d_safe
     and d_safe between every pair (exact: the validator's geometry). The robots' segments go one by one
     through BoxClearance.segment_keeps (plain Python, the first too near an obstacle ends the check), then
     every pair at once through closest_approach: this check is most of a joint planner's time, and the
-    numpy form over all robots and boxes costs 3-6x as much per call."""
+    numpy form over all robots and boxes costs 3-4x as much on a motion that clears, 20-35x on one
+    the first robot already fails."""
     clearance = scene.exact_clearance
     for p0, p1 in zip(a.tolist(), b.tolist()):
         if not clearance.segment_keeps(p0, p1, radius):

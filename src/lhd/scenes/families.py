@@ -102,8 +102,10 @@ _PARAM_NAMES = {"drop_region": ("a", "s"), "conveyor": ("w0", "y1", "w1"), "room
 
 def variant_label(family: str, variant: int) -> str:
     """The fixed variant's layout parameters, named as in its generator: 'w0 0.7, y1 0.35, w1 1.2'
-    (units of the [-1, 1] map); '' for a family without fixed variants."""
-    names = _PARAM_NAMES.get(family, ())
+    (units of the [-1, 1] map); '' for a family without fixed variants (or a map that is no family)."""
+    names = _PARAM_NAMES.get(family)
+    if names is None:
+        return ""
     return ", ".join(f"{k} {_fmt(v)}" for k, v in zip(names, variant_params(family, variant)))
 
 
