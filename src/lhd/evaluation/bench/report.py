@@ -58,11 +58,15 @@ def _cells(groups: dict[str, list[dict]], metrics) -> dict[tuple[str, str], str]
     return out
 
 
+def _cases(rows: list[dict], family: str, n: int, method: str) -> list[dict]:
+    """The rows of one method on one family at team size n."""
+    return [r for r in rows if r["family"] == family and r["robots"] == n and r["method"] == method]
+
+
 def _block_table(rows: list[dict], family: str, methods: list[str], robots: list[int], metrics) -> list[str]:
     lines = ["| n | metric | " + " | ".join(methods) + " |", "|---|---|" + "---|" * len(methods)]
     for n in robots:
-        groups = {m: [r for r in rows if r["family"] == family and r["robots"] == n and r["method"] == m]
-                  for m in methods}
+        groups = {m: _cases(rows, family, n, m) for m in methods}
         if not any(groups.values()):
             continue
         cells = _cells(groups, metrics)
@@ -87,7 +91,7 @@ def outcome_counts(rows: list[dict]) -> str:
 def _outcomes(rows, family, methods, robots) -> list[str]:
     lines = ["| n | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)]
     for n in robots:
-        sel = [[r for r in rows if r["family"] == family and r["robots"] == n and r["method"] == m] for m in methods]
+        sel = [_cases(rows, family, n, m) for m in methods]
         if any(sel):
             lines.append(f"| {n} | " + " | ".join(outcome_counts(s) for s in sel) + " |")
     return lines
@@ -102,7 +106,7 @@ def _by_variant(rows, family, methods, robots) -> list[str]:
              "|---|---|" + "---|" * len(variants)]
     for n in robots:
         for m in methods:
-            sel = [r for r in rows if r["family"] == family and r["robots"] == n and r["method"] == m]
+            sel = _cases(rows, family, n, m)
             if not sel:
                 continue
             cells = []
@@ -110,7 +114,7 @@ def _by_variant(rows, family, methods, robots) -> list[str]:
                 vs = [r for r in sel if r["variant"] == v]
                 cells.append(f"{sum(1 for r in vs if r['success'])}/{len(vs)}" if vs else "")
             lines.append(f"| {n} | {m} | " + " | ".join(cells) + " |")
-    labels = [f"v{v}: {variant_label(family, v)}" for v in variants if variant_label(family, v)]
+    labels = [f"v{v}: {label}" for v in variants if (label := variant_label(family, v))]
     return lines + (["", "Variants (layout parameters, map units): " + "; ".join(labels) + "."] if labels else [])
 
 
