@@ -200,7 +200,8 @@ def test_marks_grey_below_half_and_bold_best_of_the_reliable():
 
 @pytest.mark.parametrize("args", [
     ["--methods", "nope"], ["--families", "kitchen"], ["--shard", "3/2"], ["--shard", "x"], ["--robots", "0"],
-    ["--eecbs", "/nonexistent/eecbs"], ["--variants", "13"]])
+    ["--eecbs", "/nonexistent/eecbs"], ["--variants", "13"],
+    ["--cutoff", "0"], ["--cases", "0"], ["--variants", "0"]])            # a 0 is refused, not read as "not given"
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args):
     assert main(["bench", "table2", "--out", str(tmp_path), *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -95,9 +95,9 @@ def _settings(args) -> dict:
     s = {"methods": list(dict.fromkeys(with_views(m, args.views) for m in expand_methods(methods))),
          "families": list(args.families or d["families"] or FAMILIES),
          "robots": list(args.robots or q.get("robots", d["robots"])),
-         "variants": args.variants or q.get("variants", d.get("variants", NUM_VARIANTS)),
-         "cases": args.cases or q.get("cases", d.get("cases", 10)),
-         "cutoff": args.cutoff or (QUICK_CUTOFF if args.quick else 180.0)}
+         "variants": _given(args.variants, q.get("variants", d.get("variants", NUM_VARIANTS))),
+         "cases": _given(args.cases, q.get("cases", d.get("cases", 10))),
+         "cutoff": _given(args.cutoff, QUICK_CUTOFF if args.quick else 180.0)}
     bad = [f for f in s["families"] if f not in FAMILY_NAMES]
     if bad:
         raise BenchUsageError(f"unknown family {bad[0]!r} (choose from {', '.join(FAMILY_NAMES)})")
@@ -107,6 +107,11 @@ def _settings(args) -> dict:
     if s["cutoff"] <= 0 or args.workers < 1:
         raise BenchUsageError("--cutoff and --workers must be positive")
     return s
+
+
+def _given(value, default):
+    """The user's value where one was given, even 0 (which the range checks then refuse), else the default."""
+    return default if value is None else value
 
 
 def _checkpoint_methods(checkpoints: str | None) -> list[str]:
