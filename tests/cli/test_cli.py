@@ -190,6 +190,8 @@ def test_demo(tmp_path, capsys):
     (["plan", "--family", "room", "--robots", "-3"], "must be positive"),
     (["plan", "--scene", "/nonexistent/scene.json"], "cannot read scene"),
     (["plan", "--movingai", "/nonexistent/x.map"], "cannot read map"),
+    (["plan", "--family", "room", "--resolution", "0"], "--resolution must be between"),   # 0 is not "not given"
+    (["plan", "--movingai", "/nonexistent/x.map", "--resolution", "0"], "--resolution must be between"),
     (["plan", "--family", "room", "--starts", "a,b", "--goals-xy", "0,0"], "not of the form X,Y"),
     (["plan", "--family", "room", "--robot-radius", "-1"], "radius must be positive"),
     (["fields", "--family", "room", "--instruction", "go to the moon"], "names no known object"),

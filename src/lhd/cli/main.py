@@ -142,13 +142,13 @@ def _load_scene(args, robots_for_case: int | None = None):
                 objects = read_goals(args.goals) if args.goals else ()
                 return picture_scene(read_image(args.image), extent, crop, objects, Path(args.image).stem), None
             return scene_from_files(args.image, args.mask, args.goals, crop, extent), None
-        if args.movingai:
-            return movingai_scene(args.movingai, cell_size_m=args.cell_size, target_side=args.resolution or 160), None
-        family = args.family or "room"
-        check_family(family)
-        res = args.resolution or 64
+        res = (160 if args.movingai else 64) if args.resolution is None else args.resolution
         if not 16 <= res <= GRID_LIMIT:
             raise UsageError(f"--resolution must be between 16 and {GRID_LIMIT}, got {res}")
+        if args.movingai:
+            return movingai_scene(args.movingai, cell_size_m=args.cell_size, target_side=res), None
+        family = args.family or "room"
+        check_family(family)
         if robots_for_case is not None:
             from lhd.planning.problems import sample_case
             prob = sample_case(family, args.variant, robots_for_case, args.seed, res)
