@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from lhd.cli.main import main
 
 
@@ -35,3 +37,14 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert main(["baselines", "train", "--robots", "1", "--data", str(tmp_path / "none"), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no expert data" in err
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["train", "--robots", "1", "--steps", "0"], "steps must be >= 1, got 0"),     # a 0 is refused, not read as unset
+    (["train", "--robots", "0"], "robots must be >= 1, got 0"),
+    (["data", "--layouts", "0"], "layouts must be >= 1, got 0")])
+def test_a_zero_setting_is_refused_not_ignored(tmp_path, capsys, args, needle):
+    data = ["--data", str(tmp_path / "none")] if args[0] == "train" else []
+    assert main(["baselines", *args, *data, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err

@@ -31,11 +31,11 @@ def _config(args):
     if getattr(args, "quick", False):                   # a first look and the tests: 8 layouts, 50 steps
         cfg = replace(cfg, data=replace(cfg.data, layouts=QUICK["layouts"], shard_size=QUICK["shard_size"]),
                       steps=QUICK["steps"], log_every=10, checkpoint_every=25)
-    if getattr(args, "layouts", None):
+    if getattr(args, "layouts", None) is not None:
         cfg = replace(cfg, data=replace(cfg.data, layouts=args.layouts))
-    if getattr(args, "robots", None):
+    if getattr(args, "robots", None) is not None:
         cfg = replace(cfg, model=replace(cfg.model, robots=args.robots))
-    if getattr(args, "steps", None):
+    if getattr(args, "steps", None) is not None:
         cfg = replace(cfg, steps=args.steps)
     if getattr(args, "local_features", None) is not None:
         cfg = replace(cfg, model=replace(cfg.model, local_features=args.local_features))
