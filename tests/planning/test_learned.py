@@ -132,6 +132,22 @@ def test_views_average_the_field_mapped_back_from_the_turned_image(tiny_run):
         LearnedFieldProvider(tiny_run[1], views=3)
 
 
+def test_the_grounding_head_alone_gives_predicts_goal_map_and_logits(tiny_run):
+    """ground(): the goal map and logits of predict_with_logits without the field decoded, with views
+    and on a grid of another shape and aspect (a baseline's goal extraction)."""
+    from lhd.scenes.picture import resample_image
+    image, texts = _scene().image, ["go to the apple", "go to the pear", "go to the apple"]
+    for views, shape in ((1, None), (4, (48, 40))):
+        provider = LearnedFieldProvider(tiny_run[1], views=views, deblur=False)
+        f, _, goals, logits = provider.predict_with_logits(image if shape is None else resample_image(image, shape),
+                                                           texts, shape)
+        goals_only, logits_only = provider.ground(image if shape is None else resample_image(image, shape),
+                                                  texts, shape)
+        np.testing.assert_array_equal(goals_only, goals)
+        np.testing.assert_allclose(logits_only, logits, rtol=1e-6, atol=1e-6)
+        assert f is not None and provider.predict_with_logits(image, texts, field=False)[0] is None
+
+
 def test_the_network_reads_the_picture_with_its_light_flattened_unless_told_not_to(tiny_run):
     """flat_field (the default): the working-grid image has a lamp spot divided out before the encoder;
     flat_field=False reads it as it is. A tiny model's fields follow what it was given."""

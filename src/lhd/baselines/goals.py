@@ -62,7 +62,7 @@ class GroundingGoals:
         maps = {}
         if texts:
             distinct = list(dict.fromkeys(texts))
-            _, _, goal_maps = self.provider.predict(problem.scene.image, distinct)
+            goal_maps, _ = self.provider.ground(problem.scene.image, distinct)
             maps = dict(zip(distinct, goal_maps))
         out = []
         for start, task in zip(problem.starts, problem.tasks):

@@ -291,8 +291,16 @@ class LearnedFieldProvider:
         """(F, obstacles, goal map) of predict_with_logits."""
         return self.predict_with_logits(image, instructions, shape)[:3]
 
-    def predict_with_logits(self, image: np.ndarray, instructions: Sequence[str], shape: tuple[int, int] | None = None
-                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def ground(self, image: np.ndarray, instructions: Sequence[str], shape: tuple[int, int] | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """The grounding head alone, for K instructions: (goal map (K, H, W) bool, mean goal logits
+        (K, H, W)) on `shape`, as predict_with_logits gives them, without decoding the score field (a
+        baseline's goal extraction)."""
+        _, _, goals, logits = self.predict_with_logits(image, instructions, shape, field=False)
+        return goals, logits
+
+    def predict_with_logits(self, image: np.ndarray, instructions: Sequence[str], shape: tuple[int, int] | None = None,
+                            field: bool = True) -> tuple[np.ndarray | None, np.ndarray, np.ndarray, np.ndarray]:
         """For K instructions, on the grid `shape` (H, W) (default the image's; the image may have any
         size of that aspect): F (L, K, H, W, 2) = sigma * score, the obstacle mask (H, W), and the
         grounding head's goal map (K, H, W) bool (cells the network places an instance of the
@@ -300,7 +308,7 @@ class LearnedFieldProvider:
         working-grid cell). The network reads the
         image at its working grid (network_image); F and the goal logits are the mean over the
         provider's views, each mapped back to the image's frame, then resampled to `shape`. Fourth: the
-        mean goal logits (K, H, W) on `shape`."""
+        mean goal logits (K, H, W) on `shape`. field=False: the field is not decoded and F is None."""
         shape = tuple(image.shape[:2]) if shape is None else tuple(shape)
         t0 = time.perf_counter()
         net = self.network_image(image, shape)
@@ -323,22 +331,25 @@ class LearnedFieldProvider:
             with torch.no_grad():
                 per_text = feats.expand(torch.zeros(len(tok), dtype=torch.long))
                 goal_logits = self.model.ground(per_text, pooled)            # (K, 1, Hp, Wp)
-                basis = self.model.decode(per_text, tok, mask, pooled, goal_logits)
-                f = self.model.field(basis, self._sigma_t)                    # (K, L, Hp, Wp, 2)
-            f, goal_logits = f[crop], goal_logits[crop]
-            _, _, f, logits = symmetry_inverse(k, view, none_h_w, f.cpu().numpy(), goal_logits[:, 0].cpu().numpy())
+                if field:
+                    basis = self.model.decode(per_text, tok, mask, pooled, goal_logits)
+                    f = self.model.field(basis, self._sigma_t)[crop].cpu().numpy()  # (K, L, h, w, 2)
+                else:                                                        # an empty field in the view's frame
+                    f = np.zeros((0, 1, *view.shape[:2], 2))
+            _, _, f, logits = symmetry_inverse(k, view, none_h_w, f, goal_logits[crop][:, 0].cpu().numpy())
             f_sum, logit_sum = f_sum + f, logit_sum + logits
         goals = F_.max_pool2d(torch.from_numpy(strong_regions(logit_sum, self.region_floor)).float()[:, None], 3,
                               stride=1, padding=1)[:, 0]
-        f_mean = torch.from_numpy(np.ascontiguousarray(f_sum / self.views, dtype=np.float32))
+        f_mean = torch.from_numpy(np.ascontiguousarray(f_sum / self.views, dtype=np.float32)) if field else None
         logits = torch.from_numpy(np.ascontiguousarray(logit_sum / self.views, dtype=np.float32))
         if (h, w) != shape:
-            k_, l_ = f_mean.shape[:2]
-            f_mean = resample_grid(f_mean.permute(0, 1, 4, 2, 3).reshape(k_, l_ * 2, h, w), shape)
-            f_mean = f_mean.reshape(k_, l_, 2, *shape).permute(0, 1, 3, 4, 2)
+            if field:
+                k_, l_ = f_mean.shape[:2]
+                f_mean = resample_grid(f_mean.permute(0, 1, 4, 2, 3).reshape(k_, l_ * 2, h, w), shape)
+                f_mean = f_mean.reshape(k_, l_, 2, *shape).permute(0, 1, 3, 4, 2)
             goals = resample_grid(goals[:, None], shape, mode="nearest")[:, 0]
             logits = resample_grid(logits[:, None], shape)[:, 0]
-        out = np.ascontiguousarray(f_mean.numpy().transpose(1, 0, 2, 3, 4))
+        out = np.ascontiguousarray(f_mean.numpy().transpose(1, 0, 2, 3, 4)) if field else None
         self.last_timings = {"image_encoder": t1 - t0, "text": t2 - t1, "network": time.perf_counter() - t2 + t1 - t0}
         return out, obstacles, goals.numpy() > 0, logits.numpy()
 
