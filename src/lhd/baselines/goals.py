@@ -5,7 +5,7 @@ The paper gives every baseline Lang-SAM (text -> mask -> point). Two sources her
 * "true": the object's true position (the baseline's best case); of several instances of the
   object, the one nearest the robot's start (no reachability check, as the baselines have none);
 * "grounding": lhd's own grounding head on the same image and instruction (a fair
-  vision-language front end): `LearnedFieldProvider.predict`'s goal map of the instruction, and
+  vision-language front end): `LearnedFieldProvider.ground`'s goal map of the instruction (the head alone), and
   the centroid of its largest connected region (no region: the cell of the highest goal logit is
   not exposed, so the robot is given its own start and fails).
 
