@@ -40,7 +40,7 @@ def main(argv=None) -> int:
     warm = sample_case(FAMILIES[0], 0, args.robots, 0)
     for way in ways.values():                          # the encoders' first calls are not timed
         way(warm.scene.image, [warm.tasks[0].instruction])
-    print(f"| family | problems | predict, median (s) | ground, median (s) | ratio | same goal points |")
+    print("| family | problems | predict, median (s) | ground, median (s) | ratio | same goal points |")
     print("|---|---|---|---|---|---|")
     for family in FAMILIES:
         t, same = {w: [] for w in ways}, 0
