@@ -139,10 +139,9 @@ def test_the_grounding_head_alone_gives_predicts_goal_map_and_logits(tiny_run):
     image, texts = _scene().image, ["go to the apple", "go to the pear", "go to the apple"]
     for views, shape in ((1, None), (4, (48, 40))):
         provider = LearnedFieldProvider(tiny_run[1], views=views, deblur=False)
-        f, _, goals, logits = provider.predict_with_logits(image if shape is None else resample_image(image, shape),
-                                                           texts, shape)
-        goals_only, logits_only = provider.ground(image if shape is None else resample_image(image, shape),
-                                                  texts, shape)
+        picture = image if shape is None else resample_image(image, shape)
+        f, _, goals, logits = provider.predict_with_logits(picture, texts, shape)
+        goals_only, logits_only = provider.ground(picture, texts, shape)
         np.testing.assert_array_equal(goals_only, goals)
         np.testing.assert_allclose(logits_only, logits, rtol=1e-6, atol=1e-6)
         assert f is not None and provider.predict_with_logits(image, texts, field=False)[0] is None
