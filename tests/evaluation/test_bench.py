@@ -208,6 +208,13 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args):
     assert len(err) == 1 and err[0].startswith("lhd: error:")
 
 
+@pytest.mark.parametrize("experiment,option", [("table4", "--cases"), ("reachability", "--variants")])
+def test_an_option_the_experiment_does_not_use_is_refused_with_what_to_give(tmp_path, capsys, experiment, option):
+    assert main(["bench", experiment, "--out", str(tmp_path), option, "3"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"does not use {option}" in err[0] and not (tmp_path / f"{experiment}.jsonl").exists()
+
+
 def test_merge_of_a_folder_without_rows_is_bad_input(tmp_path, capsys):
     assert main(["bench", "merge", str(tmp_path)]) == 2
     assert "no table2.jsonl" in capsys.readouterr().err

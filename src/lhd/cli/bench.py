@@ -82,6 +82,12 @@ def add_bench_parser(subparsers) -> argparse.ArgumentParser:
     return pb
 
 
+# experiment -> (the option it does not use, what to give instead)
+UNUSED = {"table4": ("cases", "one case per layout; --variants N sets its unseen layouts (default 50)"),
+          "reachability": ("variants", "each trial takes its own variant; --cases N sets its trials per team "
+                                       "size (default 50)")}
+
+
 def _settings(args) -> dict:
     from lhd.evaluation.bench.experiments import FAMILIES, QUICK_CUTOFF
     from lhd.evaluation.bench.methods import expand_methods, with_views
@@ -101,8 +107,13 @@ def _settings(args) -> dict:
     bad = [f for f in s["families"] if f not in FAMILY_NAMES]
     if bad:
         raise BenchUsageError(f"unknown family {bad[0]!r} (choose from {', '.join(FAMILY_NAMES)})")
-    top = s["variants"] if args.experiment == "table4" else NUM_VARIANTS        # table4: unseen layouts
-    if any(n < 1 for n in s["robots"]) or s["cases"] < 1 or not 1 <= s["variants"] <= top:
+    unused = UNUSED.get(args.experiment)
+    if unused and getattr(args, unused[0]) is not None:
+        raise BenchUsageError(f"{args.experiment} does not use --{unused[0]}: {unused[1]}")
+    if args.experiment == "table4":                                             # --variants: unseen layouts
+        if any(n < 1 for n in s["robots"]) or s["variants"] < 1:
+            raise BenchUsageError("--robots and --variants (unseen layouts) must be positive")
+    elif any(n < 1 for n in s["robots"]) or s["cases"] < 1 or not 1 <= s["variants"] <= NUM_VARIANTS:
         raise BenchUsageError(f"--robots and --cases must be positive and --variants in 1..{NUM_VARIANTS}")
     if s["cutoff"] <= 0 or args.workers < 1:
         raise BenchUsageError("--cutoff and --workers must be positive")

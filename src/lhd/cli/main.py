@@ -57,7 +57,8 @@ def _numbers(text: str | None, what: str, n: int, kind=float):
 
 def _add_scene_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("scene (one of)")
-    g.add_argument("--family", help="map family: drop_region, conveyor, room, shelf, empty")
+    g.add_argument("--family", help="map family: drop_region, conveyor, room, shelf, empty (default room "
+                                                  "when no scene is given)")
     g.add_argument("--variant", type=int, default=0, help="benchmark variant 0..11 (default 0)")
     g.add_argument("--scene", help="scene JSON written by lhd (Scene.save)")
     g.add_argument("--image", help="top-down picture of the user's scene (PNG or JPEG, any size and aspect, "
@@ -70,17 +71,13 @@ def _add_scene_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--movingai", help="MovingAI .map grid (obstacles only), any size up to 512 cells a side")
     g.add_argument("--cell-size", type=float, default=1.0, help="MovingAI: metres per map cell (default 1)")
     g.add_argument("--resolution", type=int, default=None,
-                   help="heat grid side (families: H x H, default 64, at most 512; MovingAI: the largest odd number "
+                   help="heat grid side, 16..512 (families: H x H, default 64; MovingAI: the largest odd number "
                         "of grid cells per map cell that fits this side, default 160, at least 3 where 3 fit 512)")
     r = p.add_mutually_exclusive_group()
     r.add_argument("--robot-radius", type=float, default=None, help="robot radius r in units (d_safe = 2r); default 0.05")
     r.add_argument("--robot-radius-m", type=float, default=None, help="robot radius in metres")
     r.add_argument("--robot-radius-cells", type=float, default=None,
                    help="MovingAI: robot radius in map cells (default 0.25 on MovingAI maps)")
-    p.add_argument("--coordination", choices=COORDINATION_METHODS, default=None,
-                   help=f"how the team is coordinated: langevin (the paper's annealed Langevin sampler with its "
-                        f"barrier) or prioritised (space-time search on each robot's field; docs/coordination.md); "
-                        f"default {CoordinationConfig().method}")
 
 
 def _config(args) -> PlannerConfig:
@@ -460,7 +457,12 @@ def cmd_train(args) -> int:
 def _add_plan_parser(sub) -> None:
     pp = sub.add_parser("plan", help="plan trajectories for a team of robots")
     _add_scene_args(pp)
-    pp.add_argument("--robots", type=int, default=None, help="number of robots (default 9)")
+    pp.add_argument("--robots", type=int, default=None, help="number of robots (default 9 for a family or --scen; otherwise "
+                                                             "the number of --starts, or min(9, the scene's objects))")
+    pp.add_argument("--coordination", choices=COORDINATION_METHODS, default=None,
+                    help=f"how the team is coordinated: langevin (the paper's annealed Langevin sampler with its "
+                         f"barrier) or prioritised (space-time search on each robot's field; docs/coordination.md); "
+                         f"default {CoordinationConfig().method}")
     pp.add_argument("--starts", nargs="+", metavar="X,Y", help="start positions in units")
     pp.add_argument("--instructions", nargs="+", metavar="TEXT",
                     help=f"one instruction per robot, naming one of the known objects: {KNOWN_OBJECTS} "
@@ -493,7 +495,9 @@ def _add_fields_parser(sub) -> None:
                     "or an image alone, oracle for --goal-xy)")
     pf.add_argument("--checkpoint", help="network checkpoint for --field learned")
     pf.add_argument("--views", type=int, default=None, help=VIEWS_HELP)
-    pf.add_argument("--npz", help="also save sigma, score, mask, inflated, sources, extent")
+    pf.add_argument("--npz", help="also save sigma, score, mask, inflated, sources, extent, "
+                                         "metres_per_unit, origin_m and reachable (oracle) or predicted_obstacles "
+                                         "(learned)")
     pf.set_defaults(func=cmd_fields, seed=0)
 
 
