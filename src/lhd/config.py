@@ -36,6 +36,18 @@ def _check(cfg, positive=(), non_negative=(), at_least_one=(), unit=(), optional
     return cfg
 
 
+def _check_families(cfg) -> None:
+    """A data config's families: known names, one weight each, weights >= 0 that do not all vanish."""
+    from lhd.scenes.families import FAMILIES
+    if len(cfg.families) != len(cfg.family_weights) or not cfg.families:
+        raise ConfigError("families and family_weights must have the same, non-zero length")
+    unknown = [f for f in cfg.families if f not in FAMILIES]
+    if unknown:
+        raise ConfigError(f"unknown map family {unknown[0]!r} in families; choose from {', '.join(FAMILIES)}")
+    if any(w < 0 for w in cfg.family_weights) or sum(cfg.family_weights) <= 0:
+        raise ConfigError(f"family_weights must be >= 0 and not all 0, got {cfg.family_weights}")
+
+
 @dataclass(frozen=True)
 class RobotConfig:
     radius: float = 0.05          # robot disk radius r (units)
@@ -291,8 +303,7 @@ class DataConfig:
     workers: int = 2              # processes for generation
 
     def validate(self) -> "DataConfig":
-        if len(self.families) != len(self.family_weights) or not self.families:
-            raise ConfigError("families and family_weights must have the same, non-zero length")
+        _check_families(self)
         if self.resolution < 16 or self.resolution % 8:
             raise ConfigError(f"resolution must be a multiple of 8 and >= 16, got {self.resolution}")
         if self.max_objects < 2:
@@ -351,7 +362,7 @@ class TrainConfig:
             raise ConfigError(f"instructions must be 'templates' or 'wide', got {self.instructions!r}")
         if self.objective not in ("points", "dense"):
             raise ConfigError(f"objective must be 'points' or 'dense', got {self.objective!r}")
-        _check(self, positive=("lr", "grad_clip", "max_minutes"), non_negative=("warmup_steps", "weight_decay"),
+        _check(self, positive=("lr", "grad_clip", "max_minutes"), non_negative=("warmup_steps", "weight_decay", "seed"),
                at_least_one=("batch_size", "steps", "points_per_level", "checkpoint_every", "validate_every",
                              "log_every"), optional=("max_minutes",))
         if self.lookalike_weight < 0:
@@ -421,11 +432,10 @@ class ExpertDataConfig:
     seed: int = 0
 
     def validate(self) -> "ExpertDataConfig":
-        if len(self.families) != len(self.family_weights) or not self.families:
-            raise ConfigError("families and family_weights must have the same, non-zero length")
+        _check_families(self)
         if not self.teams or any(n < 1 for n in self.teams):
             raise ConfigError(f"teams must list team sizes >= 1, got {self.teams}")
-        return _check(self, at_least_one=("layouts", "shard_size", "resolution"))
+        return _check(self, at_least_one=("layouts", "shard_size", "resolution"), non_negative=("seed",))
 
 
 @dataclass(frozen=True)
@@ -449,7 +459,7 @@ class TrajectoryTrainConfig:
         if self.model.robots > 1 and self.model.robots not in self.data.teams:
             raise ConfigError(f"a joint model of {self.model.robots} robots needs that team size in data.teams "
                               f"{self.data.teams}")
-        return _check(self, positive=("lr",), non_negative=("warmup_steps",), unit=("val_fraction",),
+        return _check(self, positive=("lr",), non_negative=("warmup_steps", "seed"), unit=("val_fraction",),
                       at_least_one=("steps", "batch_size", "log_every", "checkpoint_every"))
 
     def to_dict(self) -> dict[str, Any]:
@@ -536,7 +546,11 @@ def _from_dict(cls, d: Any, where: str):
         elif isinstance(current, tuple):
             if not isinstance(value, list):
                 raise ConfigError(f"{where}.{name}: expected a list, got {value!r}")
-            kwargs[name] = tuple(value)
+            kind = type(current[0]) if current else None        # every tuple setting holds one kind
+            number = kind is float and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+            if kind is not None and not number and not all(type(v) is kind for v in value):
+                raise ConfigError(f"{where}.{name}: expected a list of {kind.__name__}, got {value!r}")
+            kwargs[name] = tuple(float(v) for v in value) if number else tuple(value)
         elif isinstance(current, bool) or (current is not None and isinstance(current, (int, float, str))):
             if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
                 value = float(value)

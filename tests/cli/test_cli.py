@@ -195,11 +195,46 @@ def test_demo(tmp_path, capsys):
     (["plan", "--family", "room", "--starts", "a,b", "--goals-xy", "0,0"], "not of the form X,Y"),
     (["plan", "--family", "room", "--robot-radius", "-1"], "radius must be positive"),
     (["fields", "--family", "room", "--instruction", "go to the moon"], "names no known object"),
+    (["plan", "--family", "room", "--seed", "-1"], "--seed must be >= 0"),
+    (["plan", "--family", "room", "--variant", "-1"], "variant must be in 0..11"),
+    (["fields", "--family", "empty", "--variant", "-1"], "variant must be in 0..11"),       # empty too
+    (["fields", "--family", "room", "--goal-xy", "nan,0"], "outside the workspace"),
+    (["fields", "--family", "room", "--goal-xy", "5,5"], "outside the workspace"),       # was moved to the border
+    (["fields", "--family", "room", "--goal-xy", "0,0"], "inside an obstacle"),
+    (["plan", "--family", "room", "--goals", "/nonexistent/g.json"], "--goals applies to --image/--mask"),
+    (["plan", "--family", "room", "--cell-size", "2"], "--cell-size applies to --movingai"),
+    (["plan", "--scene", "/nonexistent/s.json", "--resolution", "128"], "--resolution applies to"),
+    (["plan", "--movingai", "/nonexistent/x.map", "--scen", "x.scen", "--starts", "0,0"], "--scen gives"),
 ])
 def test_bad_input_exits_2_with_one_line(args, needle, capsys, tmp_path):
     code, out, err = run(args + ["--out", str(tmp_path / "o")], capsys)
     assert code == 2
     assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_bad_files_and_numbers_are_one_line_not_a_traceback(tmp_path, capsys):
+    """Files of the wrong shape or encoding and non-finite metres: each one line and exit 2."""
+    (tmp_path / "list.json").write_text("[]")
+    (tmp_path / "bin.json").write_bytes(b"\xff\xfe\x00binary")
+    (tmp_path / "cfg.json").write_text('{"model": {"channels": ["a", "b"]}}')
+    (tmp_path / "fam.json").write_text('{"data": {"families": ["moon"], "family_weights": [1.0]}}')
+    Image.fromarray(np.full((64, 64), 255, np.uint8)).save(tmp_path / "mask.png")
+    (tmp_path / "m.map").write_text("type octile\nheight 4\nwidth 4\nmap\n....\n....\n....\n....\n")
+    (tmp_path / "s.scen").write_text("version 1\n0\tm.map\t4\t4\tinf\t0\t3\t3\t4\n")
+    for args, needle in [
+            (["plan", "--scene", str(tmp_path / "list.json")], "not an lhd scene"),
+            (["train", "--config", str(tmp_path / "bin.json"), "--out", str(tmp_path / "r")], "cannot read training config"),
+            (["train", "--config", str(tmp_path / "cfg.json"), "--out", str(tmp_path / "r")], "expected a list of int"),
+            (["data", "--config", str(tmp_path / "fam.json"), "--data-dir", str(tmp_path / "d")], "unknown map family 'moon'"),
+            (["data", "--seed", "-1", "--data-dir", str(tmp_path / "d")], "seed must be >= 0"),
+            (["data", "--workers", "0", "--data-dir", str(tmp_path / "d")], "--workers must be >= 1"),
+            (["plan", "--mask", str(tmp_path / "mask.png"), "--extent", "inf,inf", "--goals-xy", "0.5,0.5",
+              "--starts", "-0.5,-0.5"], "--extent"),
+            (["plan", "--movingai", str(tmp_path / "m.map"), "--cell-size", "inf"], "cell size must be positive"),
+            (["plan", "--movingai", str(tmp_path / "m.map"), "--scen", str(tmp_path / "s.scen"), "--robots", "1"],
+             "not a MovingAI scenario row")]:
+        code, out, err = run(args + (["--out", str(tmp_path / "o")] if args[0] == "plan" else []), capsys)
+        assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, (args, err)
 
 
 def test_image_and_mask_of_different_sizes(tmp_path, capsys):

@@ -201,7 +201,9 @@ def test_marks_grey_below_half_and_bold_best_of_the_reliable():
 @pytest.mark.parametrize("args", [
     ["--methods", "nope"], ["--families", "kitchen"], ["--shard", "3/2"], ["--shard", "x"], ["--robots", "0"],
     ["--eecbs", "/nonexistent/eecbs"], ["--variants", "13"],
-    ["--cutoff", "0"], ["--cases", "0"], ["--variants", "0"]])            # a 0 is refused, not read as "not given"
+    ["--cutoff", "0"], ["--cases", "0"], ["--variants", "0"],             # a 0 is refused, not read as "not given"
+    ["--cutoff", "nan"], ["--cutoff", "inf"],
+    ["--checkpoint", "/nonexistent/ck"], ["--diffusion", "/nonexistent/models"]])   # not every case a crash row
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args):
     assert main(["bench", "table2", "--out", str(tmp_path), *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -218,6 +220,13 @@ def test_an_option_the_experiment_does_not_use_is_refused_with_what_to_give(tmp_
 def test_merge_of_a_folder_without_rows_is_bad_input(tmp_path, capsys):
     assert main(["bench", "merge", str(tmp_path)]) == 2
     assert "no table2.jsonl" in capsys.readouterr().err
+    (tmp_path / "table2.jsonl").write_text('{"key": "a", "success": 1.0}\n[1, 2]\n')   # JSON, but no row
+    assert main(["bench", "merge", str(tmp_path), "--out", str(tmp_path / "m")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "line 2 is not a bench row" in err[0]
+    (tmp_path / "table2.jsonl").write_bytes(b"\xff\xfe binary")
+    assert main(["bench", "merge", str(tmp_path)]) == 2
+    assert "not UTF-8 text" in capsys.readouterr().err
 
 
 def test_ablation_rows_switch_one_heuristic_off(tmp_path):

@@ -12,6 +12,7 @@ Bad input: one line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -115,9 +116,25 @@ def _settings(args) -> dict:
             raise BenchUsageError("--robots and --variants (unseen layouts) must be positive")
     elif any(n < 1 for n in s["robots"]) or s["cases"] < 1 or not 1 <= s["variants"] <= NUM_VARIANTS:
         raise BenchUsageError(f"--robots and --cases must be positive and --variants in 1..{NUM_VARIANTS}")
-    if s["cutoff"] <= 0 or args.workers < 1:
-        raise BenchUsageError("--cutoff and --workers must be positive")
+    if not (math.isfinite(s["cutoff"]) and s["cutoff"] > 0) or args.workers < 1:
+        raise BenchUsageError("--cutoff (a finite number of seconds) and --workers must be positive")
+    _check_models(args)
     return s
+
+
+def _check_models(args) -> None:
+    """--checkpoint and --diffusion name readable models before any case runs: a typo would otherwise make
+    every learned case a crash row, which a run with the right path would then take as done."""
+    from lhd.model.checkpoint import CheckpointError, read_config
+    from lhd.planning.learned import checkpoint_path
+    if args.checkpoint:                                  # table4: one or more, A,B
+        for name in (args.checkpoint.split(",") if args.experiment == "table4" else [args.checkpoint]):
+            try:
+                read_config(checkpoint_path(name))
+            except CheckpointError as e:
+                raise BenchUsageError(f"--checkpoint: {e}") from None
+    if args.diffusion and not Path(args.diffusion).is_dir():
+        raise BenchUsageError(f"--diffusion {args.diffusion!r} is not a folder")
 
 
 def _given(value, default):
@@ -199,8 +216,9 @@ def _run_merge(args) -> int:
 def cmd_bench(args) -> int:
     """Run `lhd bench EXPERIMENT`; bad input -> one line on stderr, exit 2."""
     from lhd.evaluation.bench.methods import MethodError
+    from lhd.evaluation.bench.runner import StoreError
     try:
         return _run_merge(args) if args.experiment == "merge" else _run_experiment(args)
-    except (BenchUsageError, MethodError) as e:
+    except (BenchUsageError, MethodError, StoreError) as e:
         print(f"lhd: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT

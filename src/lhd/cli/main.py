@@ -69,7 +69,7 @@ def _add_scene_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--mask", help="obstacle mask PNG, same size as --image (dark = obstacle)")
     g.add_argument("--goals", help="goals JSON: [{\"kind\": \"apple\", \"x\": 0.5, \"y\": -0.2}, ...]")
     g.add_argument("--movingai", help="MovingAI .map grid (obstacles only), any size up to 512 cells a side")
-    g.add_argument("--cell-size", type=float, default=1.0, help="MovingAI: metres per map cell (default 1)")
+    g.add_argument("--cell-size", type=float, default=None, help="MovingAI: metres per map cell (default 1)")
     g.add_argument("--resolution", type=int, default=None,
                    help="heat grid side, 16..512 (families: H x H, default 64; MovingAI: the largest odd number "
                         "of grid cells per map cell that fits this side, default 160, at least 3 where 3 fit 512)")
@@ -126,6 +126,15 @@ def _load_scene(args, robots_for_case: int | None = None):
     sources = [bool(args.family), bool(args.scene), bool(args.mask or args.image), bool(args.movingai)]
     if sum(sources) > 1:
         raise UsageError("give one scene: --family, --scene, --image/--mask/--goals or --movingai")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    if args.goals and not (args.mask or args.image):
+        raise UsageError("--goals applies to --image/--mask (a family, scene or MovingAI map has its own)")
+    if args.cell_size is not None and not args.movingai:
+        raise UsageError("--cell-size applies to --movingai (a picture's metres: --extent)")
+    if args.resolution is not None and (args.scene or args.mask or args.image):
+        raise UsageError("--resolution applies to --family and --movingai (a picture is brought to the network's "
+                         "working grid; a saved scene keeps its grid)")
     try:
         if args.scene:
             return Scene.load(args.scene), None
@@ -143,7 +152,8 @@ def _load_scene(args, robots_for_case: int | None = None):
         if not 16 <= res <= GRID_LIMIT:
             raise UsageError(f"--resolution must be between 16 and {GRID_LIMIT}, got {res}")
         if args.movingai:
-            return movingai_scene(args.movingai, cell_size_m=args.cell_size, target_side=res), None
+            return movingai_scene(args.movingai, cell_size_m=1.0 if args.cell_size is None else args.cell_size,
+                                  target_side=res), None
         family = args.family or "room"
         check_family(family)
         if robots_for_case is not None:
@@ -163,6 +173,8 @@ def _problem(args, cfg: PlannerConfig) -> Problem:
     starts = [_xy(s, "--starts") for s in args.starts] if args.starts else None
     if args.robots is not None and args.robots <= 0:
         raise UsageError(f"the number of robots must be positive, got {args.robots}")
+    if args.scen and (starts is not None or args.instructions or args.goals_xy):
+        raise UsageError("--scen gives the robots' starts and goals: drop --starts, --instructions and --goals-xy")
     explicit = starts is not None or args.instructions or args.goals_xy or args.scen
     n_case = None if explicit or args.scene or args.mask or args.image or args.movingai else (args.robots or 9)
     scene, case = _load_scene(args, n_case)
@@ -359,12 +371,14 @@ def cmd_fields(args) -> int:
     import io
     import numpy as np
     from lhd.io import atomic_write_bytes
-    from lhd.planning.interface import Task
+    from lhd.planning.interface import Problem, Task
+    from lhd.planning.validation import check_point_goals
     cfg = _config(args)
     scene, _ = _load_scene(args)
     cfg = _scene_config(args, cfg, scene)
     if args.goal_xy:
         task = Task(goal=_xy(args.goal_xy, "--goal-xy"))
+        check_point_goals(Problem(scene, np.zeros((1, 2)), (task,)), cfg.robot)   # in the workspace, off obstacles
     else:
         task = Task(instruction=args.instruction or "go to the apple")
     # fields draws the exact heat field unless told otherwise: its arrays (insulators, reachable cells)
@@ -407,7 +421,7 @@ def _train_config(args):
     if getattr(args, "config", None):
         try:
             d = json.loads(Path(args.config).read_text())
-        except (OSError, json.JSONDecodeError) as e:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
             raise UsageError(f"cannot read training config {args.config}: {e}") from None
     cfg = TrainConfig.from_dict(d)
     if getattr(args, "seed", None) is not None:
@@ -418,9 +432,14 @@ def _train_config(args):
 
 
 def cmd_data(args) -> int:
-    from lhd.training.data import generate
+    from lhd.training.data import DataError, generate
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
     cfg = _train_config(args)
-    generate(cfg, args.data_dir, workers=args.workers)
+    try:
+        generate(cfg, args.data_dir, workers=args.workers)
+    except DataError as e:
+        raise UsageError(str(e)) from None
     return 0
 
 

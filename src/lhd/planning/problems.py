@@ -33,8 +33,8 @@ def _quadrant(p, centre):
 def sample_case(family: str, variant: int, num_robots: int, case: int, resolution: int = 64,
                 seed: int = 0) -> Problem:
     """Case `case` of (family, variant) with `num_robots` robots; deterministic."""
-    rng = np.random.default_rng([seed, zlib.crc32(family.encode()), variant, num_robots, case])
     boxes = variant_boxes(family, variant)                     # checks family and variant
+    rng = np.random.default_rng([seed, zlib.crc32(family.encode()), variant, num_robots, case])
     centre = variant_params(family, variant)[:2] if family == "room" else None
     return case_on_boxes(boxes, num_robots, rng, resolution, f"{family}-{variant}", image_seed=case,
                          room_centre=centre)

@@ -76,7 +76,7 @@ _SHELF = [_SHELF_ALL[int(i)] for i in np.linspace(0, len(_SHELF_ALL) - 1, NUM_VA
 def variant_boxes(family: str, variant: int) -> list[Box]:
     """Obstacles of benchmark variant `variant` (0..11) of `family`."""
     check_family(family)
-    if family != "empty" and not 0 <= variant < NUM_VARIANTS:
+    if not 0 <= variant < NUM_VARIANTS:                         # empty too: its variant seeds the objects
         raise UnknownMapError(f"variant must be in 0..{NUM_VARIANTS - 1}, got {variant}")
     if family == "drop_region":
         return drop_region(*_DROP[variant])

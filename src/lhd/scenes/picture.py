@@ -46,7 +46,7 @@ def read_picture(path: str | Path) -> np.ndarray:
                 white = Image.new("RGBA", im.size, (255, 255, 255, 255))
                 im = Image.alpha_composite(white, im)
             return np.array(im.convert("RGB"))
-    except (OSError, UnidentifiedImageError, ValueError) as e:
+    except (OSError, UnidentifiedImageError, ValueError, Image.DecompressionBombError) as e:
         raise SceneError(f"cannot read image {path}: {e}") from e
 
 

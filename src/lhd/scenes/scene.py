@@ -98,6 +98,8 @@ class Scene:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Scene":
+        if not isinstance(d, dict):
+            raise SceneError(f"not an lhd scene (a JSON {type(d).__name__}, expected an object)")
         if d.get("format") != SCENE_FORMAT:
             raise SceneError(f"not an lhd scene (format {d.get('format')!r}, expected {SCENE_FORMAT!r})")
         try:
@@ -111,8 +113,8 @@ class Scene:
             raise SceneError(f"malformed scene: {e}") from e
         if image.shape[:2] != shape:
             raise SceneError(f"scene image is {image.shape[1]}x{image.shape[0]}, grid is {shape[1]}x{shape[0]}")
-        if not metres > 0 or len(origin) != 2:
-            raise SceneError(f"malformed scene: metres_per_unit must be positive and origin_m two numbers")
+        if not (np.isfinite(metres) and metres > 0) or len(origin) != 2 or not np.isfinite(origin).all():
+            raise SceneError("malformed scene: metres_per_unit must be a positive number and origin_m two numbers")
         return cls(str(d.get("name", "scene")), shape, boxes, objects, image, bool(d.get("has_geometry", True)),
                    metres, origin)
 

@@ -27,7 +27,7 @@ def read_mask(path: str | Path) -> np.ndarray:
     try:
         with Image.open(path) as im:
             g = np.array(im.convert("L"))
-    except (OSError, UnidentifiedImageError) as e:
+    except (OSError, UnidentifiedImageError, Image.DecompressionBombError) as e:    # the bomb: a huge picture
         raise SceneError(f"cannot read mask {path}: {e}") from e
     return g < 128
 
@@ -77,7 +77,8 @@ def scene_from_files(image: str | Path | None, mask: str | Path, goals: str | Pa
     metres = METRES_PER_UNIT
     if extent_m is not None:
         wm, hm = (float(v) for v in extent_m)
-        if not (wm > 0 and hm > 0) or abs(np.log((wm / hm) / (m.shape[1] / m.shape[0]))) > 0.02:
+        if not (np.isfinite(wm) and np.isfinite(hm) and wm > 0 and hm > 0) \
+                or abs(np.log((wm / hm) / (m.shape[1] / m.shape[0]))) > 0.02:
             raise SceneError(f"--extent {wm:g},{hm:g} m does not have the mask's aspect {m.shape[1]}:{m.shape[0]} "
                              "(square cells; within 2%)")
         metres = max(wm, hm) / 2
@@ -109,7 +110,7 @@ def _movingai_header(path, lines: list[str]) -> tuple[int, int, int]:
     missing = [k for k in ("type", "height", "width") if k not in head]
     if missing:
         raise SceneError(f"{path}: the header has no {' or '.join(repr(k) for k in missing)} line; {_MAP_HEADER}")
-    size = {k: int(head[k]) if head[k].isdigit() else 0 for k in ("height", "width")}
+    size = {k: int(head[k]) if head[k].isascii() and head[k].isdigit() else 0 for k in ("height", "width")}
     bad = [k for k, v in size.items() if v < 1]
     if bad:
         raise SceneError(f"{path}: {bad[0]} must be a positive whole number, got {head[bad[0]]!r}")
@@ -170,7 +171,7 @@ def movingai_scene(path: str | Path, cells_per_cell: int | None = None, cell_siz
     """Scene of a MovingAI map as it is (any size and aspect, no padding): square cells of cell_size_m
     metres, the longer side spanning [-1, 1] units; the heat grid has k = movingai_cells_per_cell(...)
     cells per map cell. Metres: x = column * cell_size_m from the left edge, y up from the bottom edge."""
-    if not cell_size_m > 0:
+    if not (np.isfinite(cell_size_m) and cell_size_m > 0):
         raise SceneError(f"the cell size must be positive metres, got {cell_size_m}")
     m = read_movingai_map(path)
     h, w = m.shape
@@ -232,7 +233,7 @@ def read_movingai_scen(path: str | Path, map_shape: tuple[int, int], count: int)
         try:
             size = (int(r[2]), int(r[3]))
             cells[k] = [int(float(r[j])) for j in (4, 5, 6, 7)]
-        except (IndexError, ValueError):
+        except (IndexError, ValueError, OverflowError):
             raise SceneError(f"{path}: line {n} is not a MovingAI scenario row (bucket, map, width, height, "
                              f"start x, start y, goal x, goal y, optimal length)") from None
         if size != (w, h):

@@ -31,21 +31,31 @@ STARTED = "started"     # a worker's word that it has begun a case (its start-up
 STARTUP_S = 120.0       # a worker that has not begun the case it was sent (importing torch, ...) gets this much more
 
 
+class StoreError(ValueError):
+    """A rows file that is not a bench JSONL file (not text, or a line that is not a row)."""
+
+
 class Store:
-    """Append-only JSONL rows keyed by `key`; a torn last line (a killed run) is skipped."""
+    """Append-only JSONL rows keyed by `key`; a torn line (a killed run) is skipped, a line that is JSON
+    but no row (another program's file) raises StoreError."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.rows: dict[str, dict] = {}
         self._torn = False                  # the file ends inside a line: the next row starts a new one
         if self.path.exists():
-            text = self.path.read_text()
+            try:
+                text = self.path.read_text()
+            except UnicodeDecodeError:
+                raise StoreError(f"{self.path} is not a bench rows file (not UTF-8 text)") from None
             self._torn = bool(text) and not text.endswith("\n")
-            for line in text.splitlines():
+            for n, line in enumerate(text.splitlines(), 1):
                 try:
                     row = json.loads(line)
                 except json.JSONDecodeError:
                     continue
+                if not isinstance(row, dict) or not isinstance(row.get("key"), str):
+                    raise StoreError(f"{self.path} line {n} is not a bench row (a JSON object with a key)")
                 self.rows.setdefault(row["key"], row)
 
     def add(self, row: dict) -> None:
