@@ -232,9 +232,17 @@ def test_bad_files_and_numbers_are_one_line_not_a_traceback(tmp_path, capsys):
               "--starts", "-0.5,-0.5"], "--extent"),
             (["plan", "--movingai", str(tmp_path / "m.map"), "--cell-size", "inf"], "cell size must be positive"),
             (["plan", "--movingai", str(tmp_path / "m.map"), "--scen", str(tmp_path / "s.scen"), "--robots", "1"],
-             "not a MovingAI scenario row")]:
+             "not a MovingAI scenario row"),
+            (["plan", "--family", "room", "--robots", "2", "--csv", str(tmp_path)], "is a folder, not a file"),
+            (["fields", "--family", "room", "--out", str(tmp_path)], "is a folder, not a file"),   # before any work
+            (["fields", "--family", "room", "--out", str(tmp_path / "f.png"), "--npz", str(tmp_path)],
+             "is a folder, not a file")]:
         code, out, err = run(args + (["--out", str(tmp_path / "o")] if args[0] == "plan" else []), capsys)
         assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, (args, err)
+    assert not (tmp_path / "f.png").exists()                     # the bad --npz was refused before the PNG
+    (tmp_path / "file").write_text("x")
+    code, out, err = run(["plan", "--family", "room", "--robots", "2", "--out", str(tmp_path / "file")], capsys)
+    assert code == 2 and "is a file, not a folder" in err and (tmp_path / "file").read_text() == "x"
 
 
 def test_image_and_mask_of_different_sizes(tmp_path, capsys):

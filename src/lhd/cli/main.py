@@ -320,8 +320,19 @@ def plan_problem(problem: Problem, cfg: PlannerConfig, field: str | None = None,
         raise UsageError(str(e)) from None
 
 
+def _check_outputs(folder: str | None = None, files: tuple | list = ()) -> None:
+    """Refuse, before any work, an output folder that is a file and an output file that is a folder
+    (UsageError naming the option's path)."""
+    if folder and Path(folder).exists() and not Path(folder).is_dir():
+        raise UsageError(f"--out {folder} is a file, not a folder")
+    for f in files:
+        if f and Path(f).is_dir():
+            raise UsageError(f"{f} is a folder, not a file to write")
+
+
 def cmd_plan(args) -> int:
     from lhd.export import PLAN_FILES, write_plan_files
+    _check_outputs(args.out, [args.csv])
     cfg = _config(args)
     problem = _problem(args, cfg)
     cfg = _scene_config(args, cfg, problem.scene)
@@ -373,6 +384,7 @@ def cmd_fields(args) -> int:
     from lhd.io import atomic_write_bytes
     from lhd.planning.interface import Problem, Task
     from lhd.planning.validation import check_point_goals
+    _check_outputs(files=[args.out, args.npz])
     cfg = _config(args)
     scene, _ = _load_scene(args)
     cfg = _scene_config(args, cfg, scene)
