@@ -50,6 +50,14 @@ def read_picture(path: str | Path) -> np.ndarray:
         raise SceneError(f"cannot read image {path}: {e}") from e
 
 
+def extent_lengths(extent_m) -> tuple[float, float]:
+    """--extent's (width, height) in metres as floats; SceneError unless both are positive and finite."""
+    wm, hm = (float(v) for v in extent_m)
+    if not (np.isfinite(wm) and np.isfinite(hm) and wm > 0 and hm > 0):
+        raise SceneError(f"--extent must be two positive lengths in metres, got {extent_m[0]},{extent_m[1]}")
+    return wm, hm
+
+
 def crop_picture(picture: np.ndarray, crop: tuple[int, int, int, int] | None) -> np.ndarray:
     """The region of interest (x0, y0, x1, y1) in pixels (x right, y down, x1 and y1 exclusive)."""
     if crop is None:
@@ -202,9 +210,7 @@ def picture_scene(picture: np.ndarray, extent_m: tuple[float, float] | None = No
     check_picture(picture)
     h, w = picture.shape[:2]
     if extent_m is not None:
-        wm, hm = (float(v) for v in extent_m)
-        if not (np.isfinite(wm) and np.isfinite(hm) and wm > 0 and hm > 0):
-            raise SceneError(f"--extent must be two positive lengths in metres, got {extent_m[0]},{extent_m[1]}")
+        wm, hm = extent_lengths(extent_m)
         aspect, metres = wm / hm, max(wm, hm) / 2
     else:
         aspect, metres = w / h, METRES_PER_UNIT

@@ -61,7 +61,7 @@ def scene_from_files(image: str | Path | None, mask: str | Path, goals: str | Pa
                      extent_m: tuple[float, float] | None = None) -> Scene:
     """A scene from the user's image (optional), obstacle mask and goals; `crop` (x0, y0, x1, y1 pixels)
     cuts both to a region of interest, `extent_m` (width, height metres of the mask) sets the metres."""
-    from lhd.scenes.picture import crop_picture
+    from lhd.scenes.picture import crop_picture, extent_lengths
     m = crop_picture(read_mask(mask), crop)
     objects = read_goals(goals) if goals else ()
     boxes = tuple(mask_to_boxes(m))
@@ -76,9 +76,8 @@ def scene_from_files(image: str | Path | None, mask: str | Path, goals: str | Pa
         img = render(boxes, objects, m.shape)
     metres = METRES_PER_UNIT
     if extent_m is not None:
-        wm, hm = (float(v) for v in extent_m)
-        if not (np.isfinite(wm) and np.isfinite(hm) and wm > 0 and hm > 0) \
-                or abs(np.log((wm / hm) / (m.shape[1] / m.shape[0]))) > 0.02:
+        wm, hm = extent_lengths(extent_m)
+        if abs(np.log((wm / hm) / (m.shape[1] / m.shape[0]))) > 0.02:
             raise SceneError(f"--extent {wm:g},{hm:g} m does not have the mask's aspect {m.shape[1]}:{m.shape[0]} "
                              "(square cells; within 2%)")
         metres = max(wm, hm) / 2
