@@ -117,7 +117,49 @@ def test_table2_writes_rows_table_and_plot_and_resumes(tmp_path, capsys):
     assert len(store.rows) == 6 and set(store.rows) == {r["key"] for r in rows}
 
 
-def test_two_shards_merged_equal_one_run(tmp_path):
+def test_a_resume_with_other_settings_is_refused_not_taken_as_done(tmp_path, capsys):
+    assert bench(tmp_path, methods="straight") == 0
+    before = (tmp_path / "table2.jsonl").read_text()
+    assert all(r["settings"] == {"cutoff_s": 30.0} for r in rows_of(tmp_path / "table2.jsonl"))
+    capsys.readouterr()
+    # the same cases with another cutoff have the same keys: refused, the rows untouched
+    assert main(["bench", "table2", "--methods", "straight", "--families", "drop_region", "--robots", "3",
+                 "--variants", "1", "--cases", "2", "--cutoff", "8", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "2 of these cases made with other settings" in err[0] and "cutoff_s 30.0 there" in err[0]
+    assert (tmp_path / "table2.jsonl").read_text() == before
+    # a row from before rows kept their settings is judged by its cutoff
+    rows = rows_of(tmp_path / "table2.jsonl")
+    for r in rows:
+        del r["settings"]
+    (tmp_path / "table2.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert bench(tmp_path, methods="straight") == 0
+    assert bench(tmp_path, "--cutoff", "9", methods="straight") == 2
+
+
+def test_result_settings_name_the_weights_not_the_path(tmp_path):
+    import shutil
+    from lhd.planning.learned import SHIPPED_CHECKPOINT
+    opts = bench_methods.MethodOptions
+    shipped = bench_methods.result_settings("lhd-learned", opts())
+    copy = tmp_path / "copy"
+    shutil.copytree(SHIPPED_CHECKPOINT, copy)
+    assert bench_methods.result_settings("lhd-learned#4", opts(checkpoint=str(copy))) == shipped
+    assert bench_methods.result_settings(f"lhd-learned@{copy}", opts()) == shipped
+    assert bench_methods.result_settings("ompl-rrtc-grounding", opts())["checkpoint"] == shipped["checkpoint"]
+    retrained = tmp_path / "retrained"
+    shutil.copytree(SHIPPED_CHECKPOINT, retrained)
+    w = retrained / "model.safetensors"
+    w.write_bytes(w.read_bytes()[:-4] + b"\0\0\0\1")
+    assert bench_methods.result_settings("lhd-learned", opts(checkpoint=str(retrained)))["checkpoint"] != shipped["checkpoint"]
+    assert "checkpoint" not in bench_methods.result_settings("lhd-oracle", opts())
+    assert "checkpoint" not in bench_methods.result_settings("ompl-rrtc-true", opts())
+    assert bench_methods.result_settings("eecbs-true", opts())["eecbs"] == "stand-in"
+    assert bench_methods.result_settings("ompl-prrt-true", opts(prrt_chunk=0.25))["prrt_chunk_s"] == 0.25
+    assert bench_methods.result_settings("mpd-true", opts())["diffusion"] != "missing"
+
+
+def test_two_shards_merged_equal_one_run(tmp_path, capsys):
     assert bench(tmp_path / "one", methods="lhd-oracle,straight") == 0
     assert bench(tmp_path / "s1", "--shard", "1/2", methods="lhd-oracle,straight") == 0
     assert bench(tmp_path / "s2", "--shard", "2/2", methods="lhd-oracle,straight") == 0
@@ -131,6 +173,12 @@ def test_two_shards_merged_equal_one_run(tmp_path):
         assert one[k]["robot_status"] == merged[k]["robot_status"]
         assert one[k]["path_length_m"] == pytest.approx(merged[k]["path_length_m"])
     assert (tmp_path / "m" / "table2.md").exists() and (tmp_path / "m" / "table2.png").exists()
+    # a shard run with another cutoff does not join the others' tables
+    assert bench(tmp_path / "s3", "--shard", "2/2", "--cutoff", "9", methods="lhd-oracle,straight") == 0
+    capsys.readouterr()
+    assert main(["bench", "merge", str(tmp_path / "s1"), str(tmp_path / "s3"), "--out", str(tmp_path / "m2")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "rows were made with other settings" in err[0] and not (tmp_path / "m2").exists()
 
 
 def test_crash_and_cheat_are_recorded_and_the_run_goes_on(tmp_path):

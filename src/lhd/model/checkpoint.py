@@ -8,6 +8,7 @@ A checkpoint directory holds
 """
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,20 @@ WEIGHTS, CONFIG, OPT_TENSORS, OPT_STATE = "model.safetensors", "config.json", "o
 
 class CheckpointError(ValueError):
     """A checkpoint that is missing, truncated, corrupt or does not fit the model."""
+
+
+def weights_fingerprint(directory: str | Path) -> str:
+    """16 hex digits of a SHA-256 over every model.safetensors and config.json under `directory`
+    (their relative paths and bytes, sorted): the same for a copy of the same weights anywhere, another
+    for a retrained checkpoint under the same name. "missing" where there are none."""
+    d = Path(directory)
+    files = sorted(f for name in (WEIGHTS, CONFIG) for f in d.rglob(name)) if d.is_dir() else []
+    if not files:
+        return "missing"
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.relative_to(d).as_posix().encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 @dataclass

@@ -20,6 +20,8 @@ between lhd-learned and the grounding goal extraction.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
 
 from lhd.baselines.goals import GOAL_SOURCES
 from lhd.config import COORDINATION_METHODS, VIEWS
@@ -104,6 +106,37 @@ def expand_methods(names) -> list[str]:
                     raise MethodError(f"unknown method {m!r} (known: {known})")
                 if m not in out:
                     out.append(m)
+    return out
+
+
+@lru_cache(maxsize=None)
+def _fingerprint(directory: str) -> str:
+    from lhd.model.checkpoint import weights_fingerprint
+    return weights_fingerprint(directory)
+
+
+def result_settings(name: str, options: MethodOptions) -> dict:
+    """What a method's rows depend on beyond its name and problem: the cutoff; the learned network's
+    weights (a fingerprint: lhd-learned*, and the -grounding baselines' goals); the EECBS binary;
+    the diffusion baselines' checkpoints; RRT*'s chunk. A row keeps these, and a resumed run with
+    other ones is refused (lhd.evaluation.bench.runner.check_settings) instead of taking the old
+    rows as its own."""
+    out: dict = {"cutoff_s": float(options.time_budget)}
+    if name in EXTRA:
+        return out
+    bare = split_views(name)[0]
+    if is_learned(bare) or bare.endswith("-grounding"):
+        from lhd.planning.learned import checkpoint_path
+        given = bare.partition("@")[2] if bare.startswith("lhd-learned@") else options.checkpoint
+        out["checkpoint"] = _fingerprint(str(checkpoint_path(given).resolve()))
+    kind = bare.rpartition("-")[0] if bare in BASELINES else ""
+    if kind in ("eecbs", "eecbs-safe"):
+        out["eecbs"] = str(Path(options.eecbs).resolve()) if options.eecbs else "stand-in"
+    if kind in DIFFUSION_KINDS:
+        from lhd.baselines.diffusion.planners import SHIPPED
+        out["diffusion"] = _fingerprint(str(Path(options.diffusion or SHIPPED).resolve()))
+    if kind == "ompl-prrt":
+        out["prrt_chunk_s"] = float(options.prrt_chunk)
     return out
 
 

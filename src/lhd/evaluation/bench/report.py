@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lhd.evaluation.bench.runner import Store
+from lhd.evaluation.bench.runner import Store, StoreError
 from lhd.io import atomic_write_bytes, atomic_write_text
 
 # (row key, label, format, better): "max", "min" or None (not marked)
@@ -306,9 +306,15 @@ def merge(dirs: list[Path], out: Path, experiment: str = "table2") -> tuple[int,
     """Join DIR/EXPERIMENT.jsonl of every dir into out (rows by key, the first seen kept; a key
     with a different result in another dir is counted). Returns (rows, disagreeing keys)."""
     rows: dict[str, dict] = {}
+    made: dict[str, tuple] = {}                 # method -> (settings, the dir its first row came from)
     clash = 0
     for d in dirs:
         for key, row in Store(Path(d) / f"{experiment}.jsonl").rows.items():
+            if "settings" in row:
+                first = made.setdefault(row["method"], (row["settings"], d))
+                if first[0] != row["settings"]:
+                    raise StoreError(f"{row['method']} rows were made with other settings in {first[1]} "
+                                     f"({first[0]}) and {d} ({row['settings']}): merge runs of one set-up")
             if key in rows and rows[key].get("robot_status") != row.get("robot_status"):
                 clash += 1
             rows.setdefault(key, row)

@@ -20,10 +20,11 @@ import signal
 import sys
 import time
 import traceback
+from dataclasses import replace
 from pathlib import Path
 
 from lhd.evaluation.bench.experiments import Case
-from lhd.evaluation.bench.methods import MethodOptions, MethodSet
+from lhd.evaluation.bench.methods import MethodOptions, MethodSet, result_settings
 
 GRACE_S = 10.0          # past the cutoff, a method still running is stopped
 KILL_AFTER_S = 30.0     # past cutoff + grace, the parent kills a worker that has not answered
@@ -127,14 +128,43 @@ def plan_row(plan, problem, seconds: float) -> dict:
     return row
 
 
-def case_base(case: Case, cutoff: float) -> dict:
-    """The part of a row every outcome has: the key, what the case is, the cutoff and the machine."""
-    return {"key": case.key, **case.meta(), "cutoff_s": cutoff, "machine": machine()}
+def case_base(case: Case, options: MethodOptions, cutoff: float) -> dict:
+    """The part of a row every outcome has: the key, what the case is, the cutoff, what else its
+    result depends on (result_settings) and the machine."""
+    return {"key": case.key, **case.meta(), "cutoff_s": cutoff,
+            "settings": result_settings(case.method, replace(options, time_budget=cutoff)), "machine": machine()}
+
+
+def check_settings(cases: list[Case], store: Store, options: MethodOptions, cutoff: float) -> None:
+    """Refuse (StoreError) to resume over rows of these cases made with other settings: another
+    checkpoint's weights, cutoff, EECBS binary or diffusion checkpoints. Their keys are the same, so
+    the run would otherwise take them as its own. A row from before rows kept their settings is
+    compared by its cutoff alone."""
+    now = replace(options, time_budget=cutoff)
+    wanted: dict = {}
+    clash = []
+    for c in cases:
+        row = store.rows.get(c.key)
+        if row is None:
+            continue
+        want = wanted.setdefault(c.method, result_settings(c.method, now))
+        if "settings" in row:
+            had, keys = row["settings"], sorted(set(want) | set(row["settings"]))
+        else:
+            had, keys = {"cutoff_s": row.get("cutoff_s")}, ["cutoff_s"]
+        diff = [k for k in keys if had.get(k) != want.get(k)]
+        if diff:
+            clash.append((c, had, diff[0]))
+    if clash:
+        c, had, k = clash[0]
+        raise StoreError(f"{store.path} holds {len(clash)} of these cases made with other settings (first: "
+                         f"{c.method}, {k} {had.get(k)!r} there, {wanted[c.method].get(k)!r} now): give another "
+                         "--out, or the settings they were made with to resume")
 
 
 def run_case(case: Case, methods: MethodSet, cutoff: float) -> dict:
     """Plan one case; never raises (a crash or a timeout is a row)."""
-    base = case_base(case, cutoff)
+    base = case_base(case, methods.options, cutoff)
     t0 = time.perf_counter()
     old = signal.signal(signal.SIGALRM, _alarm)
     try:
@@ -222,7 +252,7 @@ class _Workers:
                 self.free.append((conn, proc))
             except (EOFError, OSError):
                 proc.join(5)
-                row = {**case_base(case, self.cutoff), "outcome": "crash", "success": 0.0,
+                row = {**case_base(case, self.args[0], self.cutoff), "outcome": "crash", "success": 0.0,
                        "error": f"the worker process died (exit code {proc.exitcode})",
                        "wall_s": time.monotonic() - t0}
                 self._replace(conn, proc)
@@ -234,7 +264,7 @@ class _Workers:
                 self._replace(conn, proc)
                 what = (f"no answer {self.deadline:.0f} s after it began" if begun
                         else f"not begun {self.deadline + STARTUP_S:.0f} s after it was sent")
-                yield {**case_base(case, self.cutoff), "outcome": "timeout", "success": 0.0, "wall_s": now - t0,
+                yield {**case_base(case, self.args[0], self.cutoff), "outcome": "timeout", "success": 0.0, "wall_s": now - t0,
                        "error": f"{what}: the worker process was killed"}
 
     def close(self) -> None:
@@ -257,6 +287,7 @@ class _Workers:
 def run(cases: list[Case], store: Store, options: MethodOptions, cutoff: float = 180.0, workers: int = 1,
         label: str = "bench") -> int:
     """Plan every case not yet in the store (in `workers` processes); returns how many ran."""
+    check_settings(cases, store, options, cutoff)
     todo = [c for c in cases if c.key not in store.rows]
     prog = Progress(len(todo), label)
     if not todo:
