@@ -284,7 +284,7 @@ class ModelConfig:
 
 
 INPUT_NORMS = ("none", "image")
-AUGMENTS = ("paper", "robust", "strong", "camera", "camera-clean", "camera-lookalike", "camera-hard", "camera-sharp")
+AUGMENTS = ("none", "paper", "robust", "strong", "camera", "camera-clean", "camera-lookalike", "camera-hard", "camera-sharp")
 
 
 @dataclass(frozen=True)
@@ -342,7 +342,8 @@ class TrainConfig:
     seed: int = 0
     max_minutes: float | None = None  # stop (and checkpoint) after this wall time
     init_from: str | None = None  # start from this checkpoint's weights (fine-tuning; fresh optimizer, step 0)
-    augment: str = "paper"        # "paper": brightness, contrast, noise, grayscale, inversion; "robust": also
+    augment: str = "paper"        # "none": the 8 symmetries only (the paper's "w/o Aug." rows of Table IV);
+                                  # "paper": brightness, contrast, noise, grayscale, inversion; "robust": also
                                   # floor textures, clutter, icon colours, illumination, blur, JPEG; "strong": the
                                   # same, more often and stronger; "camera": "strong" on the data's fine pictures
                                   # half the time; "camera-clean": "camera", a quarter of the images left as
@@ -367,8 +368,8 @@ class TrainConfig:
                              "log_every"), optional=("max_minutes",))
         if self.lookalike_weight < 0:
             raise ConfigError(f"lookalike_weight must be >= 0, got {self.lookalike_weight}")
-        if self.lookalike_weight > 0 and self.augment not in AUGMENTS[1:]:
-            raise ConfigError("lookalike_weight needs an augment that draws look-alikes (not 'paper')")
+        if self.lookalike_weight > 0 and self.augment in ("none", "paper"):
+            raise ConfigError(f"lookalike_weight needs an augment that draws look-alikes (not {self.augment!r})")
         if not 0 <= self.uniform_share < 1:
             raise ConfigError(f"uniform_share must be in [0, 1), got {self.uniform_share}")
         if not 0 <= self.distractor_share < 1 - self.uniform_share:

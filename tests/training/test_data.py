@@ -317,7 +317,7 @@ def test_camera_augmentation_starts_from_the_fine_picture_half_the_time(tmp_path
 
 def test_camera_clean_leaves_a_quarter_of_the_images_as_rendered(tmp_path):
     """augment "camera-clean": about one image in four reaches the model as rendered (the symmetry applied,
-    no scene or camera augmentation); "camera" leaves none so."""
+    no scene or camera augmentation); "camera" leaves none so; "none" leaves every one so."""
     import torch
     from dataclasses import replace
     from types import SimpleNamespace
@@ -334,11 +334,12 @@ def test_camera_clean_leaves_a_quarter_of_the_images_as_rendered(tmp_path):
     views = [torch.from_numpy(symmetry(k, data["image"][0], data["obstacles"][0], data["field"][0], data["weights"][0])[0]
                               .astype(np.float32) / 255.0).permute(2, 0, 1) for k in range(8)]
     as_rendered = {}
-    for augment in ("camera-clean", "camera"):
+    for augment in ("camera-clean", "camera", "none"):
         b = loop.Batcher(replace(cfg, augment=augment), data, text, kinds)
         imgs = [b(np.random.default_rng(s), np.array([0]))["image"][0] for s in range(80)]
         as_rendered[augment] = np.mean([any(torch.equal(im, v) for v in views) for im in imgs])
     assert 0.1 <= as_rendered["camera-clean"] <= 0.45 and as_rendered["camera"] == 0.0, as_rendered
+    assert as_rendered["none"] == 1.0                   # "none": every image as rendered, turned
 
 
 def test_camera_augment_keeps_sharp_pictures_free_of_blur_noise_and_jpeg():

@@ -6,7 +6,8 @@ Pure functions on numpy arrays (the loop turns them into tensors):
   act on the image, the obstacle mask, the heat weights and the field; the field's
   vectors are mapped with the same linear map (x, y) -> (-x, y), (x, -y) or (-y, -x);
 * photometric augmentation as in the paper: brightness, contrast, Gaussian
-  noise, occasional grayscale or inversion (`augment: "paper"`); or, with
+  noise, occasional grayscale or inversion (`augment: "paper"`; "none": no photometric
+  change, the symmetries only, as the paper's "w/o Aug." checkpoint); or, with
   `augment: "robust"` (or "strong": more often, stronger; AUGMENT_LEVELS), first scene augmentation of the rendered image (random floor
   textures, background clutter in the objects' colours, colour jitter of the icons,
   uneven illumination; `scene_augment`) and a camera model after it (stronger

@@ -96,7 +96,7 @@ class Batcher:
             if cfg.distractor_share > 0:
                 dis.append(w[levels:] if sib >= 0 else np.full_like(w, 1.0 / w[0].size))
         imgs = np.stack(imgs)
-        if not augment:
+        if not augment or cfg.augment == "none":                # "none": the symmetry only
             image = imgs.astype(np.float32) / 255.0
         else:
             image = camera_augment(imgs, rng, level, np.array(sharp)) if level else photometric(imgs, rng)
