@@ -341,6 +341,8 @@ class TrainConfig:
     log_every: int = 10
     seed: int = 0
     max_minutes: float | None = None  # stop (and checkpoint) after this wall time
+    prefetch: int = 2             # batches made ahead in a second process (0: in the training process); the
+                                  # same batches either way (lhd.training.stream)
     init_from: str | None = None  # start from this checkpoint's weights (fine-tuning; fresh optimizer, step 0)
     augment: str = "paper"        # "none": the 8 symmetries only (the paper's "w/o Aug." rows of Table IV);
                                   # "paper": brightness, contrast, noise, grayscale, inversion; "robust": also
@@ -363,7 +365,8 @@ class TrainConfig:
             raise ConfigError(f"instructions must be 'templates' or 'wide', got {self.instructions!r}")
         if self.objective not in ("points", "dense"):
             raise ConfigError(f"objective must be 'points' or 'dense', got {self.objective!r}")
-        _check(self, positive=("lr", "grad_clip", "max_minutes"), non_negative=("warmup_steps", "weight_decay", "seed"),
+        _check(self, positive=("lr", "grad_clip", "max_minutes"), non_negative=("warmup_steps", "weight_decay", "seed",
+                                                                                "prefetch"),
                at_least_one=("batch_size", "steps", "points_per_level", "checkpoint_every", "validate_every",
                              "log_every"), optional=("max_minutes",))
         if self.lookalike_weight < 0:

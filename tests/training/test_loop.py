@@ -31,9 +31,11 @@ def test_training_writes_checkpoint_history_and_validation(tiny_run):
 
 
 def test_resume_continues_the_same_run(tmp_path):
-    """4 steps in one go == 2 steps, stop, --resume to 4 (batches are a function of the step)."""
+    """4 steps in one go == 2 steps, stop, --resume to 4 (batches are a function of the step), and the
+    same whether the batches are made ahead in a second process (prefetch, the default) or not."""
     cfg = tiny_train_config(tmp_path, validation_cases=0, validate_every=100)
-    train(cfg, tmp_path / "straight", device="cpu", log=lambda *_: None)
+    assert cfg.prefetch > 0
+    train(replace(cfg, prefetch=0), tmp_path / "straight", device="cpu", log=lambda *_: None)
     train(replace(cfg, steps=2), tmp_path / "split", device="cpu", log=lambda *_: None)
     assert load_checkpoint(tmp_path / "split").step == 2
     train(cfg, tmp_path / "split", resume=True, device="cpu", log=lambda *_: None)
@@ -47,6 +49,17 @@ def test_resume_continues_the_same_run(tmp_path):
     torch.manual_seed(c.seed)
     from lhd.model.unet import ScoreNet
     assert checksum(ScoreNet(c.model)) != checksum(fresh)
+
+
+def test_a_failing_batch_process_stops_the_training_with_its_error(tmp_path, monkeypatch):
+    import lhd.training.loop as loop
+
+    def broken(self, rng, index, augment=True):
+        raise ValueError("no such picture")
+    cfg = tiny_train_config(tmp_path, validation_cases=0, validate_every=100)
+    monkeypatch.setattr(loop.Batcher, "__call__", broken)
+    with pytest.raises(RuntimeError, match="the batch process failed(.|\n)*no such picture"):
+        train(cfg, tmp_path / "run", device="cpu", log=lambda *_: None)
 
 
 def test_loss_formulas():

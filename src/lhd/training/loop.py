@@ -12,7 +12,8 @@ same image (the places a field that ignores the instruction would wrongly lead t
 plus obstacle_weight x the BCE of the auxiliary obstacle mask and goal_weight x that of the
 grounding map (grounding_loss; lookalike_weight: clutter in an object's colour as hard
 negatives). Batches are a deterministic function of (seed, rank, step), so --resume
-continues the same stream. Under torchrun (WORLD_SIZE > 1) the model is wrapped in
+continues the same stream, and `prefetch` of them are made ahead in a second process
+(lhd.training.stream). Under torchrun (WORLD_SIZE > 1) the model is wrapped in
 DistributedDataParallel (NCCL on CUDA, gloo on CPU); rank 0 writes checkpoints
 and logs, and every rank records a checksum of its final weights in
 DIR/ranks/rank<r>.json. Ctrl-C writes a checkpoint before exiting.
@@ -44,6 +45,7 @@ from lhd.text.encoders import load_encoder
 from lhd.training.batches import (AUGMENT_LEVELS, camera_augment, photometric, sample_positions, scene_augment_marked,
                                   training_instructions)
 from lhd.training.data import DataError, generate, load_split
+from lhd.training.stream import BatchStream
 
 
 def learning_rate(cfg: TrainConfig, step: int) -> float:
@@ -104,7 +106,7 @@ class Batcher:
         weights = np.stack(wts).astype(np.float32)
         distractor = np.stack(dis).astype(np.float32) if dis else None
         text_id = np.array([rng.choice(self.texts_of_kind[int(d["kind"][i])]) for i in index])
-        out = {"image": torch.from_numpy(image).permute(0, 3, 1, 2),
+        out = {"image": torch.from_numpy(image).permute(0, 3, 1, 2).contiguous(),   # one layout, made anywhere
                "obstacles": torch.from_numpy(np.stack(obst).astype(np.float32))[:, None],
                "field": torch.from_numpy(np.stack(fields).astype(np.float32)),
                "weights": torch.from_numpy(weights),
@@ -334,11 +336,10 @@ def setup(cfg: TrainConfig, out: Path, resume: bool, device: str, log, data_dir)
     return run
 
 
-def train_step(run: Run) -> dict[str, torch.Tensor]:
-    """One optimizer step on the batch of (seed, rank, step) at the scheduled learning rate; the losses."""
+def train_step(run: Run, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """One optimizer step on `batch` (the batch of (seed, rank, step), lhd.training.stream) at the
+    scheduled learning rate; the losses."""
     cfg = run.cfg
-    rng = np.random.default_rng([cfg.seed, run.rank, run.step])
-    batch = run.batcher(rng, rng.integers(0, len(run.batcher.data["kind"]), cfg.batch_size))
     batch = {k: v.to(run.dev) for k, v in batch.items()}
     for g in run.opt.param_groups:
         g["lr"] = learning_rate(cfg, run.step)
@@ -403,12 +404,13 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, device: s
     """Train (or resume) into out_dir; returns the checkpoint directory."""
     cfg = cfg.validate()
     run = setup(cfg, Path(out_dir), resume, device, log, data_dir)
+    stream = BatchStream(cfg, run.batcher, run.rank, run.step, cfg.prefetch)
     try:
         while run.step < cfg.steps:
             if cfg.max_minutes is not None and time.time() - run.started > 60 * cfg.max_minutes:
                 run.say(f"train: max_minutes={cfg.max_minutes} reached")
                 break
-            parts = train_step(run)
+            parts = train_step(run, stream.batch(run.step))
             if run.rank == 0 and (run.step % cfg.log_every == 0 or run.step == cfg.steps):
                 log_step(run, parts)
             if run.rank == 0 and run.step % cfg.validate_every == 0:
@@ -418,6 +420,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, device: s
     except KeyboardInterrupt:
         checkpoint(run, "interrupted")
         raise
+    finally:
+        stream.close()
     checkpoint(run, "end")
     finish(run)
     return run.out
