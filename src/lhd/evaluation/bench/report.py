@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lhd.evaluation.bench.experiments import FAMILIES
 from lhd.evaluation.bench.runner import Store, StoreError
 from lhd.io import atomic_write_bytes, atomic_write_text
 
@@ -120,7 +121,7 @@ def _by_variant(rows, family, methods, robots) -> list[str]:
 
 def table2_markdown(rows: list[dict]) -> str:
     methods = sorted({r["method"] for r in rows}, key=_method_order)
-    families = [f for f in ("drop_region", "conveyor", "room", "shelf") if any(r["family"] == f for r in rows)]
+    families = [f for f in FAMILIES if any(r["family"] == f for r in rows)]
     families += sorted({r["family"] for r in rows} - set(families))
     robots = sorted({r["robots"] for r in rows})
     out = ["# Table II: lhd against the baselines", "", LEGEND, "", _provenance(rows), ""]
@@ -159,7 +160,8 @@ def table2_plot(rows: list[dict], path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    families = sorted({r["family"] for r in rows})
+    present = {r["family"] for r in rows}
+    families = [f for f in FAMILIES if f in present] + sorted(present - set(FAMILIES))   # the paper's order
     methods = sorted({r["method"] for r in rows}, key=_method_order)
     fig, axes = plt.subplots(1, max(len(families), 1), figsize=(4 * max(len(families), 1), 3.6), squeeze=False)
     for ax, f in zip(axes[0], families):
@@ -168,7 +170,9 @@ def table2_plot(rows: list[dict], path: Path) -> None:
             ys = [summary([r for r in rows if r["family"] == f and r["method"] == m and r["robots"] == n], "success")
                   for n in ns]
             ax.plot(ns, ys, "o-", label=m)
-        ax.set(title=f, xlabel="robots", ylim=(-0.02, 1.02))
+        sizes = sorted({r["robots"] for r in rows if r["family"] == f})
+        ax.set_xticks(sizes)                                    # the team sizes run, not a continuous axis
+        ax.set(title=f, xlabel="robots", ylim=(-0.02, 1.02), xlim=(sizes[0] - 1.5, sizes[-1] + 1.5))
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("success rate S")
     axes[0][-1].legend(fontsize=7, loc="lower left")
@@ -177,7 +181,7 @@ def table2_plot(rows: list[dict], path: Path) -> None:
 
 def table3_markdown(rows: list[dict]) -> str:
     """Table III's layout: per method, rows n x (S, T), one column per family."""
-    families = [f for f in ("drop_region", "conveyor", "room", "shelf") if any(r["family"] == f for r in rows)]
+    families = [f for f in FAMILIES if any(r["family"] == f for r in rows)]
     out = ["# Table III: scaling to 15-30 robots over 9 shared instructions", "",
            "Success rule: validate_plan's shared-goal rule (robots whose instructions name one object share it; "
            "each within R(k) = eps + j(k) d_safe of a reachable instance, collision-free). " + LEGEND, "",
