@@ -328,3 +328,30 @@ def test_a_pass_with_a_robot_not_arrived_is_run_again_and_the_better_pass_kept(m
         np.stack([starts, starts]), np.array([0]), np.array([True, True]), 0))
     HeatDiffusionPlanner(config=langevin).plan(prob, seed=3)
     assert len(passes) == 1                     # every robot arrived: no second pass
+
+
+def test_an_image_read_as_wall_everywhere_is_a_failed_plan_not_a_crash():
+    """A provider whose obstacle map covers every cell (a network that never saw a dark picture reads one
+    so: Table IV's w/o Aug. checkpoint) leaves the coordination grid no free cell: each robot is reported
+    short of its goal, where the nearest-free-cell look-up once raised on an empty grid."""
+    from dataclasses import replace as _replace
+    from lhd.fields import ProviderCapabilities
+    from lhd.planning.interface import RobotStatus
+
+    class WallEverywhere(OracleFieldProvider):
+        name = "wall-everywhere"
+        capabilities = ProviderCapabilities(exact_obstacles=False, estimated_obstacles=True, goal_regions=False,
+                                            reachability=False, timings=False, warm_up=False)
+
+        def fields(self, scene, tasks, levels=None):
+            f = super().fields(scene, tasks, levels)
+            return _replace(f, obstacles=np.ones(f.shape, bool), reachable=None, insulated=None)
+
+    from lhd.config import CoordinationConfig
+    problem = sample_case("drop_region", 0, 3, 0)
+    alone = PlannerConfig(coordination=CoordinationConfig(fallback=False))
+    plan = HeatDiffusionPlanner(WallEverywhere(), alone).plan(problem, seed=0)
+    assert not plan.success and plan.info["free_cells"] == 0
+    assert [r.status for r in plan.robots] == [RobotStatus.GOAL_NOT_REACHED] * 3
+    with_fallback = HeatDiffusionPlanner(WallEverywhere()).plan(problem, seed=0)     # the sampler still runs
+    assert with_fallback.info["fallback"]["prioritised_planned"] == 0 and "langevin_arrived" in with_fallback.info["fallback"]

@@ -115,3 +115,24 @@ def test_cautious_obstacles_cover_the_wall_ends_of_a_picture_of_another_size():
     assert missed["cautious"] <= missed["plain"] - 10 and (masks["plain"] & ~masks["cautious"]).sum() == 0, missed
     assert (masks["cautious"] & ~truth).sum() <= 3
     assert HeatDiffusionPlanner(cautious).plan(problem, seed=0).success
+
+
+def test_the_checkpoint_without_augmentation_is_minilm_64_trained_on_clean_renders_only():
+    """minilm-64-noaug (Table IV's "w/o Aug." row): minilm-64's network, data and first run with the 8
+    symmetries only (augment "none"). It plans clean held-out cases and fails the Dark renderings it never
+    saw (Table IV, 3 robots, 50 unseen layouts: Original 1.00, Dark 0.00)."""
+    from dataclasses import replace
+    from lhd.planning.learned import CLEAN_CHECKPOINT, checkpoint_path
+    from lhd.planning.problems import Problem
+    from lhd.scenes.render import render
+    noaug, clean = load_checkpoint(checkpoint_path("minilm-64-noaug")), load_checkpoint(CLEAN_CHECKPOINT)
+    assert noaug.config.augment == "none" and clean.config.augment == "paper"
+    assert noaug.config.model == clean.config.model and noaug.config.data == clean.config.data
+    planner = HeatDiffusionPlanner(LearnedFieldProvider("minilm-64-noaug"))
+    ok = {"default": [], "dark": []}
+    for f in ("drop_region", "conveyor", "room", "shelf"):
+        p = sample_case(f, 5, 3, 0)
+        for style in ok:
+            image = render(p.scene.boxes, p.scene.objects, p.scene.shape, style=style)
+            ok[style].append(planner.plan(Problem(replace(p.scene, image=image), p.starts, p.tasks), seed=0).success)
+    assert np.mean(ok["default"]) >= 0.75 and np.mean(ok["dark"]) <= 0.25, ok

@@ -151,10 +151,15 @@ class HeatDiffusionPlanner:
         for margin in margins:          # a margin that walls a robot's start or goal in is dropped
             keep = self.keep(margin)
             grid = self.grid(problem.scene, grid_shape(fields.shape, cfg.cell), clearance, keep)
+            if not grid.free.any():     # an image read as wall everywhere: nothing to plan on at this margin
+                continue
             goals = robot_goals(grid, fields, problem.starts, groups, clearance, robot, cfg,
                                 self.config.sampler.goal_eps, exact)
             if np.isfinite(goals.cost_to_go[np.arange(problem.num_robots), grid.cell_of(problem.starts)]).all():
                 break
+        if not grid.free.any():         # no free cell at any margin: every robot stays at its start, unplanned
+            return problem.starts[None].copy(), np.zeros(problem.num_robots, bool), {
+                "steps": 0, "orderings": 0, "expansions": 0, "grid": list(grid.shape), "free_cells": 0}
         # a shortcut pulls a path tight round a corner: where the corner is an estimate, it keeps a margin more
         result = prioritised_plan(grid, goals, problem.starts, groups, clearance, robot, cfg, keep + margin, rng)
         return result.states, result.planned, {
