@@ -504,7 +504,8 @@ def _add_plan_parser(sub) -> None:
                     f"instructions alone) or oracle (exact heat from the mask and goal positions); default "
                     f"{DEFAULT_FIELD}; learned for an image alone or with --checkpoint, oracle for goal coordinates")
     pp.add_argument("--checkpoint", help="network checkpoint directory for --field learned, or a packaged one's name: "
-                    "minilm-64-robust (the default; camera pictures too), minilm-64 (the default until 2026-12-24)")
+                    "minilm-64-robust (the default; camera pictures too), minilm-64 (the default until 2026-12-24), "
+                    "minilm-64-noaug (trained without photometric augmentation: Table IV's w/o Aug. row)")
     pp.add_argument("--device", default="auto", help="auto | cpu | cuda (the network's device)")
     pp.add_argument("--views", type=int, default=None, help=VIEWS_HELP)
     pp.add_argument("--seed", type=int, default=0)
