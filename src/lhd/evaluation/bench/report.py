@@ -119,10 +119,15 @@ def _by_variant(rows, family, methods, robots) -> list[str]:
     return lines + (["", "Variants (layout parameters, map units): " + "; ".join(labels) + "."] if labels else [])
 
 
+def family_order(rows: list[dict]) -> list[str]:
+    """The families of the rows, the paper's four in its order (FAMILIES) first, then any other by name."""
+    present = {r["family"] for r in rows}
+    return [f for f in FAMILIES if f in present] + sorted(present - set(FAMILIES))
+
+
 def table2_markdown(rows: list[dict]) -> str:
     methods = sorted({r["method"] for r in rows}, key=_method_order)
-    families = [f for f in FAMILIES if any(r["family"] == f for r in rows)]
-    families += sorted({r["family"] for r in rows} - set(families))
+    families = family_order(rows)
     robots = sorted({r["robots"] for r in rows})
     out = ["# Table II: lhd against the baselines", "", LEGEND, "", _provenance(rows), ""]
     for f in families:
@@ -160,8 +165,7 @@ def table2_plot(rows: list[dict], path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    present = {r["family"] for r in rows}
-    families = [f for f in FAMILIES if f in present] + sorted(present - set(FAMILIES))   # the paper's order
+    families = family_order(rows)
     methods = sorted({r["method"] for r in rows}, key=_method_order)
     fig, axes = plt.subplots(1, max(len(families), 1), figsize=(4 * max(len(families), 1), 3.6), squeeze=False)
     for ax, f in zip(axes[0], families):
