@@ -268,12 +268,14 @@ class ModelConfig:
                                   # channels) before the stem (lhd.model.unet.normalise_image); "none": x in [0, 1]
     goal_context: int = 0         # width of the grounding keys' context branch over the three finest levels
                                   # (lhd.model.unet.goal_context_branch); 0: the 1x1 key alone
+    object_head: int = 0          # width of the class-agnostic object head (lhd.model.unet.object_head): the
+                                  # goal map is grounding AND object; 0: no head, the grounding alone
 
     def validate(self) -> "ModelConfig":
         if len(self.channels) < 2 or any(c < 4 or c % 4 for c in self.channels):
             raise ConfigError(f"channels must list >= 2 widths, each a positive multiple of 4, got {self.channels}")
         _check(self, positive=("field_cap",), at_least_one=("head_width", "embed_dim", "heads", "text_dim", "max_tokens"))
-        _check(self, non_negative=("goal_context",))
+        _check(self, non_negative=("goal_context", "object_head"))
         if self.input_norm not in INPUT_NORMS:
             raise ConfigError(f"input_norm must be one of {', '.join(INPUT_NORMS)}, got {self.input_norm!r}")
         if self.embed_dim % 2:
@@ -284,7 +286,8 @@ class ModelConfig:
 
 
 INPUT_NORMS = ("none", "image")
-AUGMENTS = ("none", "paper", "robust", "strong", "camera", "camera-clean", "camera-lookalike", "camera-hard", "camera-sharp")
+AUGMENTS = ("none", "paper", "robust", "strong", "camera", "camera-clean", "camera-lookalike", "camera-hard", "camera-sharp",
+            "camera-touch")
 
 
 @dataclass(frozen=True)
@@ -327,8 +330,10 @@ class TrainConfig:
                                    # field must lead away (a sink there sends robots to the wrong object)
     obstacle_weight: float = 0.5  # weight of the auxiliary obstacle-segmentation loss
     goal_weight: float = 0.5      # weight of the auxiliary grounding loss (where the instructed object is)
+    object_weight: float = 0.5    # weight of the object head's loss (with model.object_head > 0: where any icon is)
     lookalike_weight: float = 0.0  # extra weight of the grounding loss on the look-alikes' pixels (clutter in an
-                                   # object's colour, a robust augment's): hard negatives, 1 + this per pixel
+                                   # object's colour, a robust augment's): hard negatives, 1 + this per pixel,
+                                   # in the grounding loss and the object head's
     batch_size: int = 16
     steps: int = 4000
     lr: float = 2e-3
@@ -352,7 +357,8 @@ class TrainConfig:
                                   # rendered; "camera-lookalike": "camera-clean" with more clutter, more of it
                                   # in the objects' colours; "camera-hard": "camera-lookalike" with look-alikes
                                   # in unjittered colours and discs of an icon's size among them; "camera-sharp":
-                                  # "camera-hard" with 35 % of the pictures free of blur, noise and JPEG
+                                  # "camera-hard" with 35 % of the pictures free of blur, noise and JPEG;
+                                  # "camera-touch": "camera-sharp" with clutter touching the icons' halos
                                   # (lhd.training.batches.AUGMENT_LEVELS)
     instructions: str = "templates"  # "templates": the benchmark's TEMPLATES; "wide": also WIDER_TEMPLATES
                                      # (lhd.scenes.instructions; never the held-out paraphrases)
@@ -366,7 +372,7 @@ class TrainConfig:
         if self.objective not in ("points", "dense"):
             raise ConfigError(f"objective must be 'points' or 'dense', got {self.objective!r}")
         _check(self, positive=("lr", "grad_clip", "max_minutes"), non_negative=("warmup_steps", "weight_decay", "seed",
-                                                                                "prefetch"),
+                                                                                "prefetch", "object_weight"),
                at_least_one=("batch_size", "steps", "points_per_level", "checkpoint_every", "validate_every",
                              "log_every"), optional=("max_minutes",))
         if self.lookalike_weight < 0:

@@ -136,3 +136,40 @@ def test_the_checkpoint_without_augmentation_is_minilm_64_trained_on_clean_rende
             image = render(p.scene.boxes, p.scene.objects, p.scene.shape, style=style)
             ok[style].append(planner.plan(Problem(replace(p.scene, image=image), p.starts, p.tasks), seed=0).success)
     assert np.mean(ok["default"]) >= 0.75 and np.mean(ok["dark"]) <= 0.25, ok
+
+
+def _lookalike_goals(provider: LearnedFieldProvider, layouts) -> tuple[int, int]:
+    """Over Table IV's Clutter pictures at 9 robots: (instructions whose goal map keeps a region away from
+    every instance of the named object, instructions whose map has no region on one)."""
+    from scipy import ndimage
+    from lhd.evaluation.bench.experiments import FAMILIES, shifted_case
+    from lhd.geometry.grid import cell_centres
+    from lhd.scenes.instructions import parse_instruction
+    off = missed = 0
+    for i in layouts:
+        p = shifted_case(FAMILIES[i % 4], i, 9, "clutter")
+        texts = sorted({t.instruction for t in p.tasks})
+        goals, _ = provider.ground(p.scene.image, texts)
+        c = cell_centres(p.scene.shape)
+        for k, text in enumerate(texts):
+            inst = [o for o in p.scene.objects if o.kind == parse_instruction(text)]
+            labels, n = ndimage.label(goals[k])
+            near = [min(np.hypot(c[labels == r][:, 0] - o.x, c[labels == r][:, 1] - o.y).min() for o in inst) < 0.05
+                    for r in range(1, n + 1)]
+            off += not all(near)
+            missed += not any(near)
+    return off, missed
+
+
+def test_the_object_checkpoint_drops_look_alikes_from_the_goal_maps():
+    """minilm-64-object: the robust checkpoint with the object head, grown and fine-tuned (camera-touch).
+    On Table IV's Clutter pictures (look-alikes in the objects' colours) its goal maps keep far fewer
+    regions on look-alikes than the default's, without losing the instances (measured over the 50 layouts,
+    450 instructions: 9 against 21 with a look-alike region, 4 and 4 without the instance)."""
+    from lhd.planning.learned import checkpoint_path
+    ck = load_checkpoint(checkpoint_path("minilm-64-object"))
+    assert ck.config.model.object_head > 0 and load_checkpoint(SHIPPED_CHECKPOINT).config.model.object_head == 0
+    layouts = range(50)
+    obj_off, obj_missed = _lookalike_goals(LearnedFieldProvider("minilm-64-object"), layouts)
+    base_off, base_missed = _lookalike_goals(LearnedFieldProvider(), layouts)
+    assert obj_off <= 0.6 * base_off and obj_missed <= base_missed + 3, (obj_off, obj_missed, base_off, base_missed)

@@ -355,3 +355,32 @@ def test_camera_augment_keeps_sharp_pictures_free_of_blur_noise_and_jpeg():
         assert uniform == bool(sharp[i]), i                   # photometric changes keep a flat floor flat
     np.testing.assert_array_equal(camera_augment(images, np.random.default_rng(1), level),
                                   camera_augment(images, np.random.default_rng(1), level, np.zeros(6, bool)))
+
+
+def test_camera_touch_lets_clutter_touch_an_icons_halo_and_camera_sharp_keeps_a_pixel_free():
+    """AugmentLevel.clutter_gap: "camera-sharp" keeps a pixel free of clutter around every icon and halo;
+    "camera-touch" (gap 0) paints look-alikes right against the halo, as a blob beside an object on a real
+    floor; neither paints over an icon or its halo."""
+    from scipy import ndimage
+    from lhd.training.batches import AUGMENT_LEVELS, scene_augment_marked
+    h = w = 32
+    rr, cc = np.mgrid[0:h, 0:w]
+    icons = np.zeros((h, w), np.uint8)
+    for y, x in ((8, 8), (8, 24), (24, 8), (24, 24), (16, 16)):
+        d = np.hypot(rr - y, cc - x)
+        icons[(d <= 2.5) & (icons == 0)] = 2
+        icons[d <= 1.6] = 1
+    image = np.full((h, w, 3), 180, np.uint8)
+    obstacles = np.zeros((h, w), bool)
+    ring = ndimage.binary_dilation(icons > 0) & (icons == 0)
+    touching = {}
+    for augment in ("camera-sharp", "camera-touch"):
+        level = AUGMENT_LEVELS[augment]
+        hits = 0
+        for seed in range(60):
+            x, look = scene_augment_marked(image, obstacles, icons, np.random.default_rng(seed), level)
+            assert not look[icons > 0].any()
+            hits += bool(look[ring].any())
+        touching[augment] = hits
+    assert touching["camera-sharp"] == 0 and touching["camera-touch"] >= 10, touching
+    assert AUGMENT_LEVELS["camera-touch"] == replace(AUGMENT_LEVELS["camera-sharp"], clutter_gap=0)

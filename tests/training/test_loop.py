@@ -71,7 +71,7 @@ def test_loss_formulas():
         def forward(self, image, tokens, mask, pooled, sigma, pos=None):
             from lhd.training.loop import field_at_grid_positions
             f = self.pred_grid if pos is None else field_at_grid_positions(self.pred_grid, pos)
-            return f, torch.zeros(len(image), 1, 4, 4), torch.zeros(len(image), 1, 4, 4)
+            return f, torch.zeros(len(image), 1, 4, 4), torch.zeros(len(image), 1, 4, 4), None
 
     cfg = tiny_train_config(Path("/tmp"))
     g = torch.Generator().manual_seed(0)
@@ -263,3 +263,40 @@ def test_fine_tuning_may_add_the_goal_context_branch_and_starts_from_the_same_fu
     assert load_checkpoint(tmp_path / "ft").config.model.goal_context == 8
     with pytest.raises(CheckpointError, match="model settings differ"):        # never the other way round
         load_weights(ScoreNet(cfg.model), replace(cfg, init_from=str(tmp_path / "ft")), tmp_path / "ft", "start from")
+
+
+def test_the_object_head_is_trained_on_every_icon_of_the_picture_turned_with_it(tiny_run, tmp_path):
+    """With model.object_head the batch carries every object's icon (and halo), under the same one of
+    the 8 symmetries as the picture, the loss has an object term, and fine-tuning may grow the head."""
+    from lhd.scenes.geometry import symmetry
+    from lhd.training.loop import make_batchers, noise_levels, object_loss, object_mask
+    cfg, run = tiny_run
+    grown = replace(cfg, steps=2, init_from=str(run), validation_cases=0, model=replace(cfg.model, object_head=8),
+                    augment="none")
+    batcher, _ = make_batchers(grown, grown.data_dir, 0, False, lambda *_: None)
+    d = batcher.data
+    for seed in range(4):
+        b = batcher(np.random.default_rng(seed), np.arange(4))
+        for j in range(4):
+            icons = b["icons"][j, 0].numpy() > 0
+            assert icons.any()
+            img = (b["image"][j].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
+            stored, stored_icons = d["image"][j], d["icons"][j] > 0
+            none = np.zeros((0, *stored_icons.shape))
+            turned = [symmetry(k, stored, stored_icons, none[..., None].repeat(2, -1), none) for k in range(8)]
+            fits = [np.array_equal(im, img) and np.array_equal(ic, icons) for im, ic, _, _ in turned]
+            assert any(fits)
+    b = batcher(np.random.default_rng(0), np.arange(4))
+    goal = goal_mask(b["weights"])
+    target = object_mask(b["icons"], goal)
+    assert (target >= goal).all() and (target >= b["icons"]).all()
+    confident = torch.where(target > 0, 8.0, -8.0)
+    assert object_loss(confident, target) < 0.01 < object_loss(-confident, target)
+    model = ScoreNet(grown.model)
+    load_weights(model, grown, run, "start from")
+    parts = losses(model, b, noise_levels(grown, torch.device("cpu")), grown)
+    assert "object" in parts and parts["object"] > 0
+    torch.testing.assert_close(parts["loss"], parts["field"] + grown.obstacle_weight * parts["obstacle"]
+                               + grown.goal_weight * parts["goal"] + grown.object_weight * parts["object"])
+    train(grown, tmp_path / "ft", device="cpu", log=lambda *_: None)
+    assert load_checkpoint(tmp_path / "ft").config.model.object_head == 8

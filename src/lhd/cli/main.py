@@ -505,7 +505,9 @@ def _add_plan_parser(sub) -> None:
                     f"{DEFAULT_FIELD}; learned for an image alone or with --checkpoint, oracle for goal coordinates")
     pp.add_argument("--checkpoint", help="network checkpoint directory for --field learned, or a packaged one's name: "
                     "minilm-64-robust (the default; camera pictures too), minilm-64 (the default until 2026-12-24), "
-                    "minilm-64-noaug (trained without photometric augmentation: Table IV's w/o Aug. row)")
+                    "minilm-64-noaug (trained without photometric augmentation: Table IV's w/o Aug. row), "
+                    "minilm-64-object (the robust one with an object head: look-alikes in an object's colour; "
+                    "use it with --views 4)")
     pp.add_argument("--device", default="auto", help="auto | cpu | cuda (the network's device)")
     pp.add_argument("--views", type=int, default=None, help=VIEWS_HELP)
     pp.add_argument("--seed", type=int, default=0)

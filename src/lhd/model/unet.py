@@ -14,6 +14,9 @@
   `goal_context > 0` a residual branch over three levels and two 3x3 convolutions
   adds what lies around a cell (an icon's halo and outline against a blob of its colour),
   its last layer zero at start, so a checkpoint without it is fine-tuned from the same function.
+  With `object_head` a class-agnostic head over the same three levels says where any object's
+  icon is (trained on every icon of every picture, look-alikes its hard negatives); the goal map
+  is then grounding AND object (and_logits): colour finds the instance, shape rules out a blob.
 * decoder: the U-Net's upward path down to half resolution; every block is a residual
   block modulated by the pooled text embedding (FiLM) followed by cross-attention from
   the cells to the instruction's token embeddings; the bottleneck adds self-attention
@@ -116,14 +119,17 @@ class ImageFeatures:
     skips: list[torch.Tensor]
     obstacle_logits: torch.Tensor
     goal_keys: torch.Tensor
+    object_logits: torch.Tensor | None = None     # (B, 1, H, W) with the object head, else None
 
     def expand(self, index: torch.Tensor) -> "ImageFeatures":
         """Features of image index[k] for each instruction k (no copy for a single image)."""
         if self.obstacle_logits.shape[0] == 1:
             n = len(index)
-            ex = lambda t: t.expand(n, *t.shape[1:])
-            return ImageFeatures([ex(s) for s in self.skips], ex(self.obstacle_logits), ex(self.goal_keys))
-        return ImageFeatures([s[index] for s in self.skips], self.obstacle_logits[index], self.goal_keys[index])
+            ex = lambda t: None if t is None else t.expand(n, *t.shape[1:])
+        else:
+            ex = lambda t: None if t is None else t[index]
+        return ImageFeatures([ex(s) for s in self.skips], ex(self.obstacle_logits), ex(self.goal_keys),
+                             ex(self.object_logits))
 
 
 def goal_context_branch(c_in: int, width: int, c_out: int) -> nn.Sequential:
@@ -134,6 +140,37 @@ def goal_context_branch(c_in: int, width: int, c_out: int) -> nn.Sequential:
     nn.init.zeros_(out.bias)
     return nn.Sequential(nn.Conv2d(c_in, width, 1), nn.SiLU(), nn.Conv2d(width, width, 3, padding=1), nn.SiLU(),
                          nn.Conv2d(width, width, 3, padding=1), nn.SiLU(), out)
+
+
+OBJECT_BIAS = 6.0      # the object head's logit at start (sigmoid 0.9975: every cell an object, the goal map unchanged)
+
+
+def object_head(c_in: int, width: int) -> nn.Sequential:
+    """The class-agnostic object head: 1x1 (c_in -> width), two 3x3, 1x1 (width -> 1) with zero weights
+    and bias OBJECT_BIAS, so a checkpoint without it is fine-tuned from (nearly) the same goal map."""
+    out = nn.Conv2d(width, 1, 1)
+    nn.init.zeros_(out.weight)
+    nn.init.constant_(out.bias, OBJECT_BIAS)
+    return nn.Sequential(nn.Conv2d(c_in, width, 1), nn.SiLU(), nn.Conv2d(width, width, 3, padding=1), nn.SiLU(),
+                         nn.Conv2d(width, width, 3, padding=1), nn.SiLU(), out)
+
+
+def and_logits(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """The logit of sigmoid(a) * sigmoid(b): both hold (elementwise, numerically stable)."""
+    log_p = F_.logsigmoid(a) + F_.logsigmoid(b)
+    return log_p - torch.log((-torch.expm1(log_p)).clamp(min=1e-12))          # log p - log(1 - p)
+
+
+def gate_by_objects(goal_logits: torch.Tensor, object_logits: torch.Tensor, fallback: bool = True) -> torch.Tensor:
+    """Goal logits (B, 1, H, W) AND the object logits (and_logits): a cell of the instruction's colour that
+    is no object's icon (a look-alike) is no goal. With `fallback`, where the AND leaves an instruction no
+    goal cell at all (logit > 0), its grounding alone: the object head may miss an icon (clutter against
+    its halo), and a goal on a look-alike still beats none. Training takes the AND alone (the forward)."""
+    gated = and_logits(goal_logits, object_logits)
+    if not fallback:
+        return gated
+    kept = gated.amax(dim=(1, 2, 3), keepdim=True) > 0
+    return torch.where(kept, gated, goal_logits)
 
 
 NORM_MEAN, NORM_STD = 0.26, 0.33    # mean and std of 2x - 1 over the training renders (200 layouts)
@@ -163,6 +200,7 @@ class ScoreNet(nn.Module):
         gk = ch[0]
         self.goal_key = nn.Conv2d(ch[0] + ch[1], gk, 1)
         self.goal_context = None if not cfg.goal_context else goal_context_branch(sum(ch[:3]), cfg.goal_context, gk)
+        self.object_head = None if not cfg.object_head else object_head(sum(ch[:3]), cfg.object_head)
         self.goal_query = nn.Sequential(nn.Linear(cfg.text_dim, gk), nn.SiLU(), nn.Linear(gk, gk))
         n_dec = len(ch) - 2
         self.goal_in = nn.ModuleList([nn.Conv2d(1, c, 3, padding=1)
@@ -197,16 +235,19 @@ class ScoreNet(nn.Module):
             skips.append(h)
         f0, f1 = skips[0], skips[1]
         keys = self.goal_key(torch.cat([f0, F_.interpolate(f1, size=f0.shape[-2:], mode="nearest")], dim=1))
+        up = [F_.interpolate(f, size=f0.shape[-2:], mode="bilinear", align_corners=False) for f in skips[1:3]]
         if self.goal_context is not None:
-            up = [F_.interpolate(f, size=f0.shape[-2:], mode="bilinear", align_corners=False) for f in skips[1:3]]
             keys = keys + self.goal_context(torch.cat([f0, *up], dim=1))
-        return ImageFeatures(skips, self.obstacle_head(f0), keys)
+        objects = None if self.object_head is None else self.object_head(torch.cat([f0, *up], dim=1))
+        return ImageFeatures(skips, self.obstacle_head(f0), keys, objects)
 
-    def ground(self, feats: ImageFeatures, pooled: torch.Tensor) -> torch.Tensor:
+    def ground(self, feats: ImageFeatures, pooled: torch.Tensor, fallback: bool = True) -> torch.Tensor:
         """Goal logits (B, 1, H, W): where the instructed object is in the image, from the dot product of
-        per-cell image keys and a query of the pooled instruction embedding (B, D)."""
+        per-cell image keys and a query of the pooled instruction embedding (B, D); with the object head,
+        gate_by_objects of them (fallback=False: the AND alone, as training's forward takes them)."""
         q = self.goal_query(pooled)
-        return torch.einsum("bchw,bc->bhw", feats.goal_keys, q)[:, None] / math.sqrt(feats.goal_keys.shape[1])
+        g = torch.einsum("bchw,bc->bhw", feats.goal_keys, q)[:, None] / math.sqrt(feats.goal_keys.shape[1])
+        return g if feats.object_logits is None else gate_by_objects(g, feats.object_logits, fallback)
 
     def decode(self, feats: ImageFeatures, tokens: torch.Tensor, mask: torch.Tensor, pooled: torch.Tensor,
                goal_logits: torch.Tensor | None = None) -> torch.Tensor:
@@ -249,12 +290,13 @@ class ScoreNet(nn.Module):
 
     def forward(self, image, tokens, mask, pooled, sigma, pos=None):
         """One instruction per image: F on the grid (B, L, H, W, 2), or at positions pos
-        (B, L, M, 2) -> (B, L, M, 2); the obstacle logits and the goal logits (B, 1, H, W)."""
+        (B, L, M, 2) -> (B, L, M, 2); the obstacle logits and the goal logits (B, 1, H, W); the object
+        logits (B, 1, H, W), None without the object head."""
         feats = self.encode(image)
-        goal = self.ground(feats, pooled)
+        goal = self.ground(feats, pooled, fallback=False)
         basis = self.decode(feats, tokens, mask, pooled, goal)
         f = self.field(basis, sigma) if pos is None else self.field_at(basis, sigma, pos)
-        return f, feats.obstacle_logits, goal
+        return f, feats.obstacle_logits, goal, feats.object_logits
 
 
 def count_parameters(model: nn.Module) -> int:

@@ -62,7 +62,8 @@ OBSTACLE_WEAK = -1.0         # obstacle logit: a cell beside a predicted obstacl
 
 def checkpoint_path(checkpoint: str | Path | None) -> Path:
     """A checkpoint directory: the shipped default for None; a path as given when it exists; else the
-    name of a checkpoint packaged with lhd ("minilm-64", "minilm-64-robust", "minilm-64-noaug")."""
+    name of a checkpoint packaged with lhd ("minilm-64", "minilm-64-robust", "minilm-64-noaug",
+    "minilm-64-object")."""
     if checkpoint is None:
         return SHIPPED_CHECKPOINT
     path = Path(checkpoint)

@@ -118,6 +118,8 @@ class AugmentLevel:
     sharp_p: float = 0.0          # scene augmentation as usual but no blur, noise or JPEG (and the picture
                                   # rendered at 64, not the fine one): look-alikes beside icons whose halo and
                                   # outline stay sharp, the cues that tell them apart (0: no draw, older runs repeat)
+    clutter_gap: int = 1          # pixels kept free of clutter around an icon's halo (0: clutter may touch it, as
+                                  # a blob beside an object on a real floor; the same draws either way)
 
 
 AUGMENT_LEVELS = {"robust": AugmentLevel(),
@@ -132,6 +134,8 @@ AUGMENT_LEVELS["camera-lookalike"] = replace(AUGMENT_LEVELS["camera-clean"], clu
 AUGMENT_LEVELS["camera-hard"] = replace(AUGMENT_LEVELS["camera-lookalike"], lookalike_jitter=0.02, shape_kinds=4)
 # the same with a third of the pictures kept sharp (AugmentLevel.sharp_p)
 AUGMENT_LEVELS["camera-sharp"] = replace(AUGMENT_LEVELS["camera-hard"], sharp_p=0.35)
+# the same with clutter touching the icons' halos (AugmentLevel.clutter_gap 0)
+AUGMENT_LEVELS["camera-touch"] = replace(AUGMENT_LEVELS["camera-sharp"], clutter_gap=0)
 
 
 def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, rng: np.random.Generator,
@@ -158,7 +162,7 @@ def scene_augment_marked(image: np.ndarray, obstacles: np.ndarray, icons: np.nda
     if rng.random() < 0.3:
         x[obstacles] *= floor_texture(shape, rng)[obstacles][:, None].astype(np.float32)
     if rng.random() < level.clutter_p:
-        free = floor & ~ndimage.binary_dilation(icons > 0, iterations=1)
+        free = floor & ~ndimage.binary_dilation(icons > 0, iterations=level.clutter_gap) if level.clutter_gap else floor
         for _ in range(int(rng.integers(2, level.clutter_max + 1))):
             m = clutter_shape(shape, rng, level.shape_kinds) & free
             exact = rng.random() < level.exact_colour_p

@@ -9,9 +9,10 @@ output F = sigma * s_theta:
 where rho = uniform_share and delta = distractor_share, u'_t the heat of another object on the
 same image (the places a field that ignores the instruction would wrongly lead to).
 
-plus obstacle_weight x the BCE of the auxiliary obstacle mask and goal_weight x that of the
+plus obstacle_weight x the BCE of the auxiliary obstacle mask, goal_weight x that of the
 grounding map (grounding_loss; lookalike_weight: clutter in an object's colour as hard
-negatives). Batches are a deterministic function of (seed, rank, step), so --resume
+negatives) and, with the model's object head, object_weight x that of where any icon is
+(object_loss). Batches are a deterministic function of (seed, rank, step), so --resume
 continues the same stream, and `prefetch` of them are made ahead in a second process
 (lhd.training.stream). Under torchrun (WORLD_SIZE > 1) the model is wrapped in
 DistributedDataParallel (NCCL on CUDA, gloo on CPU); rank 0 writes checkpoints
@@ -75,7 +76,7 @@ class Batcher:
 
     def __call__(self, rng: np.random.Generator, index: np.ndarray, augment: bool = True) -> dict[str, torch.Tensor]:
         cfg, d = self.cfg, self.data
-        imgs, obst, fields, wts, dis, clean, looks, sharp = [], [], [], [], [], [], [], []
+        imgs, obst, fields, wts, dis, clean, looks, sharp, icons = [], [], [], [], [], [], [], [], []
         level = AUGMENT_LEVELS.get(cfg.augment)           # None: the paper's photometric augmentation
         for i in index:
             k = int(rng.integers(8)) if augment else 0
@@ -94,6 +95,9 @@ class Batcher:
             im, ob, f, w = symmetry(k, image, d["obstacles"][i], d["field"][i], w)
             if cfg.lookalike_weight > 0:                # the look-alikes' pixels, transformed alike
                 looks.append(symmetry(k, image[:, :, :0], look, d["field"][i][:0], d["weights"][i][:0])[1])
+            if cfg.model.object_head:                   # every object's icon and halo, transformed alike
+                icons.append(symmetry(k, image[:, :, :0], d["icons"][i] > 0, d["field"][i][:0],
+                                      d["weights"][i][:0])[1])
             imgs.append(im), obst.append(ob), fields.append(f), wts.append(w[:levels])
             if cfg.distractor_share > 0:
                 dis.append(w[levels:] if sib >= 0 else np.full_like(w, 1.0 / w[0].size))
@@ -120,6 +124,8 @@ class Batcher:
             out["distractor"] = torch.from_numpy(distractor)
         if looks:
             out["lookalikes"] = torch.from_numpy(np.stack(looks).astype(np.float32))[:, None]
+        if icons:
+            out["icons"] = torch.from_numpy(np.stack(icons).astype(np.float32))[:, None]
         return out
 
 
@@ -149,13 +155,19 @@ def losses(net, batch: dict[str, torch.Tensor], sigma: torch.Tensor, cfg: TrainC
     """Field (DSM) loss, obstacle BCE and their weighted total for one batch; `net` is the
     ScoreNet or its DistributedDataParallel wrapper (the forward must go through it)."""
     pos = batch.get("pos")
-    pred, logits, goal = net(batch["image"], batch["tokens"], batch["mask"], batch["pooled"], sigma, pos)
+    pred, logits, goal, objects = net(batch["image"], batch["tokens"], batch["mask"], batch["pooled"], sigma, pos)
     field_loss = dsm_loss(pred, batch["field"], pos, batch["weights"], cfg.uniform_share, batch.get("distractor"),
                           cfg.distractor_share)
     obstacle_loss = F_.binary_cross_entropy_with_logits(logits, batch["obstacles"])
-    goal_loss = grounding_loss(goal, goal_mask(batch["weights"]), batch.get("lookalikes"), cfg.lookalike_weight)
-    return {"loss": field_loss + cfg.obstacle_weight * obstacle_loss + cfg.goal_weight * goal_loss,
-            "field": field_loss, "obstacle": obstacle_loss, "goal": goal_loss}
+    target = goal_mask(batch["weights"])
+    goal_loss = grounding_loss(goal, target, batch.get("lookalikes"), cfg.lookalike_weight)
+    out = {"loss": field_loss + cfg.obstacle_weight * obstacle_loss + cfg.goal_weight * goal_loss,
+           "field": field_loss, "obstacle": obstacle_loss, "goal": goal_loss}
+    if objects is not None:
+        out["object"] = object_loss(objects, object_mask(batch["icons"], target), batch.get("lookalikes"),
+                                    cfg.lookalike_weight)
+        out["loss"] = out["loss"] + cfg.object_weight * out["object"]
+    return out
 
 
 GOAL_POS_WEIGHT = 20.0          # goal cells are ~0.5% of the map
@@ -169,6 +181,25 @@ def grounding_loss(goal_logits: torch.Tensor, target: torch.Tensor, lookalikes: 
     weight = None if lookalikes is None else 1.0 + lookalike_weight * lookalikes * (1.0 - target)
     return F_.binary_cross_entropy_with_logits(goal_logits, target, weight=weight,
                                               pos_weight=torch.tensor(GOAL_POS_WEIGHT))
+
+
+OBJECT_POS_WEIGHT = 4.0         # icon cells are ~5% of the map
+
+
+def object_loss(object_logits: torch.Tensor, target: torch.Tensor, lookalikes: torch.Tensor | None = None,
+                lookalike_weight: float = 0.0) -> torch.Tensor:
+    """BCE of the object head's logits (B, 1, H, W) against object_mask, positives OBJECT_POS_WEIGHT times
+    as heavy, each look-alike pixel 1 + lookalike_weight times as heavy (a blob of an icon's colour is not
+    an object)."""
+    weight = None if lookalikes is None else 1.0 + lookalike_weight * lookalikes * (1.0 - target)
+    return F_.binary_cross_entropy_with_logits(object_logits, target, weight=weight,
+                                              pos_weight=torch.tensor(OBJECT_POS_WEIGHT))
+
+
+def object_mask(icons: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    """(B, 1, H, W) the object head's target: every icon with its halo (`icons` 0/1), grown by one cell,
+    and the instruction's goal mask (goal_mask): the grounding AND the object hold on every goal cell."""
+    return torch.maximum(F_.max_pool2d(icons, 3, stride=1, padding=1), goal)
 
 
 def goal_mask(weights: torch.Tensor) -> torch.Tensor:
@@ -289,18 +320,19 @@ def make_batchers(cfg: TrainConfig, data_dir, rank: int, distributed: bool, say)
 
 def load_weights(model: ScoreNet, cfg: TrainConfig, path, what: str):
     """Load a checkpoint's weights into `model` (its model settings must be the config's). Fine-tuning
-    ("start from") may change how the input is normalised and add the grounding keys' context branch to
-    a checkpoint without one (the branch starts at zero: the same function), nothing else."""
+    ("start from") may change how the input is normalised and add the grounding keys' context branch or
+    the object head to a checkpoint without them (both start as (nearly) the same function), nothing else."""
     ck = load_checkpoint(path)
     settings = ck.config.model
-    grows = what == "start from" and settings.goal_context == 0 < cfg.model.goal_context
+    grown = tuple(name for name in ("goal_context", "object_head")
+                  if what == "start from" and getattr(settings, name) == 0 < getattr(cfg.model, name))
     if what == "start from":
         settings = replace(settings, input_norm=cfg.model.input_norm,
-                           goal_context=cfg.model.goal_context if grows else settings.goal_context)
+                           **{name: getattr(cfg.model, name) for name in grown})
     if settings != cfg.model:
         raise CheckpointError(f"cannot {what} {path}: its model settings differ from the config")
-    missing, unexpected = model.load_state_dict(ck.model.state_dict(), strict=not grows)
-    if unexpected or any(not k.startswith("goal_context.") for k in missing):
+    missing, unexpected = model.load_state_dict(ck.model.state_dict(), strict=not grown)
+    if unexpected or any(not k.startswith(tuple(f"{name}." for name in grown)) for k in missing):
         raise CheckpointError(f"cannot {what} {path}: its weights do not fit the config's model")
     return ck
 
@@ -366,7 +398,8 @@ def log_step(run: Run, parts: dict[str, torch.Tensor]) -> None:
     rec = {"step": step, **{k: v.item() for k, v in parts.items()}, "lr": learning_rate(cfg, step - 1),
            "elapsed_s": now - run.started}
     run.say(f"train: step {step}/{cfg.steps} loss {rec['loss']:.4f} (field {rec['field']:.4f}, obstacle "
-            f"{rec['obstacle']:.4f}, goal {rec['goal']:.4f}) {rate:.2f} it/s ETA {eta / 60:.1f} min")
+            f"{rec['obstacle']:.4f}, goal {rec['goal']:.4f}" + (f", object {rec['object']:.4f}" if "object" in rec else "")
+            + f") {rate:.2f} it/s ETA {eta / 60:.1f} min")
     append_history(run, rec)
 
 
