@@ -235,10 +235,14 @@ class ScoreNet(nn.Module):
             skips.append(h)
         f0, f1 = skips[0], skips[1]
         keys = self.goal_key(torch.cat([f0, F_.interpolate(f1, size=f0.shape[-2:], mode="nearest")], dim=1))
-        up = [F_.interpolate(f, size=f0.shape[-2:], mode="bilinear", align_corners=False) for f in skips[1:3]]
-        if self.goal_context is not None:
-            keys = keys + self.goal_context(torch.cat([f0, *up], dim=1))
-        objects = None if self.object_head is None else self.object_head(torch.cat([f0, *up], dim=1))
+        objects = None
+        if self.goal_context is not None or self.object_head is not None:     # the three finest levels
+            up = [F_.interpolate(f, size=f0.shape[-2:], mode="bilinear", align_corners=False) for f in skips[1:3]]
+            three = torch.cat([f0, *up], dim=1)
+            if self.goal_context is not None:
+                keys = keys + self.goal_context(three)
+            if self.object_head is not None:
+                objects = self.object_head(three)
         return ImageFeatures(skips, self.obstacle_head(f0), keys, objects)
 
     def ground(self, feats: ImageFeatures, pooled: torch.Tensor, fallback: bool = True) -> torch.Tensor:

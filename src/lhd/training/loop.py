@@ -152,8 +152,9 @@ def dsm_loss(pred: torch.Tensor, target: torch.Tensor, pos: torch.Tensor | None 
 
 
 def losses(net, batch: dict[str, torch.Tensor], sigma: torch.Tensor, cfg: TrainConfig) -> dict[str, torch.Tensor]:
-    """Field (DSM) loss, obstacle BCE and their weighted total for one batch; `net` is the
-    ScoreNet or its DistributedDataParallel wrapper (the forward must go through it)."""
+    """Field (DSM) loss, obstacle BCE, grounding BCE (and the object head's, with one) and their weighted
+    total for one batch; `net` is the ScoreNet or its DistributedDataParallel wrapper (the forward must
+    go through it)."""
     pos = batch.get("pos")
     pred, logits, goal, objects = net(batch["image"], batch["tokens"], batch["mask"], batch["pooled"], sigma, pos)
     field_loss = dsm_loss(pred, batch["field"], pos, batch["weights"], cfg.uniform_share, batch.get("distractor"),
@@ -178,9 +179,15 @@ def grounding_loss(goal_logits: torch.Tensor, target: torch.Tensor, lookalikes: 
     """BCE of the goal logits (B, 1, H, W) against the goal mask, its positives GOAL_POS_WEIGHT times as
     heavy; with `lookalikes` (B, 1, H, W) 0/1, each look-alike pixel 1 + lookalike_weight times as heavy
     (hard negatives: what shares an object's colour but is not one)."""
+    return hard_negative_bce(goal_logits, target, GOAL_POS_WEIGHT, lookalikes, lookalike_weight)
+
+
+def hard_negative_bce(logits: torch.Tensor, target: torch.Tensor, pos_weight: float,
+                      lookalikes: torch.Tensor | None, lookalike_weight: float) -> torch.Tensor:
+    """BCE of logits (B, 1, H, W) against a 0/1 target, positives pos_weight times as heavy and each
+    look-alike pixel off the target 1 + lookalike_weight times as heavy."""
     weight = None if lookalikes is None else 1.0 + lookalike_weight * lookalikes * (1.0 - target)
-    return F_.binary_cross_entropy_with_logits(goal_logits, target, weight=weight,
-                                              pos_weight=torch.tensor(GOAL_POS_WEIGHT))
+    return F_.binary_cross_entropy_with_logits(logits, target, weight=weight, pos_weight=torch.tensor(pos_weight))
 
 
 OBJECT_POS_WEIGHT = 4.0         # icon cells are ~5% of the map
@@ -191,9 +198,7 @@ def object_loss(object_logits: torch.Tensor, target: torch.Tensor, lookalikes: t
     """BCE of the object head's logits (B, 1, H, W) against object_mask, positives OBJECT_POS_WEIGHT times
     as heavy, each look-alike pixel 1 + lookalike_weight times as heavy (a blob of an icon's colour is not
     an object)."""
-    weight = None if lookalikes is None else 1.0 + lookalike_weight * lookalikes * (1.0 - target)
-    return F_.binary_cross_entropy_with_logits(object_logits, target, weight=weight,
-                                              pos_weight=torch.tensor(OBJECT_POS_WEIGHT))
+    return hard_negative_bce(object_logits, target, OBJECT_POS_WEIGHT, lookalikes, lookalike_weight)
 
 
 def object_mask(icons: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
