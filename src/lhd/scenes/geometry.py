@@ -99,6 +99,12 @@ def symmetry(k: int, image: np.ndarray, obstacles: np.ndarray, field: np.ndarray
             np.ascontiguousarray(weights))
 
 
+def mask_symmetry(k: int, mask: np.ndarray) -> np.ndarray:
+    """symmetry(k) of one (H, W) grid alone (a mask of the image: look-alikes, icons), turned as the image."""
+    h, w = mask.shape
+    return symmetry(k, np.zeros((h, w, 0)), mask, np.zeros((0, h, w, 2)), np.zeros((0, h, w)))[1]
+
+
 def symmetry_inverse(k: int, image: np.ndarray, obstacles: np.ndarray, field: np.ndarray, weights: np.ndarray):
     """The inverse of symmetry(k), same arguments: its maps in reverse order (each undoes itself)."""
     for bit in (4, 2, 1):

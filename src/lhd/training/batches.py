@@ -162,6 +162,7 @@ def scene_augment_marked(image: np.ndarray, obstacles: np.ndarray, icons: np.nda
     if rng.random() < 0.3:
         x[obstacles] *= floor_texture(shape, rng)[obstacles][:, None].astype(np.float32)
     if rng.random() < level.clutter_p:
+        # (scipy's iterations=0 dilates until nothing changes: a gap of 0 is the floor itself)
         free = floor & ~ndimage.binary_dilation(icons > 0, iterations=level.clutter_gap) if level.clutter_gap else floor
         for _ in range(int(rng.integers(2, level.clutter_max + 1))):
             m = clutter_shape(shape, rng, level.shape_kinds) & free

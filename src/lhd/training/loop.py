@@ -41,7 +41,7 @@ from lhd.heat.schedule import HeatSchedule
 from lhd.io import atomic_write_text
 from lhd.model.checkpoint import CheckpointError, load_checkpoint, load_optimizer_state, save_checkpoint
 from lhd.model.unet import ScoreNet, count_parameters
-from lhd.scenes.geometry import symmetry
+from lhd.scenes.geometry import mask_symmetry, symmetry
 from lhd.text.encoders import load_encoder
 from lhd.training.batches import (AUGMENT_LEVELS, camera_augment, photometric, sample_positions, scene_augment_marked,
                                   training_instructions)
@@ -94,10 +94,9 @@ class Batcher:
                 image, look = scene_augment_marked(image, d["obstacles"][i], d["icons"][i], rng, level)
             im, ob, f, w = symmetry(k, image, d["obstacles"][i], d["field"][i], w)
             if cfg.lookalike_weight > 0:                # the look-alikes' pixels, transformed alike
-                looks.append(symmetry(k, image[:, :, :0], look, d["field"][i][:0], d["weights"][i][:0])[1])
+                looks.append(mask_symmetry(k, look))
             if cfg.model.object_head:                   # every object's icon and halo, transformed alike
-                icons.append(symmetry(k, image[:, :, :0], d["icons"][i] > 0, d["field"][i][:0],
-                                      d["weights"][i][:0])[1])
+                icons.append(mask_symmetry(k, d["icons"][i] > 0))
             imgs.append(im), obst.append(ob), fields.append(f), wts.append(w[:levels])
             if cfg.distractor_share > 0:
                 dis.append(w[levels:] if sib >= 0 else np.full_like(w, 1.0 / w[0].size))
