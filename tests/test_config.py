@@ -61,7 +61,7 @@ BAD = [
     (TrainConfig(objective="sparse"), "objective must be 'points' or 'dense', got 'sparse'"),
     (TrainConfig(instructions="all"), "instructions must be 'templates' or 'wide', got 'all'"),
     (TrainConfig(object_weight=-1), "object_weight must be >= 0, got -1"),
-    (TrainConfig(augment="photo"), "augment must be one of none, paper, robust, strong, camera, camera-clean, camera-lookalike, camera-hard, camera-sharp, camera-touch, got 'photo'"),
+    (TrainConfig(augment="photo"), "augment must be one of none, paper, robust, strong, camera, camera-clean, camera-lookalike, camera-hard, camera-sharp, camera-touch, camera-deblur, got 'photo'"),
     *[(TrainConfig(**{f: 0}), f"{f} must be >= 1, got 0")
       for f in ("batch_size", "steps", "points_per_level", "checkpoint_every", "validate_every", "log_every")],
     (TrainConfig(uniform_share=1.0), "uniform_share must be in [0, 1), got 1.0"),

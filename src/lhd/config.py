@@ -287,7 +287,7 @@ class ModelConfig:
 
 INPUT_NORMS = ("none", "image")
 AUGMENTS = ("none", "paper", "robust", "strong", "camera", "camera-clean", "camera-lookalike", "camera-hard", "camera-sharp",
-            "camera-touch")
+            "camera-touch", "camera-deblur")
 
 
 @dataclass(frozen=True)
@@ -358,7 +358,9 @@ class TrainConfig:
                                   # in the objects' colours; "camera-hard": "camera-lookalike" with look-alikes
                                   # in unjittered colours and discs of an icon's size among them; "camera-sharp":
                                   # "camera-hard" with 35 % of the pictures free of blur, noise and JPEG;
-                                  # "camera-touch": "camera-sharp" with clutter touching the icons' halos
+                                  # "camera-touch": "camera-sharp" with clutter touching the icons' halos;
+                                  # "camera-deblur": "camera-touch" with blur more often, half of it then
+                                  # deconvolved as the planner's deblurring does
                                   # (lhd.training.batches.AUGMENT_LEVELS)
     instructions: str = "templates"  # "templates": the benchmark's TEMPLATES; "wide": also WIDER_TEMPLATES
                                      # (lhd.scenes.instructions; never the held-out paraphrases)

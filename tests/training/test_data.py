@@ -384,3 +384,42 @@ def test_camera_touch_lets_clutter_touch_an_icons_halo_and_camera_sharp_keeps_a_
         touching[augment] = hits
     assert touching["camera-sharp"] == 0 and touching["camera-touch"] >= 10, touching
     assert AUGMENT_LEVELS["camera-touch"] == replace(AUGMENT_LEVELS["camera-sharp"], clutter_gap=0)
+
+
+def test_deblur_sigma_picks_a_deconvolution_near_the_blur():
+    """deblur_sigma: one of the planner's DEBLUR_SIGMAS not above the blur + 0.2 px, none for a light blur."""
+    from lhd.scenes.picture import DEBLUR_SIGMAS
+    from lhd.training.batches import deblur_sigma
+    rng = np.random.default_rng(0)
+    assert deblur_sigma(0.3, rng) == 0.0
+    assert {deblur_sigma(0.5, rng) for _ in range(20)} == {0.6}
+    assert {deblur_sigma(1.0, rng) for _ in range(60)} == set(DEBLUR_SIGMAS)
+
+
+def test_camera_deblur_deconvolves_blurred_pictures_as_the_planner_does(monkeypatch):
+    """"camera-deblur": a blurred picture is deconvolved (richardson_lucy, deblur_sigma) about half the time
+    and an edge comes back sharper than the blur left it; a picture kept sharp is never deconvolved, and
+    the other levels draw as before (deblur_p 0)."""
+    from lhd.training import batches
+    level = replace(batches.AUGMENT_LEVELS["camera-deblur"], noise_max=0.0)
+    images = np.full((40, 16, 16, 3), 60.0)
+    images[:, :, 8:] = 200.0                                 # one vertical edge
+    calls = []
+    real = batches.richardson_lucy
+    monkeypatch.setattr(batches, "richardson_lucy", lambda im, s: calls.append(s) or real(im, s))
+    sharp = np.zeros(40, bool)
+    sharp[:10] = True
+    batches.camera_augment(images, np.random.default_rng(0), level, sharp)
+    assert 6 <= len(calls) <= 20 and set(calls) <= {0.6, 0.9}, calls   # 30 soft x blur_p 0.6 x deblur_p 0.5
+    blurred = np.asarray(images[0] / 255.0, np.float32)
+    from scipy import ndimage
+    blurred = ndimage.gaussian_filter(blurred, (1.0, 1.0, 0))
+    back = real((blurred * 255).round().astype(np.uint8), 0.9).astype(np.float32) / 255.0
+    step = lambda x: x[8, 8, 0] - x[8, 7, 0]                 # noqa: E731  the jump across the edge
+    assert step(back) > step(blurred) + 0.05
+    calls.clear()
+    batches.camera_augment(images, np.random.default_rng(0), level, np.ones(40, bool))
+    batches.camera_augment(images, np.random.default_rng(0), batches.AUGMENT_LEVELS["camera-touch"])
+    assert calls == []
+    assert batches.AUGMENT_LEVELS["camera-deblur"] == replace(batches.AUGMENT_LEVELS["camera-touch"], blur_p=0.6,
+                                                              deblur_p=0.5)

@@ -34,7 +34,7 @@ from lhd.scenes.tasks import ProblemError, Task, task_sources
 from lhd.scenes.geometry import symmetry, symmetry_inverse
 from lhd.scenes.instructions import InstructionError, parse_instruction
 from lhd.geometry.grid import cell_centres, half_extent
-from lhd.scenes.picture import flat_field as flatten_light, richardson_lucy, working_image
+from lhd.scenes.picture import DEBLUR_SIGMAS, flat_field as flatten_light, richardson_lucy, working_image
 from lhd.scenes.scene import Scene
 from lhd.text.encoders import load_encoder
 
@@ -53,7 +53,6 @@ ROBUST_CHECKPOINT = PACKAGED_CHECKPOINTS / "minilm-64-robust"      # camera pict
 SHIPPED_CHECKPOINT = ROBUST_CHECKPOINT                              # the default (since 2026-12-24)
 CLEAN_CHECKPOINT = PACKAGED_CHECKPOINTS / "minilm-64"              # the default before: clean renders only
 VIEW_SYMMETRIES = (0, 3, 5, 6, 1, 2, 4, 7)   # lhd.scenes.geometry.symmetry codes; the first 2 and 4 are groups
-DEBLUR_SIGMAS = (0.6, 0.9, 1.2)   # px of the working grid: the Gaussian blurs sharpest tries to undo
 DEBLUR_MARGIN = 0.8          # a deconvolution is read only when its obstacle entropy is under this share of the image's
 DEBLUR_FROM = 0.008          # nats: an image whose obstacle entropy is under this is sharp (no deconvolution tried)
 REGION_FLOOR = 0.5           # a goal region whose peak logit is under this share of its instruction's strongest: dropped

@@ -29,6 +29,8 @@ FLOOR_MIN_SHARE = 0.2          # fewer floor-coloured pixels than this share: no
 FLOOR_DARKER = np.log(1.6)     # a floor-coloured pixel this much darker (log) than the light there is a wall
 FLAT_FIELD_MIN_SPREAD = 1.35   # a light field brighter by less than this (98th over 2nd percentile) is even
 DEBLUR_ITERATIONS = 15         # Richardson-Lucy iterations of richardson_lucy
+DEBLUR_SIGMAS = (0.6, 0.9, 1.2)  # px of the working grid: the Gaussian blurs the planner's deblurring tries to undo
+                                 # (lhd.planning.learned.LearnedFieldProvider.sharpest)
 
 
 def read_picture(path: str | Path) -> np.ndarray:

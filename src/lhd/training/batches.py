@@ -26,6 +26,7 @@ from PIL import Image
 from scipy import ndimage
 
 from lhd.scenes.instructions import TEMPLATES, WIDER_TEMPLATES
+from lhd.scenes.picture import DEBLUR_SIGMAS, richardson_lucy
 from lhd.scenes.objects import CATALOGUE
 
 OBJECT_COLOURS = np.array([k.colour for k in CATALOGUE], dtype=np.float32)
@@ -120,6 +121,9 @@ class AugmentLevel:
                                   # outline stay sharp, the cues that tell them apart (0: no draw, older runs repeat)
     clutter_gap: int = 1          # pixels kept free of clutter around an icon's halo (0: clutter may touch it, as
                                   # a blob beside an object on a real floor; the same draws either way)
+    deblur_p: float = 0.0         # a blurred picture then deconvolved as the planner's deblurring reads it
+                                  # (deblur_sigma): the ringing and the leftover blur the network meets there
+                                  # (0: no draw, older runs repeat)
 
 
 AUGMENT_LEVELS = {"robust": AugmentLevel(),
@@ -136,6 +140,16 @@ AUGMENT_LEVELS["camera-hard"] = replace(AUGMENT_LEVELS["camera-lookalike"], look
 AUGMENT_LEVELS["camera-sharp"] = replace(AUGMENT_LEVELS["camera-hard"], sharp_p=0.35)
 # the same with clutter touching the icons' halos (AugmentLevel.clutter_gap 0)
 AUGMENT_LEVELS["camera-touch"] = replace(AUGMENT_LEVELS["camera-sharp"], clutter_gap=0)
+# the same with blur more often, and half the blurred pictures deconvolved as the planner does (deblur_p)
+AUGMENT_LEVELS["camera-deblur"] = replace(AUGMENT_LEVELS["camera-touch"], blur_p=0.6, deblur_p=0.5)
+
+
+def deblur_sigma(blur_px: float, rng: np.random.Generator) -> float:
+    """The deconvolution (px, one of lhd.scenes.picture.DEBLUR_SIGMAS) a picture blurred by `blur_px` gets
+    in training: one at random of those not above blur_px + 0.2 (the planner picks one near the blur it
+    sees), 0 where none is (too little blur to undo)."""
+    near = [s for s in DEBLUR_SIGMAS if s <= blur_px + 0.2]
+    return float(near[rng.integers(len(near))]) if near else 0.0
 
 
 def scene_augment(image: np.ndarray, obstacles: np.ndarray, icons: np.ndarray, rng: np.random.Generator,
@@ -189,13 +203,16 @@ def camera_augment(images: np.ndarray, rng: np.random.Generator, level: AugmentL
     """images (B, H, W, 3) float 0-255 -> float32 in [0, 1]: per image blur (p `blur_p`, Gaussian 0.3-1.0
     px), contrast 0.4-1.6 and brightness +-0.2 about the mean, colour cast (p 0.5, gains 0.85-1.15), gamma
     (p 0.3, 0.6-1.6), Gaussian noise (p 0.7, std 0-`noise_max`), JPEG (p 0.3, quality 40-95), grayscale
-    (p 0.1) and inversion (p 0.05). sharp (B,) bool: those images get neither blur, noise nor JPEG."""
+    (p 0.1) and inversion (p 0.05); a blurred image is last deconvolved (p `deblur_p`, richardson_lucy by
+    deblur_sigma). sharp (B,) bool: those images get neither blur, noise nor JPEG."""
     out = np.empty(images.shape, dtype=np.float32)
     for i, im in enumerate(images):
         x = im.astype(np.float32) / 255.0
         soft = sharp is None or not sharp[i]
+        blur_px = 0.0
         if soft and rng.random() < level.blur_p:
-            x = ndimage.gaussian_filter(x, (rng.uniform(0.3, 1.0),) * 2 + (0,))
+            blur_px = rng.uniform(0.3, 1.0)
+            x = ndimage.gaussian_filter(x, (blur_px,) * 2 + (0,))
         mean = x.mean()
         x = (x - mean) * rng.uniform(0.4, 1.6) + mean + rng.uniform(-0.2, 0.2)
         if rng.random() < 0.5:
@@ -214,6 +231,9 @@ def camera_augment(images: np.ndarray, rng: np.random.Generator, level: AugmentL
             x = np.repeat(x.mean(-1, keepdims=True), 3, -1)
         if rng.random() < 0.05:
             x = 1.0 - x
+        if blur_px and level.deblur_p > 0 and rng.random() < level.deblur_p:
+            sigma = deblur_sigma(blur_px, rng)
+            x = richardson_lucy((x * 255).round().astype(np.uint8), sigma).astype(np.float32) / 255.0 if sigma else x
         out[i] = x
     return out
 
