@@ -331,6 +331,9 @@ class TrainConfig:
     obstacle_weight: float = 0.5  # weight of the auxiliary obstacle-segmentation loss
     goal_weight: float = 0.5      # weight of the auxiliary grounding loss (where the instructed object is)
     object_weight: float = 0.5    # weight of the object head's loss (with model.object_head > 0: where any icon is)
+    grounding_alone_weight: float = 0.0  # with the object head: the grounding's own loss before the gate, times
+                                         # this and goal_weight (0: only the gated map is trained, and the
+                                         # grounding may spill where the object head vetoes)
     lookalike_weight: float = 0.0  # extra weight of the grounding loss on the look-alikes' pixels (clutter in an
                                    # object's colour, a robust augment's): hard negatives, 1 + this per pixel,
                                    # in the grounding loss and the object head's
@@ -374,7 +377,8 @@ class TrainConfig:
         if self.objective not in ("points", "dense"):
             raise ConfigError(f"objective must be 'points' or 'dense', got {self.objective!r}")
         _check(self, positive=("lr", "grad_clip", "max_minutes"), non_negative=("warmup_steps", "weight_decay", "seed",
-                                                                                "prefetch", "object_weight"),
+                                                                                "prefetch", "object_weight",
+                                                                                "grounding_alone_weight"),
                at_least_one=("batch_size", "steps", "points_per_level", "checkpoint_every", "validate_every",
                              "log_every"), optional=("max_minutes",))
         if self.lookalike_weight < 0:

@@ -126,7 +126,7 @@ def test_and_logits_is_the_logit_of_both_probabilities():
 def test_the_object_head_starts_near_the_grounding_alone_and_then_gates_it():
     """Grown onto a model without it, the object head leaves the goal logits within a few hundredths
     (its bias: every cell an object); trained, a cell it calls no object has no goal there."""
-    from lhd.model.unet import and_logits
+    from lhd.model.unet import FALLBACK_MAX_SHARE, and_logits
     torch.manual_seed(0)
     cfg = replace(CFG, object_head=8)
     plain, obj = ScoreNet(CFG).eval(), ScoreNet(cfg).eval()
@@ -144,7 +144,9 @@ def test_the_object_head_starts_near_the_grounding_alone_and_then_gates_it():
         g = obj.ground(feats, pooled, fallback=False)
         torch.testing.assert_close(g, and_logits(g0, feats.object_logits))
         assert (g < g0 - 3).all()
-        torch.testing.assert_close(obj.ground(feats, pooled), g0)     # no goal cell left: the grounding alone
+        # no goal cell left, but an untrained grounding marks much of the map: no instance, the AND stands
+        assert ((g0 > 0).float().mean(dim=(1, 2, 3)) > FALLBACK_MAX_SHARE).all()
+        torch.testing.assert_close(obj.ground(feats, pooled), g)
         # the per-instruction expansion carries the object logits along
         ex = feats.expand(torch.tensor([1, 1, 0]))
         torch.testing.assert_close(ex.object_logits[0], feats.object_logits[1])
@@ -154,15 +156,20 @@ def test_the_object_head_starts_near_the_grounding_alone_and_then_gates_it():
 
 def test_the_object_gate_falls_back_to_the_grounding_where_it_leaves_no_goal():
     """A look-alike (grounding yes, object no) is dropped while the instance remains; where the object
-    head misses the only instance the grounding alone stands, unless fallback=False (training's AND)."""
-    from lhd.model.unet import and_logits, gate_by_objects
-    g = torch.full((2, 1, 4, 4), -5.0)
+    head misses the only instance the grounding alone stands, unless fallback=False (training's AND) or
+    the grounding marks more than FALLBACK_MAX_SHARE of the cells (the floor read as the object)."""
+    from lhd.model.unet import FALLBACK_MAX_SHARE, and_logits, gate_by_objects
+    g = torch.full((3, 1, 16, 16), -5.0)
     g[:, 0, 1, 1] = 4.0                          # the instance
     g[:, 0, 2, 3] = 4.0                          # a look-alike of its colour
-    obj = torch.full((2, 1, 4, 4), -6.0)
-    obj[0, 0, 1, 1] = 6.0                        # image 0: the head sees the instance; image 1: nothing
+    g[2, 0, 8:] = 1.0                            # image 2: half the floor lit as well
+    obj = torch.full((3, 1, 16, 16), -6.0)
+    obj[0, 0, 1, 1] = 6.0                        # image 0: the head sees the instance; images 1 and 2: nothing
     out = gate_by_objects(g, obj)
     assert out[0, 0, 1, 1] > 0 and out[0, 0, 2, 3] < 0
     torch.testing.assert_close(out[0], and_logits(g, obj)[0])
     torch.testing.assert_close(out[1], g[1])
+    assert (g[2] > 0).float().mean() > FALLBACK_MAX_SHARE >= (g[1] > 0).float().mean()
+    torch.testing.assert_close(out[2], and_logits(g, obj)[2])
+    assert (out[2] < 0).all()
     assert (gate_by_objects(g, obj, fallback=False)[1] < 0).all()

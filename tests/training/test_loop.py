@@ -269,7 +269,7 @@ def test_the_object_head_is_trained_on_every_icon_of_the_picture_turned_with_it(
     """With model.object_head the batch carries every object's icon (and halo), under the same one of
     the 8 symmetries as the picture, the loss has an object term, and fine-tuning may grow the head."""
     from lhd.scenes.geometry import symmetry
-    from lhd.training.loop import make_batchers, noise_levels, object_loss, object_mask
+    from lhd.training.loop import grounding_loss, make_batchers, noise_levels, object_loss, object_mask
     cfg, run = tiny_run
     grown = replace(cfg, steps=2, init_from=str(run), validation_cases=0, model=replace(cfg.model, object_head=8),
                     augment="none")
@@ -295,8 +295,18 @@ def test_the_object_head_is_trained_on_every_icon_of_the_picture_turned_with_it(
     model = ScoreNet(grown.model)
     load_weights(model, grown, run, "start from")
     parts = losses(model, b, noise_levels(grown, torch.device("cpu")), grown)
-    assert "object" in parts and parts["object"] > 0
+    assert "object" in parts and parts["object"] > 0 and "grounding" not in parts
     torch.testing.assert_close(parts["loss"], parts["field"] + grown.obstacle_weight * parts["obstacle"]
                                + grown.goal_weight * parts["goal"] + grown.object_weight * parts["object"])
+    # grounding_alone_weight: the grounding before the gate has its own term; the gated one is unchanged
+    with torch.no_grad():
+        torch.nn.init.constant_(model.object_head[-1].bias, -4.0)  # a gate that vetoes: the two maps differ
+        alone = losses(model, b, noise_levels(grown, torch.device("cpu")), replace(grown, grounding_alone_weight=0.5))
+        gated = losses(model, b, noise_levels(grown, torch.device("cpu")), grown)
+        raw = model.grounding(model.encode(b["image"]), b["pooled"])
+    torch.testing.assert_close(alone["goal"], gated["goal"])
+    torch.testing.assert_close(alone["grounding"], grounding_loss(raw, goal, b.get("lookalikes"), grown.lookalike_weight))
+    assert abs(alone["grounding"] - alone["goal"]) > 1e-3
+    torch.testing.assert_close(alone["loss"], gated["loss"] + grown.goal_weight * 0.5 * alone["grounding"])
     train(grown, tmp_path / "ft", device="cpu", log=lambda *_: None)
     assert load_checkpoint(tmp_path / "ft").config.model.object_head == 8

@@ -143,6 +143,9 @@ def goal_context_branch(c_in: int, width: int, c_out: int) -> nn.Sequential:
 
 
 OBJECT_BIAS = 6.0      # the object head's logit at start (sigmoid 0.9975: every cell an object, the goal map unchanged)
+FALLBACK_MAX_SHARE = 0.05  # gate_by_objects' fallback: a grounding marking more of the cells is no instance. Measured
+                           # (docs/vision.md): the fallbacks that find an icon against clutter mark 0-1.9 % of the
+                           # 64 x 64 grid; a white mug blurred (1.2 px) into the light floor, 16-40 %
 
 
 def object_head(c_in: int, width: int) -> nn.Sequential:
@@ -164,13 +167,16 @@ def and_logits(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 def gate_by_objects(goal_logits: torch.Tensor, object_logits: torch.Tensor, fallback: bool = True) -> torch.Tensor:
     """Goal logits (B, 1, H, W) AND the object logits (and_logits): a cell of the instruction's colour that
     is no object's icon (a look-alike) is no goal. With `fallback`, where the AND leaves an instruction no
-    goal cell at all (logit > 0), its grounding alone: the object head may miss an icon (clutter against
-    its halo), and a goal on a look-alike still beats none. Training takes the AND alone (the forward)."""
+    goal cell at all (logit > 0), its grounding alone, if that marks at most FALLBACK_MAX_SHARE of the
+    cells: the object head may miss an icon (clutter against its halo), and a goal on a look-alike still
+    beats none; a grounding over much of the floor has lost the object, and the AND's "no goal" stands,
+    as the network without the head gives it. Training takes the AND alone (the forward)."""
     gated = and_logits(goal_logits, object_logits)
     if not fallback:
         return gated
     kept = gated.amax(dim=(1, 2, 3), keepdim=True) > 0
-    return torch.where(kept, gated, goal_logits)
+    spread = (goal_logits > 0).float().mean(dim=(1, 2, 3), keepdim=True) > FALLBACK_MAX_SHARE
+    return torch.where(kept | spread, gated, goal_logits)
 
 
 NORM_MEAN, NORM_STD = 0.26, 0.33    # mean and std of 2x - 1 over the training renders (200 layouts)
@@ -245,12 +251,16 @@ class ScoreNet(nn.Module):
                 objects = self.object_head(three)
         return ImageFeatures(skips, self.obstacle_head(f0), keys, objects)
 
-    def ground(self, feats: ImageFeatures, pooled: torch.Tensor, fallback: bool = True) -> torch.Tensor:
-        """Goal logits (B, 1, H, W): where the instructed object is in the image, from the dot product of
-        per-cell image keys and a query of the pooled instruction embedding (B, D); with the object head,
-        gate_by_objects of them (fallback=False: the AND alone, as training's forward takes them)."""
+    def grounding(self, feats: ImageFeatures, pooled: torch.Tensor) -> torch.Tensor:
+        """The grounding head's goal logits (B, 1, H, W): where the instructed object is in the image, from
+        the dot product of per-cell image keys and a query of the pooled instruction embedding (B, D)."""
         q = self.goal_query(pooled)
-        g = torch.einsum("bchw,bc->bhw", feats.goal_keys, q)[:, None] / math.sqrt(feats.goal_keys.shape[1])
+        return torch.einsum("bchw,bc->bhw", feats.goal_keys, q)[:, None] / math.sqrt(feats.goal_keys.shape[1])
+
+    def ground(self, feats: ImageFeatures, pooled: torch.Tensor, fallback: bool = True) -> torch.Tensor:
+        """Goal logits (B, 1, H, W): the grounding, and with the object head gate_by_objects of it
+        (fallback=False: the AND alone, as training's forward takes it)."""
+        g = self.grounding(feats, pooled)
         return g if feats.object_logits is None else gate_by_objects(g, feats.object_logits, fallback)
 
     def decode(self, feats: ImageFeatures, tokens: torch.Tensor, mask: torch.Tensor, pooled: torch.Tensor,
@@ -294,11 +304,13 @@ class ScoreNet(nn.Module):
 
     def forward(self, image, tokens, mask, pooled, sigma, pos=None):
         """One instruction per image: F on the grid (B, L, H, W, 2), or at positions pos
-        (B, L, M, 2) -> (B, L, M, 2); the obstacle logits and the goal logits (B, 1, H, W); the object
-        logits (B, 1, H, W), None without the object head."""
+        (B, L, M, 2) -> (B, L, M, 2); the obstacle logits and the grounding's goal logits (B, 1, H, W)
+        (before the object gate: the decoder reads them gated, gate_by_objects with fallback=False); the
+        object logits (B, 1, H, W), None without the object head."""
         feats = self.encode(image)
-        goal = self.ground(feats, pooled, fallback=False)
-        basis = self.decode(feats, tokens, mask, pooled, goal)
+        goal = self.grounding(feats, pooled)
+        gated = goal if feats.object_logits is None else gate_by_objects(goal, feats.object_logits, fallback=False)
+        basis = self.decode(feats, tokens, mask, pooled, gated)
         f = self.field(basis, sigma) if pos is None else self.field_at(basis, sigma, pos)
         return f, feats.obstacle_logits, goal, feats.object_logits
 

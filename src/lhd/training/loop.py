@@ -40,7 +40,7 @@ from lhd.geometry.readout import bilinear_grid
 from lhd.heat.schedule import HeatSchedule
 from lhd.io import atomic_write_text
 from lhd.model.checkpoint import CheckpointError, load_checkpoint, load_optimizer_state, save_checkpoint
-from lhd.model.unet import ScoreNet, count_parameters
+from lhd.model.unet import ScoreNet, count_parameters, gate_by_objects
 from lhd.scenes.geometry import mask_symmetry, symmetry
 from lhd.text.encoders import load_encoder
 from lhd.training.batches import (AUGMENT_LEVELS, camera_augment, photometric, sample_positions, scene_augment_marked,
@@ -160,13 +160,17 @@ def losses(net, batch: dict[str, torch.Tensor], sigma: torch.Tensor, cfg: TrainC
                           cfg.distractor_share)
     obstacle_loss = F_.binary_cross_entropy_with_logits(logits, batch["obstacles"])
     target = goal_mask(batch["weights"])
-    goal_loss = grounding_loss(goal, target, batch.get("lookalikes"), cfg.lookalike_weight)
+    gated = goal if objects is None else gate_by_objects(goal, objects, fallback=False)
+    goal_loss = grounding_loss(gated, target, batch.get("lookalikes"), cfg.lookalike_weight)
     out = {"loss": field_loss + cfg.obstacle_weight * obstacle_loss + cfg.goal_weight * goal_loss,
            "field": field_loss, "obstacle": obstacle_loss, "goal": goal_loss}
     if objects is not None:
         out["object"] = object_loss(objects, object_mask(batch["icons"], target), batch.get("lookalikes"),
                                     cfg.lookalike_weight)
         out["loss"] = out["loss"] + cfg.object_weight * out["object"]
+        if cfg.grounding_alone_weight > 0:          # the grounding before the gate, held to the same target
+            out["grounding"] = grounding_loss(goal, target, batch.get("lookalikes"), cfg.lookalike_weight)
+            out["loss"] = out["loss"] + cfg.goal_weight * cfg.grounding_alone_weight * out["grounding"]
     return out
 
 
