@@ -407,7 +407,7 @@ def log_step(run: Run, parts: dict[str, torch.Tensor]) -> None:
            "elapsed_s": now - run.started}
     run.say(f"train: step {step}/{cfg.steps} loss {rec['loss']:.4f} (field {rec['field']:.4f}, obstacle "
             f"{rec['obstacle']:.4f}, goal {rec['goal']:.4f}" + (f", object {rec['object']:.4f}" if "object" in rec else "")
-            + f") {rate:.2f} it/s ETA {eta / 60:.1f} min")
+            + (f", grounding {rec['grounding']:.4f}" if "grounding" in rec else "") + f") {rate:.2f} it/s ETA {eta / 60:.1f} min")
     append_history(run, rec)
 
 
