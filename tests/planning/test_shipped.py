@@ -162,10 +162,10 @@ def _lookalike_goals(provider: LearnedFieldProvider, layouts) -> tuple[int, int]
 
 
 def test_the_object_checkpoint_drops_look_alikes_from_the_goal_maps():
-    """minilm-64-object: the robust checkpoint with the object head, grown and fine-tuned (camera-touch).
-    On Table IV's Clutter pictures (look-alikes in the objects' colours) its goal maps keep far fewer
-    regions on look-alikes than the default's, without losing the instances (measured over the 50 layouts,
-    450 instructions: 9 against 21 with a look-alike region, 4 and 4 without the instance)."""
+    """minilm-64-object: the robust checkpoint with the object head, grown and fine-tuned (camera-touch,
+    then camera-deblur). On Table IV's Clutter pictures (look-alikes in the objects' colours) its goal maps
+    keep far fewer regions on look-alikes than the default's, without losing the instances (measured over
+    the 50 layouts, 450 instructions: 8 against 21 with a look-alike region, 3 and 4 without the instance)."""
     from lhd.planning.learned import checkpoint_path
     ck = load_checkpoint(checkpoint_path("minilm-64-object"))
     assert ck.config.model.object_head > 0 and load_checkpoint(SHIPPED_CHECKPOINT).config.model.object_head == 0
@@ -173,3 +173,26 @@ def test_the_object_checkpoint_drops_look_alikes_from_the_goal_maps():
     obj_off, obj_missed = _lookalike_goals(LearnedFieldProvider("minilm-64-object"), layouts)
     base_off, base_missed = _lookalike_goals(LearnedFieldProvider(), layouts)
     assert obj_off <= 0.6 * base_off and obj_missed <= base_missed + 3, (obj_off, obj_missed, base_off, base_missed)
+
+
+def test_the_object_checkpoint_keeps_a_blurred_mug_in_its_goal_map():
+    """A white mug blurred (1.2 px, the new blur shift) into the light floor: trained with its grounding
+    held to the target before the gate (grounding_alone_weight), minilm-64-object's goal map lies on the
+    mug where the default's has none or strays (measured over Table IV's first 30 layouts, 20 with a mug:
+    10 against 5; before that term the object checkpoint's grounding lit 16-40 % of the floor)."""
+    from lhd.evaluation.bench.experiments import FAMILIES, shifted_case
+    from lhd.geometry.grid import cell_centres
+
+    def on_the_mug(provider):
+        hits = 0
+        for i in range(30):
+            p = shifted_case(FAMILIES[i % 4], i, 9, "blur")
+            mugs = [o for o in p.scene.objects if o.kind == "mug"]
+            if mugs:
+                goals, _ = provider.ground(p.scene.image, ["go to the mug"])
+                c = cell_centres(p.scene.shape)
+                d = np.min([np.hypot(c[..., 0] - o.x, c[..., 1] - o.y) for o in mugs], axis=0)
+                hits += bool(goals[0].any() and d[goals[0]].max() < 0.15)
+        return hits
+    obj, base = on_the_mug(LearnedFieldProvider("minilm-64-object")), on_the_mug(LearnedFieldProvider())
+    assert obj >= base + 3, (obj, base)
