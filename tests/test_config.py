@@ -61,6 +61,8 @@ BAD = [
     (TrainConfig(objective="sparse"), "objective must be 'points' or 'dense', got 'sparse'"),
     (TrainConfig(instructions="all"), "instructions must be 'templates' or 'wide', got 'all'"),
     (TrainConfig(object_weight=-1), "object_weight must be >= 0, got -1"),
+    (TrainConfig(grounding_alone_weight=-1), "grounding_alone_weight must be >= 0, got -1"),
+    (TrainConfig(grounding_alone_weight=1.0), "grounding_alone_weight needs model.object_head > 0"),
     (TrainConfig(augment="photo"), "augment must be one of none, paper, robust, strong, camera, camera-clean, camera-lookalike, camera-hard, camera-sharp, camera-touch, camera-deblur, got 'photo'"),
     *[(TrainConfig(**{f: 0}), f"{f} must be >= 1, got 0")
       for f in ("batch_size", "steps", "points_per_level", "checkpoint_every", "validate_every", "log_every")],

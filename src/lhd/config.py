@@ -385,6 +385,9 @@ class TrainConfig:
             raise ConfigError(f"lookalike_weight must be >= 0, got {self.lookalike_weight}")
         if self.lookalike_weight > 0 and self.augment in ("none", "paper"):
             raise ConfigError(f"lookalike_weight needs an augment that draws look-alikes (not {self.augment!r})")
+        if self.grounding_alone_weight > 0 and not self.model.object_head:
+            raise ConfigError("grounding_alone_weight needs model.object_head > 0 (without the head the grounding "
+                              "is the goal map, trained already)")
         if not 0 <= self.uniform_share < 1:
             raise ConfigError(f"uniform_share must be in [0, 1), got {self.uniform_share}")
         if not 0 <= self.distractor_share < 1 - self.uniform_share:
