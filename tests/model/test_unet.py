@@ -173,3 +173,4 @@ def test_the_object_gate_falls_back_to_the_grounding_where_it_leaves_no_goal():
     torch.testing.assert_close(out[2], and_logits(g, obj)[2])
     assert (out[2] < 0).all()
     assert (gate_by_objects(g, obj, fallback=False)[1] < 0).all()
+    assert gate_by_objects(g, None) is g                  # no object head: the grounding is the goal map

@@ -164,13 +164,17 @@ def and_logits(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return log_p - torch.log((-torch.expm1(log_p)).clamp(min=1e-12))          # log p - log(1 - p)
 
 
-def gate_by_objects(goal_logits: torch.Tensor, object_logits: torch.Tensor, fallback: bool = True) -> torch.Tensor:
-    """Goal logits (B, 1, H, W) AND the object logits (and_logits): a cell of the instruction's colour that
+def gate_by_objects(goal_logits: torch.Tensor, object_logits: torch.Tensor | None, fallback: bool = True
+                    ) -> torch.Tensor:
+    """Goal logits (B, 1, H, W) AND the object logits (and_logits; None, a model without the object head:
+    the goal logits as they are): a cell of the instruction's colour that
     is no object's icon (a look-alike) is no goal. With `fallback`, where the AND leaves an instruction no
     goal cell at all (logit > 0), its grounding alone, if that marks at most FALLBACK_MAX_SHARE of the
     cells: the object head may miss an icon (clutter against its halo), and a goal on a look-alike still
     beats none; a grounding over much of the floor has lost the object, and the AND's "no goal" stands,
     as the network without the head gives it. Training takes the AND alone (the forward)."""
+    if object_logits is None:
+        return goal_logits
     gated = and_logits(goal_logits, object_logits)
     if not fallback:
         return gated
@@ -260,8 +264,7 @@ class ScoreNet(nn.Module):
     def ground(self, feats: ImageFeatures, pooled: torch.Tensor, fallback: bool = True) -> torch.Tensor:
         """Goal logits (B, 1, H, W): the grounding, and with the object head gate_by_objects of it
         (fallback=False: the AND alone, as training's forward takes it)."""
-        g = self.grounding(feats, pooled)
-        return g if feats.object_logits is None else gate_by_objects(g, feats.object_logits, fallback)
+        return gate_by_objects(self.grounding(feats, pooled), feats.object_logits, fallback)
 
     def decode(self, feats: ImageFeatures, tokens: torch.Tensor, mask: torch.Tensor, pooled: torch.Tensor,
                goal_logits: torch.Tensor | None = None) -> torch.Tensor:
@@ -309,8 +312,7 @@ class ScoreNet(nn.Module):
         object logits (B, 1, H, W), None without the object head."""
         feats = self.encode(image)
         goal = self.grounding(feats, pooled)
-        gated = goal if feats.object_logits is None else gate_by_objects(goal, feats.object_logits, fallback=False)
-        basis = self.decode(feats, tokens, mask, pooled, gated)
+        basis = self.decode(feats, tokens, mask, pooled, gate_by_objects(goal, feats.object_logits, fallback=False))
         f = self.field(basis, sigma) if pos is None else self.field_at(basis, sigma, pos)
         return f, feats.obstacle_logits, goal, feats.object_logits
 

@@ -160,8 +160,8 @@ def losses(net, batch: dict[str, torch.Tensor], sigma: torch.Tensor, cfg: TrainC
                           cfg.distractor_share)
     obstacle_loss = F_.binary_cross_entropy_with_logits(logits, batch["obstacles"])
     target = goal_mask(batch["weights"])
-    gated = goal if objects is None else gate_by_objects(goal, objects, fallback=False)
-    goal_loss = grounding_loss(gated, target, batch.get("lookalikes"), cfg.lookalike_weight)
+    goal_loss = grounding_loss(gate_by_objects(goal, objects, fallback=False), target, batch.get("lookalikes"),
+                               cfg.lookalike_weight)
     out = {"loss": field_loss + cfg.obstacle_weight * obstacle_loss + cfg.goal_weight * goal_loss,
            "field": field_loss, "obstacle": obstacle_loss, "goal": goal_loss}
     if objects is not None:
