@@ -6,7 +6,8 @@ import pytest
 
 from lhd.baselines.eecbs import EECBSPlanner
 from lhd.baselines.grid import pair_conflict, paths_to_states, planning_grid
-from lhd.baselines.mapf import FocalCBS, MAPFFailure, first_conflict
+from lhd.baselines.mapf import (Constraints, FocalCBS, MAPFFailure, conflict_table, disc_offsets, first_conflict,
+                               focal_astar)
 from lhd.planning.interface import Problem, RobotStatus
 from lhd.scenes.geometry import Box
 from lhd.scenes.scene import make_scene
@@ -56,6 +57,39 @@ def test_focal_cbs_swaps_two_robots_through_a_door_without_a_disc_conflict():
     assert first_conflict(grid, paths, D_SAFE) == (None, 0)
     states = paths_to_states(grid, paths, np.array([[-0.5, 0.0], [0.5, 0.0]]), np.array([[0.5, 0.0], [-0.5, 0.0]]))
     assert states.shape[1:] == (2, 2) and np.allclose(states[0], [[-0.5, 0.0], [0.5, 0.0]])
+
+
+def _low_level(grid, start, goal, others, cons=Constraints(), weight=1.2):
+    moves = {(int(r), int(c)): [(int(r), int(c))] + grid.neighbours((int(r), int(c))) for r, c in np.argwhere(~grid.blocked)}
+    table = conflict_table(others, disc_offsets(grid, D_SAFE))
+    return focal_astar(moves, start, goal, cons, grid.distances_to(goal), table, weight, float("inf"))
+
+
+def test_disc_offsets_are_the_cells_closer_than_d_safe():
+    grid = planning_grid(make_scene((), (64, 64), (), "empty"), R)      # 0.0625 a cell: the 8 neighbours
+    assert sorted(disc_offsets(grid, D_SAFE)) == [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)]
+
+
+def test_the_low_level_detours_round_a_parked_robot_within_its_bound():
+    grid = planning_grid(make_scene((), (64, 64), (), "empty"), R)
+    parked = [(5, 15)]
+    path, bound = _low_level(grid, (5, 2), (5, 28), [parked])
+    assert bound == 26 and path[0] == (5, 2) and path[-1] == (5, 28)
+    assert 26 < len(path) - 1 <= 1.2 * bound                        # a detour, within w of the bound
+    assert first_conflict(grid, [path, parked], D_SAFE) == (None, 0)
+    straight, _ = _low_level(grid, (5, 2), (5, 28), [parked], weight=1.0)   # w = 1: shortest, through it
+    assert len(straight) - 1 == 26 and first_conflict(grid, [straight, parked], D_SAFE)[1] == 1
+
+
+def test_the_low_level_keeps_its_constraints():
+    grid = planning_grid(make_scene((), (64, 64), (), "empty"), R)
+    free, _ = _low_level(grid, (5, 2), (5, 8), [])
+    assert free == [(5, k) for k in range(2, 9)]
+    cons = Constraints().forbid_vertex((5, 5), 3).forbid_edge((5, 6), (5, 7), 5)
+    path, _ = _low_level(grid, (5, 2), (5, 8), [], cons)
+    assert path[3] != (5, 5) and (path[4], path[5]) != ((5, 6), (5, 7))
+    late, _ = _low_level(grid, (5, 2), (5, 8), [], Constraints().forbid_vertex((5, 8), 10))
+    assert len(late) - 1 > 10 and late[-1] == (5, 8)                 # not on its goal at step 10: parks after
 
 
 def test_focal_cbs_reports_a_closed_map_and_a_spent_budget():

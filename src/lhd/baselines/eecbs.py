@@ -8,8 +8,8 @@ Two solvers behind one planner:
   the agents go to it as MovingAI .map and .scen files, its --outputPaths file comes back.
   EECBS treats agents as points (a vertex or a swap conflict), so its paths may pass two robots
   in neighbouring cells, which the continuous validator then reports as robot collisions;
-* otherwise the stand-in, lhd.baselines.mapf.FocalCBS (ECBS-style focal search over disc
-  conflicts, with PyPI pymapf's space-time A* as its low level).
+* otherwise the stand-in, lhd.baselines.mapf.FocalCBS (ECBS: focal search at both levels, over
+  disc conflicts).
 
 `eecbs-safe` is the same planner on the finest grid whose cell is at least sqrt(2) d_safe
 (safe_grid_size: 14 x 14 for the default robots): there, plans made for point agents keep every
@@ -116,7 +116,7 @@ class EECBSPlanner(BaselinePlanner):
             raise ValueError(f"EECBS binary {self.binary!r} is not an executable file")
         self.grid_size = safe_grid_size(self.config.robot.safe_distance) if safe_grid else grid_size
         self.safe_grid = bool(safe_grid)
-        stand_in = "weighted-cbs+lacam(pymapf)" if safe_grid else "focal-cbs(pymapf)"
+        stand_in = "weighted-cbs+lacam(pymapf)" if safe_grid else "ecbs"
         self.solver = ("eecbs-binary" if self.binary else stand_in) + f" {self.grid_size}x{self.grid_size}"
 
     def solve(self, problem: Problem, goals: np.ndarray, deadline: float, rng: np.random.Generator) -> np.ndarray:

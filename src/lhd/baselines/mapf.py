@@ -1,16 +1,23 @@
 """The grid MAPF stand-in for EECBS: bounded-suboptimal conflict-based search with disc conflicts.
 
 EECBS (Li, Ruml, Koenig, AAAI 2021) is conflict-based search whose high level expands, among the
-constraint-tree nodes whose cost is within w (1.2) of the lowest, the one with the fewest
-conflicts (focal search, as in ECBS), with a bounded-suboptimal low level. This stand-in keeps
-that high level (focal search, w = 1.2 by default) and takes its low level from PyPI `pymapf`
-(`pymapf.space_time_astar`, constraint-aware space-time A*, here with the exact breadth-first
-distance as its heuristic). What it changes is the conflict: pymapf's own solvers (and EECBS)
+constraint-tree nodes whose cost is within w (1.2) of the lowest lower bound, the one with the
+fewest conflicts (focal search, as in ECBS), and whose low level is bounded-suboptimal too. The
+stand-in is ECBS (Barer, Sharon, Stern, Felner, SoCS 2014) at both levels: the high level above,
+and a space-time low level (`focal_astar`) that, among the paths within w of the agent's lower
+bound, prefers the one with the fewest conflicts with the other agents' current paths, which is
+what keeps the constraint tree small. EECBS's further parts (explicit estimation, bypassing,
+prioritised conflicts, symmetry reasoning) are not written here. Until 2026-12-25 the low level was
+PyPI pymapf's plain space-time A* (`pymapf.space_time_astar`): on 12 Room problems with 9 robots
+it spent 20 s on 8 of them, where this one solves 11 in 0.02-0.4 s.
+What the stand-in changes is the conflict: pymapf's own solvers (and EECBS)
 treat agents as points (same cell, or a swap), but robots here are discs, and two discs in
 neighbouring cells of the 32 x 32 grid are closer than d_safe. A conflict here is the first
 step at which two agents, moving linearly between cell centres, come closer than d_safe
 (lhd.baselines.grid.pair_conflict, the validator's rule); a branch forbids one agent its move
-of that step (an edge constraint, or a vertex constraint on a parked agent's goal).
+of that step (an edge constraint, or a vertex constraint on a parked agent's goal). The low
+level's count of conflicts is cheaper (`conflict_table`: end-of-step cells within d_safe of
+another agent's); the high level judges with the exact rule.
 
 Why not pymapf's LaCAM (measured fast on MovingAI maps): its conflicts are the point conflicts
 above, and its paths fail the continuous disc check whenever two robots pass in neighbouring
@@ -28,6 +35,7 @@ complete and fast (those problems in 6-18 ms) with longer paths, for the rest of
 """
 from __future__ import annotations
 
+import heapq
 import time
 from dataclasses import dataclass
 
@@ -55,14 +63,6 @@ def _pymapf_problem(blocked: np.ndarray, starts: list[Cell], goals: list[Cell]):
 def _pymapf_paths(solution, n: int) -> list[list[Cell]]:
     """The n robots' paths (cells) of a pymapf solution of _pymapf_problem."""
     return [[tuple(c) for c in solution.paths[f"r{k}"]] for k in range(n)]
-
-
-@dataclass
-class _Node:
-    constraints: list       # agent index -> pymapf Constraints
-    paths: list             # agent index -> list of cells
-    cost: int
-    conflicts: int
 
 
 def first_conflict(grid: PlanningGrid, paths: list[list[Cell]], d_safe: float):
@@ -99,60 +99,204 @@ def goal_distances(grid: PlanningGrid, starts: list[Cell], goals: list[Cell]) ->
     return tables
 
 
+@dataclass(frozen=True)
+class Constraints:
+    """One agent's constraint-tree constraints: vertex (cell, t) it may not occupy at step t, and edge
+    (u, v, t) moves u -> v arriving at step t it may not make (a wait is the move u -> u)."""
+    vertex: frozenset = frozenset()
+    edge: frozenset = frozenset()
+
+    def forbid_vertex(self, cell: Cell, t: int) -> "Constraints":
+        return Constraints(self.vertex | {(cell, t)}, self.edge)
+
+    def forbid_edge(self, u: Cell, v: Cell, t: int) -> "Constraints":
+        return Constraints(self.vertex, self.edge | {(u, v, t)})
+
+    def parks_from(self, goal: Cell) -> int:
+        """The first step from which the agent may stay on `goal` for good."""
+        times = [t for c, t in self.vertex if c == goal] + [t for u, v, t in self.edge if u == v == goal]
+        return max(times, default=0)
+
+    @property
+    def last(self) -> int:
+        return max([t for _, t in self.vertex] + [t for *_, t in self.edge], default=0)
+
+
+def disc_offsets(grid: PlanningGrid, d_safe: float) -> list[tuple[int, int]]:
+    """Cell offsets (dr, dc) whose centres are closer than d_safe: two robots that end a step that far
+    apart conflict (the neighbouring cells of the module docstring, for d_safe = 0.1 on 32 x 32)."""
+    cell = 2.0 / grid.shape[0]
+    reach = int(np.ceil(d_safe / cell))
+    return [(dr, dc) for dr in range(-reach, reach + 1) for dc in range(-reach, reach + 1)
+            if np.hypot(dr, dc) * cell < d_safe - 1e-9]
+
+
+def conflict_table(paths: list[list[Cell]], offsets) -> list[dict[Cell, int]]:
+    """Per step t, how many of these paths end step t within d_safe of each cell (after its last step a
+    path parks on its last cell): the low level's count of conflicts with the other agents."""
+    horizon = max((len(p) for p in paths), default=1)
+    table = [dict() for _ in range(horizon)]
+    for path in paths:
+        for t in range(horizon):
+            r, c = at(path, t)
+            counts = table[t]
+            for dr, dc in offsets:
+                key = (r + dr, c + dc)
+                counts[key] = counts.get(key, 0) + 1
+    return table
+
+
+def focal_astar(moves: dict[Cell, list[Cell]], start: Cell, goal: Cell, cons: Constraints,
+                h: dict[Cell, int], table: list[dict[Cell, int]], weight: float, deadline: float):
+    """ECBS's low level (Barer et al., SoCS 2014): space-time search that expands, among the open nodes
+    whose f = t + h is within `weight` of the lowest, the one with the fewest conflicts with the other
+    agents' paths (`table`), the path ending once the agent can park on its goal (its conflicts while
+    parked counted). moves: cell -> the cells one step reaches (itself first: a wait); h: the exact
+    breadth-first distance. (path, lower bound on the cost of any path under these constraints), or
+    None where no path exists within the horizon. MAPFFailure when the deadline passes."""
+    if start not in h:
+        return None
+    last, park = len(table) - 1, cons.parks_from(goal)
+    horizon = cons.last + len(h) + 1
+    count = lambda cell, t: table[min(t, last)].get(cell, 0)                     # noqa: E731
+    nodes = [(start, 0, 0, -1, False)]                 # (cell, t, conflicts, parent, terminal)
+    best = {(start, 0): (0, 0)}                        # state -> (fewest conflicts, its node)
+    open_f, focal, pending = [(h[start], 0)], [], [(h[start], 0)]
+    dead = [False]
+    bound, expanded = -1.0, 0
+
+    def push(cell, t, conflicts, parent, terminal=False):
+        f = t + h[cell]
+        nodes.append((cell, t, conflicts, parent, terminal))
+        dead.append(False)
+        i = len(nodes) - 1
+        heapq.heappush(open_f, (f, i))
+        if f <= bound:
+            heapq.heappush(focal, (conflicts, f, -t, i))
+        else:
+            heapq.heappush(pending, (f, i))
+
+    def park_node(i):
+        cell, t, conflicts, _, _ = nodes[i]
+        tail = sum(count(goal, s) for s in range(t + 1, last + 1))     # while the others still move
+        push(cell, t, conflicts + tail, i, terminal=True)
+
+    if start == goal and park == 0:
+        park_node(0)
+    while True:
+        while open_f and dead[open_f[0][1]]:
+            heapq.heappop(open_f)
+        if not open_f:
+            return None
+        f_min = open_f[0][0]
+        if weight * f_min > bound:
+            bound = weight * f_min
+            while pending and pending[0][0] <= bound:
+                f, i = heapq.heappop(pending)
+                if not dead[i]:
+                    heapq.heappush(focal, (nodes[i][2], f, -nodes[i][1], i))
+        _, _, _, i = heapq.heappop(focal)
+        if dead[i]:
+            continue
+        dead[i] = True
+        cell, t, conflicts, _, terminal = nodes[i]
+        if terminal:
+            path = []
+            while i >= 0:
+                path.append(nodes[i][0])
+                i = nodes[i][3]
+            return path[::-1][:-1] or [start], f_min           # the terminal copy repeats its parent's cell
+        expanded += 1
+        if expanded % 512 == 0 and time.perf_counter() > deadline:
+            raise MAPFFailure("time budget spent in the low level")
+        if t >= horizon:
+            continue
+        for nxt in moves[cell]:
+            s = t + 1
+            if (nxt, s) in cons.vertex or (cell, nxt, s) in cons.edge:
+                continue
+            c = conflicts + count(nxt, s)
+            seen = best.get((nxt, s))
+            if seen is not None:
+                if seen[0] <= c:
+                    continue
+                dead[seen[1]] = True                   # the same state with more conflicts
+            push(nxt, s, c, i)
+            best[(nxt, s)] = (c, len(nodes) - 1)
+            if nxt == goal and s >= park:
+                park_node(len(nodes) - 1)
+
+
+@dataclass
+class _Node:
+    constraints: list       # agent index -> Constraints
+    paths: list             # agent index -> list of cells
+    bounds: list            # agent index -> the low level's lower bound on its cost
+    cost: int
+    conflicts: int
+
+
 class FocalCBS:
-    """Bounded-suboptimal CBS over disc conflicts (module docstring); `solve` honours a deadline."""
+    """ECBS over disc conflicts (module docstring): focal search at both levels; `solve` honours a
+    deadline (time.perf_counter())."""
 
     def __init__(self, grid: PlanningGrid, d_safe: float, weight: float = 1.2, max_nodes: int = 20000):
-        import pymapf
         self.grid, self.d_safe, self.weight, self.max_nodes = grid, d_safe, weight, max_nodes
-        self._pm = pymapf
-        self._map = pymapf.GridMap(grid.blocked.astype(int).tolist())
+        self.offsets = disc_offsets(grid, d_safe)
+        self.moves = {(int(r), int(c)): [(int(r), int(c))] + grid.neighbours((int(r), int(c)))
+                      for r, c in np.argwhere(~grid.blocked)}
 
-    def low_level(self, start: Cell, goal: Cell, constraints, table: dict[Cell, int]):
-        h = (lambda cell, _goal: float(table.get(cell, 1e9)))
-        return self._pm.space_time_astar(self._map, start, goal, constraints=constraints, heuristic=h)
+    def low_level(self, agent: int, paths: list, start: Cell, goal: Cell, cons: Constraints,
+                  h: dict[Cell, int], deadline: float):
+        """(path, lower bound) of `agent` against the other agents' `paths` (None: not planned yet)."""
+        others = [p for k, p in enumerate(paths) if k != agent and p is not None]
+        return focal_astar(self.moves, start, goal, cons, h, conflict_table(others, self.offsets),
+                           self.weight, deadline)
 
-    def _node(self, constraints, paths) -> _Node:
+    def _node(self, constraints, paths, bounds) -> _Node:
         _, n = first_conflict(self.grid, paths, self.d_safe)
-        return _Node(constraints, paths, sum(len(p) - 1 for p in paths), n)
+        return _Node(constraints, paths, bounds, sum(len(p) - 1 for p in paths), n)
 
-    def _child(self, node: _Node, conflict, agent: int, starts, goals, tables) -> _Node | None:
+    def _child(self, node: _Node, conflict, agent: int, starts, goals, tables, deadline) -> _Node | None:
         t = conflict[0]
         path = node.paths[agent]
-        cons = list(node.constraints)
-        cons[agent] = node.constraints[agent].copy()
         u, v = at(path, t), at(path, t + 1)
+        cons = list(node.constraints)
         if t + 1 >= len(path) - 1:
-            cons[agent].add_vertex(goals[agent], t + 1)     # parked (or arriving): not on the goal then
+            cons[agent] = cons[agent].forbid_vertex(goals[agent], t + 1)    # parked (or arriving): not on the goal then
         else:
-            cons[agent].add_edge(u, v, t + 1)
-        new = self.low_level(starts[agent], goals[agent], cons[agent], tables[agent])
-        if new is None:
+            cons[agent] = cons[agent].forbid_edge(u, v, t + 1)
+        found = self.low_level(agent, node.paths, starts[agent], goals[agent], cons[agent], tables[agent], deadline)
+        if found is None:
             return None
-        paths = list(node.paths)
-        paths[agent] = new
-        return self._node(cons, paths)
+        paths, bounds = list(node.paths), list(node.bounds)
+        paths[agent], bounds[agent] = found
+        return self._node(cons, paths, bounds)
 
     def solve(self, starts: list[Cell], goals: list[Cell], deadline: float) -> list[list[Cell]]:
         tables = goal_distances(self.grid, starts, goals)
-        cons = [self._pm.Constraints() for _ in starts]
-        root = self._node(cons, [self.low_level(s, g, c, tb) for s, g, c, tb in zip(starts, goals, cons, tables)])
-        open_nodes, expanded = [root], 0
+        cons = [Constraints() for _ in starts]
+        paths, bounds = [None] * len(starts), [0] * len(starts)
+        for k in range(len(starts)):                    # each agent avoiding the ones planned before it
+            paths[k], bounds[k] = self.low_level(k, paths, starts[k], goals[k], cons[k], tables[k], deadline)
+        open_nodes, expanded = [self._node(cons, paths, bounds)], 0
         while open_nodes:
             if time.perf_counter() > deadline:
                 raise MAPFFailure(f"time budget spent after {expanded} nodes")
             if expanded >= self.max_nodes:
                 raise MAPFFailure(f"node limit {self.max_nodes} reached")
-            bound = self.weight * min(n.cost for n in open_nodes)
+            bound = self.weight * min(sum(n.bounds) for n in open_nodes)
             k = min((idx for idx, n in enumerate(open_nodes) if n.cost <= bound),
-                    key=lambda idx: (open_nodes[idx].conflicts, open_nodes[idx].cost))
+                    key=lambda idx: (open_nodes[idx].conflicts, open_nodes[idx].cost), default=None)
+            if k is None:                               # the lowest-bound node is always within its bound
+                k = min(range(len(open_nodes)), key=lambda idx: sum(open_nodes[idx].bounds))
             node = open_nodes.pop(k)
             expanded += 1
             conflict, _ = first_conflict(self.grid, node.paths, self.d_safe)
             if conflict is None:
                 return node.paths
             for agent in conflict[1:]:
-                child = self._child(node, conflict, agent, starts, goals, tables)
+                child = self._child(node, conflict, agent, starts, goals, tables, deadline)
                 if child is not None:
                     open_nodes.append(child)
         raise MAPFFailure("constraint tree exhausted")

@@ -131,7 +131,8 @@ def result_settings(name: str, options: MethodOptions) -> dict:
         out["checkpoint"] = _fingerprint(str(checkpoint_path(given).resolve()))
     kind = bare.rpartition("-")[0] if bare in BASELINES else ""
     if kind in ("eecbs", "eecbs-safe"):
-        out["eecbs"] = str(Path(options.eecbs).resolve()) if options.eecbs else "stand-in"
+        stand_in = "stand-in" if kind == "eecbs-safe" else "stand-in ecbs"      # before 2026-12-25: plain low level
+        out["eecbs"] = str(Path(options.eecbs).resolve()) if options.eecbs else stand_in
     if kind in DIFFUSION_KINDS:
         from lhd.baselines.diffusion.planners import SHIPPED
         out["diffusion"] = _fingerprint(str(Path(options.diffusion or SHIPPED).resolve()))
