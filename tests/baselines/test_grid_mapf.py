@@ -92,6 +92,15 @@ def test_the_low_level_keeps_its_constraints():
     assert len(late) - 1 > 10 and late[-1] == (5, 8)                 # not on its goal at step 10: parks after
 
 
+def test_focal_cbs_gives_up_at_once_on_goal_cells_closer_than_d_safe():
+    grid = planning_grid(make_scene((), (64, 64), (), "empty"), R)
+    with pytest.raises(MAPFFailure, match="robots 0 and 1 are closer than d_safe"):
+        FocalCBS(grid, D_SAFE).solve([(5, 2), (5, 9)], [(5, 5), (5, 6)], deadline=float("inf"))
+    assert FocalCBS(grid, D_SAFE).solve([(5, 5), (5, 6)], [(5, 5), (5, 6)], deadline=float("inf")) == [[(5, 5)], [(5, 6)]]
+    with pytest.raises(ValueError, match="at least 1"):
+        FocalCBS(grid, D_SAFE, weight=0.9)
+
+
 def test_focal_cbs_reports_a_closed_map_and_a_spent_budget():
     scene = wall_scene(door=0.0)
     grid = planning_grid(scene, R)

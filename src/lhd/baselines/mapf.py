@@ -15,7 +15,7 @@ treat agents as points (same cell, or a swap), but robots here are discs, and tw
 neighbouring cells of the 32 x 32 grid are closer than d_safe. A conflict here is the first
 step at which two agents, moving linearly between cell centres, come closer than d_safe
 (lhd.baselines.grid.pair_conflict, the validator's rule); a branch forbids one agent its move
-of that step (an edge constraint, or a vertex constraint on a parked agent's goal). The low
+of that step (an edge constraint, or a vertex constraint on its goal when it parks or arrives there). The low
 level's count of conflicts is cheaper (`conflict_table`: end-of-step cells within d_safe of
 another agent's); the high level judges with the exact rule.
 
@@ -113,7 +113,8 @@ class Constraints:
         return Constraints(self.vertex, self.edge | {(u, v, t)})
 
     def parks_from(self, goal: Cell) -> int:
-        """The first step from which the agent may stay on `goal` for good."""
+        """The last step at which a constraint bars the agent from ending on `goal`: a path may end there
+        at this step or later, its arrival checked against the constraints like any move."""
         times = [t for c, t in self.vertex if c == goal] + [t for u, v, t in self.edge if u == v == goal]
         return max(times, default=0)
 
@@ -236,11 +237,23 @@ class _Node:
     conflicts: int
 
 
+def close_goals(grid: PlanningGrid, starts: list[Cell], goals: list[Cell], d_safe: float) -> None:
+    """MAPFFailure naming the first two robots whose goal cells are closer than d_safe: whichever arrives
+    second conflicts with the other parked there, so no grid plan exists (unless both start on them).
+    On a coarse grid two goals d_safe apart can snap to neighbouring cells."""
+    centres = grid.centre(np.array(goals))
+    for i, j in zip(*np.triu_indices(len(goals), 1)):
+        if np.linalg.norm(centres[i] - centres[j]) < d_safe - 1e-9 and not (starts[i] == goals[i] and starts[j] == goals[j]):
+            raise MAPFFailure(f"the goal cells of robots {i} and {j} are closer than d_safe on the grid")
+
+
 class FocalCBS:
     """ECBS over disc conflicts (module docstring): focal search at both levels; `solve` honours a
     deadline (time.perf_counter())."""
 
     def __init__(self, grid: PlanningGrid, d_safe: float, weight: float = 1.2, max_nodes: int = 20000):
+        if weight < 1.0:
+            raise ValueError(f"the suboptimality weight must be at least 1, got {weight}")
         self.grid, self.d_safe, self.weight, self.max_nodes = grid, d_safe, weight, max_nodes
         self.offsets = disc_offsets(grid, d_safe)
         self.moves = {(int(r), int(c)): [(int(r), int(c))] + grid.neighbours((int(r), int(c)))
@@ -275,6 +288,7 @@ class FocalCBS:
 
     def solve(self, starts: list[Cell], goals: list[Cell], deadline: float) -> list[list[Cell]]:
         tables = goal_distances(self.grid, starts, goals)
+        close_goals(self.grid, starts, goals, self.d_safe)
         cons = [Constraints() for _ in starts]
         paths, bounds = [None] * len(starts), [0] * len(starts)
         for k in range(len(starts)):                    # each agent avoiding the ones planned before it
