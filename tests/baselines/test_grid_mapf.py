@@ -101,6 +101,19 @@ def test_focal_cbs_gives_up_at_once_on_goal_cells_closer_than_d_safe():
         FocalCBS(grid, D_SAFE, weight=0.9)
 
 
+def test_where_the_search_is_cut_short_prioritised_planning_keeps_discs_apart():
+    grid = planning_grid(make_scene((), (64, 64), (), "empty"), R)
+    starts, goals = [(10, 2), (2, 10), (10, 18)], [(10, 18), (18, 10), (10, 2)]    # a cross and a head-on pair
+    search = FocalCBS(grid, D_SAFE, search_seconds=0.0)                           # ECBS gets no time
+    paths = search.solve(starts, goals, deadline=float("inf"))
+    assert search.solved_by == "prioritised"
+    assert [p[0] for p in paths] == starts and [p[-1] for p in paths] == goals
+    assert first_conflict(grid, paths, D_SAFE) == (None, 0)
+    ecbs = FocalCBS(grid, D_SAFE)
+    assert first_conflict(grid, ecbs.solve(starts, goals, deadline=float("inf")), D_SAFE) == (None, 0)
+    assert ecbs.solved_by == "ecbs"
+
+
 def test_focal_cbs_reports_a_closed_map_and_a_spent_budget():
     scene = wall_scene(door=0.0)
     grid = planning_grid(scene, R)

@@ -102,7 +102,7 @@ def test_table2_writes_rows_table_and_plot_and_resumes(tmp_path, capsys):
         assert len(r["robot_status"]) == 3 and r["outcome"] == "ok"
     oracle = [r for r in rows if r["method"] == "lhd-oracle"]
     assert all(r["success"] == 1.0 for r in oracle)
-    assert {r["solver"] for r in rows if r["method"] == "eecbs-true"} == {"ecbs 32x32"}
+    assert {r["solver"] for r in rows if r["method"] == "eecbs-true"} == {"ecbs+prioritised 32x32"}
     md = (tmp_path / "table2.md").read_text()
     assert "## drop_region" in md and "| lhd-oracle | eecbs-true | straight |" in md and "`~x~`" in md
     assert (tmp_path / "table2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -154,7 +154,7 @@ def test_result_settings_name_the_weights_not_the_path(tmp_path):
     assert bench_methods.result_settings("lhd-learned", opts(checkpoint=str(retrained)))["checkpoint"] != shipped["checkpoint"]
     assert "checkpoint" not in bench_methods.result_settings("lhd-oracle", opts())
     assert "checkpoint" not in bench_methods.result_settings("ompl-rrtc-true", opts())
-    assert bench_methods.result_settings("eecbs-true", opts())["eecbs"] == "stand-in ecbs"
+    assert bench_methods.result_settings("eecbs-true", opts())["eecbs"] == "stand-in ecbs+prioritised"
     assert bench_methods.result_settings("eecbs-safe-true", opts())["eecbs"] == "stand-in"
     assert bench_methods.result_settings("ompl-prrt-true", opts(prrt_chunk=0.25))["prrt_chunk_s"] == 0.25
     assert bench_methods.result_settings("mpd-true", opts())["diffusion"] != "missing"

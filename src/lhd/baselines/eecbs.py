@@ -9,7 +9,7 @@ Two solvers behind one planner:
   EECBS treats agents as points (a vertex or a swap conflict), so its paths may pass two robots
   in neighbouring cells, which the continuous validator then reports as robot collisions;
 * otherwise the stand-in, lhd.baselines.mapf.FocalCBS (ECBS: focal search at both levels, over
-  disc conflicts).
+  disc conflicts; after 10 s prioritised planning; the plan's info names which one solved).
 
 `eecbs-safe` is the same planner on the finest grid whose cell is at least sqrt(2) d_safe
 (safe_grid_size: 14 x 14 for the default robots): there, plans made for point agents keep every
@@ -116,7 +116,7 @@ class EECBSPlanner(BaselinePlanner):
             raise ValueError(f"EECBS binary {self.binary!r} is not an executable file")
         self.grid_size = safe_grid_size(self.config.robot.safe_distance) if safe_grid else grid_size
         self.safe_grid = bool(safe_grid)
-        stand_in = "weighted-cbs+lacam(pymapf)" if safe_grid else "ecbs"
+        stand_in = "weighted-cbs+lacam(pymapf)" if safe_grid else "ecbs+prioritised"
         self.solver = ("eecbs-binary" if self.binary else stand_in) + f" {self.grid_size}x{self.grid_size}"
 
     def solve(self, problem: Problem, goals: np.ndarray, deadline: float, rng: np.random.Generator) -> np.ndarray:
@@ -136,7 +136,9 @@ class EECBSPlanner(BaselinePlanner):
                 if self.safe_grid:
                     paths, self.notes["solved_by"] = point_mapf(grid, starts, goal_cells, deadline)
                 else:
-                    paths = FocalCBS(grid, robot.safe_distance).solve(starts, goal_cells, deadline)
+                    search = FocalCBS(grid, robot.safe_distance)
+                    paths = search.solve(starts, goal_cells, deadline)
+                    self.notes["solved_by"] = search.solved_by
             except MAPFFailure as e:
                 raise BaselineFailure(str(e)) from None
         return paths_to_states(grid, paths, problem.starts, goals)

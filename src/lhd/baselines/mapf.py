@@ -7,7 +7,11 @@ stand-in is ECBS (Barer, Sharon, Stern, Felner, SoCS 2014) at both levels: the h
 and a space-time low level (`focal_astar`) that, among the paths within w of the agent's lower
 bound, prefers the one with the fewest conflicts with the other agents' current paths, which is
 what keeps the constraint tree small. EECBS's further parts (explicit estimation, bypassing,
-prioritised conflicts, symmetry reasoning) are not written here. Until 2026-12-25 the low level was
+prioritised conflicts, symmetry reasoning) are not written here. Without corridor reasoning the
+search can stall where robots cross a door two cells wide from both sides (11 of Table II's 1,440
+problems spent the 180 s so), so after `search_seconds` (10 s) the stand-in falls back to
+prioritised planning with the same low level, the others' paths as obstacles (`FocalCBS.prioritised`;
+those 11 in about 50 ms), as the safe-grid stand-in falls back to LaCAM. Until 2026-12-25 the low level was
 PyPI pymapf's plain space-time A* (`pymapf.space_time_astar`): on 12 Room problems with 9 robots
 it spent 20 s on 8 of them, where this one solves 11 in 0.02-0.4 s.
 What the stand-in changes is the conflict: pymapf's own solvers (and EECBS)
@@ -148,13 +152,15 @@ def conflict_table(paths: list[list[Cell]], offsets) -> list[dict[Cell, int]]:
 
 
 def focal_astar(moves: dict[Cell, list[Cell]], start: Cell, goal: Cell, cons: Constraints,
-                h: dict[Cell, int], table: list[dict[Cell, int]], weight: float, deadline: float):
+                h: dict[Cell, int], table: list[dict[Cell, int]], weight: float, deadline: float,
+                avoid: bool = False):
     """ECBS's low level (Barer et al., SoCS 2014): space-time search that expands, among the open nodes
     whose f = t + h is within `weight` of the lowest, the one with the fewest conflicts with the other
     agents' paths (`table`), the path ending once the agent can park on its goal (its conflicts while
     parked counted). moves: cell -> the cells one step reaches (itself first: a wait); h: the exact
     breadth-first distance. (path, lower bound on the cost of any path under these constraints), or
-    None where no path exists within the horizon. MAPFFailure when the deadline passes."""
+    None where no path exists within the horizon. MAPFFailure when the deadline passes. avoid: the
+    others' paths are obstacles (prioritised planning): no step may end within d_safe of one."""
     if start not in h:
         return None
     last, park = len(table) - 1, cons.parks_from(goal)
@@ -180,7 +186,8 @@ def focal_astar(moves: dict[Cell, list[Cell]], start: Cell, goal: Cell, cons: Co
     def park_node(i):
         cell, t, conflicts, _, _ = nodes[i]
         tail = sum(count(goal, s) for s in range(t + 1, last + 1))     # while the others still move
-        push(cell, t, conflicts + tail, i, terminal=True)
+        if not (avoid and tail):
+            push(cell, t, conflicts + tail, i, terminal=True)
 
     if start == goal and park == 0:
         park_node(0)
@@ -217,6 +224,8 @@ def focal_astar(moves: dict[Cell, list[Cell]], start: Cell, goal: Cell, cons: Co
             if (nxt, s) in cons.vertex or (cell, nxt, s) in cons.edge:
                 continue
             c = conflicts + count(nxt, s)
+            if avoid and c:
+                continue
             seen = best.get((nxt, s))
             if seen is not None:
                 if seen[0] <= c:
@@ -248,13 +257,15 @@ def close_goals(grid: PlanningGrid, starts: list[Cell], goals: list[Cell], d_saf
 
 
 class FocalCBS:
-    """ECBS over disc conflicts (module docstring): focal search at both levels; `solve` honours a
-    deadline (time.perf_counter())."""
+    """ECBS over disc conflicts (module docstring): focal search at both levels, then prioritised
+    planning where it stalls; `solve` honours a deadline (time.perf_counter())."""
 
-    def __init__(self, grid: PlanningGrid, d_safe: float, weight: float = 1.2, max_nodes: int = 20000):
+    def __init__(self, grid: PlanningGrid, d_safe: float, weight: float = 1.2, max_nodes: int = 20000,
+                 search_seconds: float = 10.0):
         if weight < 1.0:
             raise ValueError(f"the suboptimality weight must be at least 1, got {weight}")
         self.grid, self.d_safe, self.weight, self.max_nodes = grid, d_safe, weight, max_nodes
+        self.search_seconds, self.solved_by = search_seconds, ""
         self.offsets = disc_offsets(grid, d_safe)
         self.moves = {(int(r), int(c)): [(int(r), int(c))] + grid.neighbours((int(r), int(c)))
                       for r, c in np.argwhere(~grid.blocked)}
@@ -287,8 +298,46 @@ class FocalCBS:
         return self._node(cons, paths, bounds)
 
     def solve(self, starts: list[Cell], goals: list[Cell], deadline: float) -> list[list[Cell]]:
+        """ECBS for up to `search_seconds`, then prioritised planning in other orders until `deadline`
+        (time.perf_counter()); `self.solved_by` says which planned."""
         tables = goal_distances(self.grid, starts, goals)
         close_goals(self.grid, starts, goals, self.d_safe)
+        try:
+            self.solved_by = "ecbs"
+            return self.search(starts, goals, tables, min(deadline, time.perf_counter() + self.search_seconds))
+        except MAPFFailure as e:
+            if time.perf_counter() >= deadline:
+                raise
+            first = e
+        self.solved_by = "prioritised"
+        return self.prioritised(starts, goals, tables, deadline, first)
+
+    def prioritised(self, starts, goals, tables, deadline: float, failure: MAPFFailure) -> list[list[Cell]]:
+        """Prioritised planning (Erdmann and Lozano-Perez 1987): each robot in turn takes the shortest
+        path that keeps every step d_safe from the robots before it (`focal_astar(avoid=True)`); the
+        given order first, then the farthest-first order, then random ones, until a plan passes
+        first_conflict or `deadline` passes (MAPFFailure, naming the ECBS `failure` too)."""
+        n, rng = len(starts), np.random.default_rng(0)
+        orders = [list(range(n)), sorted(range(n), key=lambda k: -tables[k][starts[k]])]
+        tried = 0
+        while time.perf_counter() < deadline:
+            order = orders[tried] if tried < len(orders) else list(rng.permutation(n))
+            tried += 1
+            paths: list = [None] * n
+            for k in order:
+                others = [p for p in paths if p is not None]
+                found = focal_astar(self.moves, starts[k], goals[k], Constraints(), tables[k],
+                                    conflict_table(others, self.offsets), 1.0, deadline, avoid=True)
+                if found is None:
+                    break
+                paths[k] = found[0]
+            else:
+                if first_conflict(self.grid, paths, self.d_safe)[0] is None:
+                    return paths
+        raise MAPFFailure(f"{failure}; then prioritised planning found no plan in {tried} orders")
+
+    def search(self, starts: list[Cell], goals: list[Cell], tables, deadline: float) -> list[list[Cell]]:
+        """ECBS until `deadline`: the high level over disc conflicts, focal_astar below it."""
         cons = [Constraints() for _ in starts]
         paths, bounds = [None] * len(starts), [0] * len(starts)
         for k in range(len(starts)):                    # each agent avoiding the ones planned before it

@@ -131,7 +131,7 @@ def result_settings(name: str, options: MethodOptions) -> dict:
         out["checkpoint"] = _fingerprint(str(checkpoint_path(given).resolve()))
     kind = bare.rpartition("-")[0] if bare in BASELINES else ""
     if kind in ("eecbs", "eecbs-safe"):
-        stand_in = "stand-in" if kind == "eecbs-safe" else "stand-in ecbs"      # before 2026-12-25: plain low level
+        stand_in = "stand-in" if kind == "eecbs-safe" else "stand-in ecbs+prioritised"   # 2026-12-25: ECBS, then a fallback
         out["eecbs"] = str(Path(options.eecbs).resolve()) if options.eecbs else stand_in
     if kind in DIFFUSION_KINDS:
         from lhd.baselines.diffusion.planners import SHIPPED
