@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from lhd.baselines.eecbs import EECBSPlanner
-from lhd.baselines.grid import pair_conflict, paths_to_states, planning_grid
+from lhd.baselines.grid import PlanningGrid, pair_conflict, paths_to_states, planning_grid
 from lhd.baselines.mapf import (Constraints, FocalCBS, MAPFFailure, conflict_table, disc_offsets, first_conflict,
                                focal_astar)
 from lhd.planning.interface import Problem, RobotStatus
@@ -112,6 +112,16 @@ def test_where_the_search_is_cut_short_prioritised_planning_keeps_discs_apart():
     ecbs = FocalCBS(grid, D_SAFE)
     assert first_conflict(grid, ecbs.solve(starts, goals, deadline=float("inf")), D_SAFE) == (None, 0)
     assert ecbs.solved_by == "ecbs"
+
+
+def test_a_swap_in_a_one_cell_corridor_fails_after_every_order_instead_of_looping():
+    blocked = np.ones((32, 32), bool)
+    blocked[10, 1:12] = False                                                     # one cell wide
+    grid = PlanningGrid(blocked)
+    with pytest.raises(MAPFFailure, match="node limit 50 reached; then prioritised planning found no plan in 2 orders"):
+        FocalCBS(grid, D_SAFE, max_nodes=50).solve([(10, 2), (10, 8)], [(10, 8), (10, 2)], deadline=float("inf"))
+    with pytest.raises(MAPFFailure, match="no grid path"):                        # no fallback for a closed map
+        FocalCBS(grid, D_SAFE, search_seconds=0.0).solve([(10, 2)], [(12, 2)], deadline=float("inf"))
 
 
 def test_focal_cbs_reports_a_closed_map_and_a_spent_budget():

@@ -40,6 +40,8 @@ complete and fast (those problems in 6-18 ms) with longer paths, for the rest of
 from __future__ import annotations
 
 import heapq
+import itertools
+import math
 import time
 from dataclasses import dataclass
 
@@ -312,29 +314,47 @@ class FocalCBS:
         self.solved_by = "prioritised"
         return self.prioritised(starts, goals, tables, deadline, first)
 
-    def prioritised(self, starts, goals, tables, deadline: float, failure: MAPFFailure) -> list[list[Cell]]:
+    def prioritised(self, starts, goals, tables, deadline: float, failure: MAPFFailure,
+                    max_orders: int = 48) -> list[list[Cell]]:
         """Prioritised planning (Erdmann and Lozano-Perez 1987): each robot in turn takes the shortest
-        path that keeps every step d_safe from the robots before it (`focal_astar(avoid=True)`); the
-        given order first, then the farthest-first order, then random ones, until a plan passes
-        first_conflict or `deadline` passes (MAPFFailure, naming the ECBS `failure` too)."""
-        n, rng = len(starts), np.random.default_rng(0)
-        orders = [list(range(n)), sorted(range(n), key=lambda k: -tables[k][starts[k]])]
-        tried = 0
-        while time.perf_counter() < deadline:
-            order = orders[tried] if tried < len(orders) else list(rng.permutation(n))
-            tried += 1
+        path whose steps end d_safe from the robots before it (`focal_astar(avoid=True)`); the given
+        order first, then the farthest-first order, then others (every order of a small team, random
+        ones of a larger), at most `max_orders`, until a plan passes first_conflict; MAPFFailure (naming
+        the ECBS `failure` too) when none does or `deadline` (time.perf_counter()) passes."""
+        n = len(starts)
+        for tried, order in enumerate(self._orders(starts, tables, max_orders)):
             paths: list = [None] * n
-            for k in order:
-                others = [p for p in paths if p is not None]
-                found = focal_astar(self.moves, starts[k], goals[k], Constraints(), tables[k],
-                                    conflict_table(others, self.offsets), 1.0, deadline, avoid=True)
-                if found is None:
-                    break
-                paths[k] = found[0]
-            else:
-                if first_conflict(self.grid, paths, self.d_safe)[0] is None:
-                    return paths
-        raise MAPFFailure(f"{failure}; then prioritised planning found no plan in {tried} orders")
+            try:
+                for k in order:
+                    others = [p for p in paths if p is not None]
+                    found = focal_astar(self.moves, starts[k], goals[k], Constraints(), tables[k],
+                                        conflict_table(others, self.offsets), 1.0, deadline, avoid=True)
+                    if found is None:
+                        break
+                    paths[k] = found[0]
+                else:
+                    if first_conflict(self.grid, paths, self.d_safe)[0] is None:
+                        return paths
+            except MAPFFailure as e:
+                raise MAPFFailure(f"{failure}; then prioritised planning: {e} in order {tried + 1}") from None
+            if time.perf_counter() > deadline:
+                raise MAPFFailure(f"{failure}; then prioritised planning: time budget spent after {tried + 1} orders")
+        raise MAPFFailure(f"{failure}; then prioritised planning found no plan in {tried + 1} orders")
+
+    @staticmethod
+    def _orders(starts, tables, max_orders: int):
+        """The robots' planning orders for `prioritised`, each once."""
+        n = len(starts)
+        first = [tuple(range(n)), tuple(sorted(range(n), key=lambda k: -tables[k][starts[k]]))]
+        rest = (itertools.permutations(range(n)) if math.factorial(n) <= max_orders else
+                (tuple(int(k) for k in np.random.default_rng(i).permutation(n)) for i in range(100 * max_orders)))
+        seen: set = set()
+        for order in itertools.chain(first, rest):
+            if order not in seen:
+                seen.add(order)
+                yield order
+                if len(seen) >= max_orders:
+                    return
 
     def search(self, starts: list[Cell], goals: list[Cell], tables, deadline: float) -> list[list[Cell]]:
         """ECBS until `deadline`: the high level over disc conflicts, focal_astar below it."""
