@@ -7,7 +7,7 @@ import pytest
 from lhd.baselines.eecbs import EECBSPlanner
 from lhd.baselines.grid import PlanningGrid, pair_conflict, paths_to_states, planning_grid
 from lhd.baselines.mapf import (Constraints, FocalCBS, MAPFFailure, conflict_table, disc_offsets, first_conflict,
-                               focal_astar)
+                               focal_astar, grid_moves)
 from lhd.planning.interface import Problem, RobotStatus
 from lhd.scenes.geometry import Box
 from lhd.scenes.scene import make_scene
@@ -60,9 +60,8 @@ def test_focal_cbs_swaps_two_robots_through_a_door_without_a_disc_conflict():
 
 
 def _low_level(grid, start, goal, others, cons=Constraints(), weight=1.2):
-    moves = {(int(r), int(c)): [(int(r), int(c))] + grid.neighbours((int(r), int(c))) for r, c in np.argwhere(~grid.blocked)}
     table = conflict_table(others, disc_offsets(grid, D_SAFE))
-    return focal_astar(moves, start, goal, cons, grid.distances_to(goal), table, weight, float("inf"))
+    return focal_astar(grid_moves(grid), start, goal, cons, grid.distances_to(goal), table, weight, float("inf"))
 
 
 def test_disc_offsets_are_the_cells_closer_than_d_safe():

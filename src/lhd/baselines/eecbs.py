@@ -116,7 +116,7 @@ class EECBSPlanner(BaselinePlanner):
             raise ValueError(f"EECBS binary {self.binary!r} is not an executable file")
         self.grid_size = safe_grid_size(self.config.robot.safe_distance) if safe_grid else grid_size
         self.safe_grid = bool(safe_grid)
-        stand_in = "weighted-cbs+lacam(pymapf)" if safe_grid else "ecbs+prioritised"
+        stand_in = "weighted-cbs+lacam(pymapf)" if safe_grid else FocalCBS.name
         self.solver = ("eecbs-binary" if self.binary else stand_in) + f" {self.grid_size}x{self.grid_size}"
 
     def solve(self, problem: Problem, goals: np.ndarray, deadline: float, rng: np.random.Generator) -> np.ndarray:

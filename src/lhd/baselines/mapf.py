@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lhd.baselines.grid import Cell, PlanningGrid, at
+from lhd.geometry.grid import cell_size
 from lhd.planning.validation import closest_approach
 
 
@@ -132,10 +133,16 @@ class Constraints:
 def disc_offsets(grid: PlanningGrid, d_safe: float) -> list[tuple[int, int]]:
     """Cell offsets (dr, dc) whose centres are closer than d_safe: two robots that end a step that far
     apart conflict (the neighbouring cells of the module docstring, for d_safe = 0.1 on 32 x 32)."""
-    cell = 2.0 / grid.shape[0]
+    cell = cell_size(grid.shape)[0]
     reach = int(np.ceil(d_safe / cell))
     return [(dr, dc) for dr in range(-reach, reach + 1) for dc in range(-reach, reach + 1)
             if np.hypot(dr, dc) * cell < d_safe - 1e-9]
+
+
+def grid_moves(grid: PlanningGrid) -> dict[Cell, list[Cell]]:
+    """Per free cell, the cells one step reaches: itself first (a wait), then its free 4-neighbours."""
+    cells = [(int(r), int(c)) for r, c in np.argwhere(~grid.blocked)]
+    return {cell: [cell] + grid.neighbours(cell) for cell in cells}
 
 
 def conflict_table(paths: list[list[Cell]], offsets) -> list[dict[Cell, int]]:
@@ -261,6 +268,7 @@ def close_goals(grid: PlanningGrid, starts: list[Cell], goals: list[Cell], d_saf
 class FocalCBS:
     """ECBS over disc conflicts (module docstring): focal search at both levels, then prioritised
     planning where it stalls; `solve` honours a deadline (time.perf_counter())."""
+    name = "ecbs+prioritised"           # the solver its rows name, and their resume setting
 
     def __init__(self, grid: PlanningGrid, d_safe: float, weight: float = 1.2, max_nodes: int = 20000,
                  search_seconds: float = 10.0):
@@ -269,8 +277,7 @@ class FocalCBS:
         self.grid, self.d_safe, self.weight, self.max_nodes = grid, d_safe, weight, max_nodes
         self.search_seconds, self.solved_by = search_seconds, ""
         self.offsets = disc_offsets(grid, d_safe)
-        self.moves = {(int(r), int(c)): [(int(r), int(c))] + grid.neighbours((int(r), int(c)))
-                      for r, c in np.argwhere(~grid.blocked)}
+        self.moves = grid_moves(grid)
 
     def low_level(self, agent: int, paths: list, start: Cell, goal: Cell, cons: Constraints,
                   h: dict[Cell, int], deadline: float):

@@ -131,7 +131,8 @@ def result_settings(name: str, options: MethodOptions) -> dict:
         out["checkpoint"] = _fingerprint(str(checkpoint_path(given).resolve()))
     kind = bare.rpartition("-")[0] if bare in BASELINES else ""
     if kind in ("eecbs", "eecbs-safe"):
-        stand_in = "stand-in" if kind == "eecbs-safe" else "stand-in ecbs+prioritised"   # 2026-12-25: ECBS, then a fallback
+        from lhd.baselines.mapf import FocalCBS                # the 32 x 32 stand-in: ECBS, then a fallback (2026-12-25)
+        stand_in = "stand-in" if kind == "eecbs-safe" else f"stand-in {FocalCBS.name}"
         out["eecbs"] = str(Path(options.eecbs).resolve()) if options.eecbs else stand_in
     if kind in DIFFUSION_KINDS:
         from lhd.baselines.diffusion.planners import SHIPPED
